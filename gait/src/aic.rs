@@ -1,0 +1,120 @@
+//! Active Inference Control for one model (Algorithm 1, Lines 12–13): the state estimate of
+//! eq. (6) and the gait update of eq. (7).
+
+use crate::model::ForwardModel;
+use crate::preset::Variant;
+use serde::{Deserialize, Serialize};
+
+/// What one model of the ensemble carries while the robot walks: its estimate x*ᵢ (M·C) and its
+/// gait uᵢ (N·C).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct ModelState {
+    pub x_star: Vec<f64>,
+    pub u: Vec<f64>,
+}
+
+impl ModelState {
+    /// As a model joins: x*ᵢ = bᵢ, uᵢ = u'ᵢ.
+    pub fn joining(model: &ForwardModel) -> Self {
+        ModelState {
+            x_star: model.bias().to_vec(),
+            u: model.base_gait().to_vec(),
+        }
+    }
+}
+
+/// The constants of eqs. (6) and (7), with the ablation's σ_y, σ_u already applied.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AicParams {
+    pub sigma_y: f64,
+    pub sigma_u: f64,
+    pub sigma_x: f64,
+    pub kappa_x: f64,
+    pub kappa_u: f64,
+    pub variant: Variant,
+    pub clip_gait: bool,
+    /// s_ref[m], one per modality.
+    pub s_ref: Vec<f64>,
+}
+
+/// Preallocated room for one update, so the loop never allocates.
+#[derive(Clone, Debug)]
+pub struct Scratch {
+    dx: Vec<f64>,
+    prediction: Vec<f64>,
+    error: Vec<f64>,
+    step: Vec<f64>,
+}
+
+impl Scratch {
+    pub fn new(nc: usize, mc: usize) -> Self {
+        Scratch {
+            dx: vec![0.0; nc],
+            prediction: vec![0.0; mc],
+            error: vec![0.0; mc],
+            step: vec![0.0; nc],
+        }
+    }
+}
+
+/// Eq. (6): x* ← x* + κ_x[(y − x*)/σ_y + (f(ū) − x*)/σ_u − (x* − b)/σ_x], elementwise.
+/// (Divisions as multiplications by 1/σ: a division costs as much as a pass over the row.)
+pub fn estimate(
+    p: &AicParams,
+    model: &ForwardModel,
+    state: &mut ModelState,
+    y: &[f64],
+    ubar: &[f64],
+    s: &mut Scratch,
+) {
+    model.predict(ubar, &mut s.dx, &mut s.prediction);
+    let (iy, iu, ix) = (1.0 / p.sigma_y, 1.0 / p.sigma_u, 1.0 / p.sigma_x);
+    for (((x, &yv), &f), &b) in state
+        .x_star
+        .iter_mut()
+        .zip(y)
+        .zip(&s.prediction)
+        .zip(model.bias())
+    {
+        *x += p.kappa_x * ((yv - *x) * iy + (f - *x) * iu - (*x - b) * ix);
+    }
+}
+
+/// Eq. (7) with the new x*: u[n,c] ← u[n,c] + κ_u Σ_{m,d} e[m,d] w[m,d; n,c], where
+/// e[m,d] = (y_ref[m] − x*[m,d]) / s_ref[m] (`paper`) or
+/// e[m,d] = (y_ref[m] − (1/C) Σ_d' x*[m,d']) / s_ref[m] (`meanref`); then the optional clip.
+pub fn control(
+    p: &AicParams,
+    model: &ForwardModel,
+    state: &mut ModelState,
+    y_ref: &[f64],
+    s: &mut Scratch,
+) {
+    let c = model.c;
+    for (m, (e_row, x_row)) in s
+        .error
+        .chunks_exact_mut(c)
+        .zip(state.x_star.chunks_exact(c))
+        .enumerate()
+    {
+        match p.variant {
+            crate::preset::Variant::Paper => {
+                let inv = 1.0 / p.s_ref[m];
+                for (e, &x) in e_row.iter_mut().zip(x_row) {
+                    *e = (y_ref[m] - x) * inv;
+                }
+            }
+            crate::preset::Variant::Meanref => {
+                let mean = x_row.iter().sum::<f64>() / c as f64;
+                e_row.fill((y_ref[m] - mean) / p.s_ref[m]);
+            }
+        }
+    }
+    model.transpose_times(&s.error, &mut s.step);
+    for (u, &g) in state.u.iter_mut().zip(&s.step) {
+        *u += p.kappa_u * g;
+        if p.clip_gait {
+            *u = u.clamp(-1.0, 1.0);
+        }
+    }
+}

@@ -1,0 +1,630 @@
+//! Algorithm 1 and the stage machine, as one deterministic step per 10 ms tick.
+//!
+//! A tick is split in two so that a shell can hand a freshly fitted model over in between:
+//! [`Controller::observe`] runs the CPG, the embedding and the stage machine (and may record a
+//! babbling sample); [`Controller::act`] joins a waiting model at a period boundary, runs the
+//! AIC updates at a segment change and returns the command. [`Controller::step`] does both.
+//! Nothing here allocates after construction.
+
+use crate::aic::{self, AicParams, ModelState, Scratch};
+use crate::babble::{Babbler, RngState};
+use crate::cpg::{Cpg, Phase};
+use crate::embedding::{de_embed, embed};
+use crate::model::ForwardModel;
+use crate::preset::{Ablation, Ensemble, Preset};
+use crate::stage::Stage;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Where a controller begins.
+#[derive(Clone, Debug)]
+pub enum Start {
+    /// Increment 1 babbling from the zero gait, at tick 0.
+    Bootstrap,
+    /// Deploying these models from the start: y = ū = 0, v̄ = 0, each model as it joins
+    /// (x*ᵢ = bᵢ, uᵢ = u'ᵢ).
+    Deploy(Vec<ForwardModel>),
+}
+
+/// What [`Controller::observe`] saw at this tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observed {
+    pub phase: Phase,
+    /// φ in radians.
+    pub angle: f64,
+    pub segment_changed: bool,
+    /// A period ended at this tick (p = 0); the run's first tick is not one.
+    pub period_boundary: bool,
+    /// A babbling sample (ū, y) was recorded at this tick: see [`Controller::last_sample`].
+    pub sample: bool,
+    /// Babbling ended at this tick: the learner should fit; a model is now awaited.
+    pub babble_complete: bool,
+    /// The stage after this tick's transitions.
+    pub stage: Stage,
+}
+
+/// Input a controller refuses; its state is left as it was.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepError {
+    SensorCount {
+        expected: usize,
+        found: usize,
+    },
+    ReferenceCount {
+        expected: usize,
+        found: usize,
+    },
+    NotFinite {
+        what: &'static str,
+        index: usize,
+    },
+    /// Ticks must increase; `last` was already seen.
+    TickOrder {
+        last: u64,
+        found: u64,
+    },
+}
+
+impl fmt::Display for StepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StepError::SensorCount { expected, found } => {
+                write!(f, "expected {expected} sensor values, got {found}")
+            }
+            StepError::ReferenceCount { expected, found } => {
+                write!(f, "expected {expected} reference values, got {found}")
+            }
+            StepError::NotFinite { what, index } => {
+                write!(f, "{what}[{index}] is not a finite number")
+            }
+            StepError::TickOrder { last, found } => {
+                write!(f, "tick {found} does not follow tick {last}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for StepError {}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum JoinError {
+    Sizes {
+        expected: (usize, usize, usize),
+        found: (usize, usize, usize),
+    },
+    /// No babbling stage has ended without its model.
+    NotAwaiting,
+}
+
+impl fmt::Display for JoinError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            JoinError::Sizes { expected, found } => {
+                write!(
+                    f,
+                    "model sizes (N, M, C) = {found:?} do not match the preset's {expected:?}"
+                )
+            }
+            JoinError::NotAwaiting => f.write_str("no model is awaited: babbling has not ended"),
+        }
+    }
+}
+
+impl std::error::Error for JoinError {}
+
+/// The controller's whole dynamic state, for a checkpoint. Vectors are flat in the order of
+/// [`crate::embedding`]: y and x* are M·C (m·C + c), ū, u and gaits N·C (n·C + c), v̄ N.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct ControllerState {
+    pub stage: Stage,
+    pub last_tick: Option<u64>,
+    pub y: Vec<f64>,
+    pub ubar: Vec<f64>,
+    pub vbar: Vec<f64>,
+    pub u: Vec<f64>,
+    pub base_gait: Vec<f64>,
+    pub eps: Vec<f64>,
+    pub eps_tick: Option<u64>,
+    pub rng: RngState,
+    pub awaiting_model: bool,
+    /// One per model of the world model, in its order.
+    pub models: Vec<ModelState>,
+}
+
+#[derive(Clone, Debug)]
+pub struct Controller {
+    preset: Preset,
+    ablation: Ablation,
+    seed: u64,
+    params: AicParams,
+    cpg: Cpg,
+    gain_dt: f64,
+    n: usize,
+    m: usize,
+    c: usize,
+
+    stage: Stage,
+    last_tick: Option<u64>,
+    /// Set by observe, consumed by act.
+    pending_act: Option<Observed>,
+    activations: Vec<f64>,
+    y: Vec<f64>,
+    ubar: Vec<f64>,
+    vbar: Vec<f64>,
+    v: Vec<f64>,
+    u: Vec<f64>,
+    drive: Vec<f64>,
+    base_gait: Vec<f64>,
+    eps: Vec<f64>,
+    eps_tick: Option<u64>,
+    babbler: Babbler,
+    models: Vec<ForwardModel>,
+    states: Vec<ModelState>,
+    /// Room for the states of models still to join, allocated up front: a join happens
+    /// inside a tick, and the tick path never allocates.
+    spare_states: Vec<ModelState>,
+    offered: Option<ForwardModel>,
+    awaiting_model: bool,
+    sample_ubar: Vec<f64>,
+    sample_y: Vec<f64>,
+    scratch: Scratch,
+}
+
+impl Controller {
+    /// A controller for a validated preset. Panics if the preset does not validate or a
+    /// deployed model's sizes differ from it: check with [`Preset::validate`] and
+    /// [`Controller::check_model`] first when the input comes from outside.
+    pub fn new(preset: &Preset, ablation: Ablation, seed: u64, start: Start) -> Self {
+        preset.validate().expect("a validated preset");
+        let (n, m, c) = (preset.sizes.n, preset.sizes.m, preset.hyper.c);
+        let (nc, mc) = (n * c, m * c);
+        let (sigma_y, sigma_u) = ablation.sigmas(&preset.hyper);
+        let params = AicParams {
+            sigma_y,
+            sigma_u,
+            sigma_x: preset.hyper.sigma_x,
+            kappa_x: preset.hyper.kappa_x,
+            kappa_u: preset.hyper.kappa_u,
+            variant: preset.variant,
+            clip_gait: preset.clip_gait,
+            s_ref: (0..m).map(|k| preset.s_ref(k)).collect(),
+        };
+        let mut ctl = Controller {
+            preset: preset.clone(),
+            ablation,
+            seed,
+            params,
+            cpg: Cpg::new(preset.period_ticks(), c),
+            gain_dt: preset.hyper.embedding_gain * preset.hyper.dt,
+            n,
+            m,
+            c,
+            stage: Stage::Babble {
+                increment: 1,
+                samples: 0,
+            },
+            last_tick: None,
+            pending_act: None,
+            activations: vec![0.0; c],
+            y: vec![0.0; mc],
+            ubar: vec![0.0; nc],
+            vbar: vec![0.0; n],
+            v: vec![0.0; n],
+            u: vec![0.0; nc],
+            drive: vec![0.0; nc],
+            base_gait: vec![0.0; nc],
+            eps: vec![0.0; nc],
+            eps_tick: None,
+            babbler: Babbler::new(seed, 1),
+            models: Vec::with_capacity(preset.bootstrap.increments as usize),
+            states: Vec::with_capacity(preset.bootstrap.increments as usize),
+            spare_states: (0..preset.bootstrap.increments)
+                .map(|_| ModelState {
+                    x_star: vec![0.0; mc],
+                    u: vec![0.0; nc],
+                })
+                .collect(),
+            offered: None,
+            awaiting_model: false,
+            sample_ubar: vec![0.0; nc],
+            sample_y: vec![0.0; mc],
+            scratch: Scratch::new(nc, mc),
+        };
+        if let Start::Deploy(models) = start {
+            ctl.stage = Stage::Deploy;
+            for model in models {
+                ctl.check_model(&model)
+                    .expect("deployed model sizes match the preset");
+                ctl.join(model);
+            }
+            ctl.average_gaits();
+        } else {
+            assert!(
+                preset.bootstrap.increments >= 1,
+                "bootstrapping needs at least one increment"
+            );
+        }
+        ctl
+    }
+
+    /// Continues exactly where a checkpoint stopped.
+    pub fn restore(
+        preset: &Preset,
+        ablation: Ablation,
+        seed: u64,
+        models: Vec<ForwardModel>,
+        state: ControllerState,
+    ) -> Result<Self, String> {
+        let mut ctl = Controller::new(preset, ablation, seed, Start::Bootstrap);
+        let (nc, mc, n) = (ctl.n * ctl.c, ctl.m * ctl.c, ctl.n);
+        for model in &models {
+            ctl.check_model(model).map_err(|e| e.to_string())?;
+        }
+        if models.len() != state.models.len() {
+            return Err(format!(
+                "{} model states for {} models",
+                state.models.len(),
+                models.len()
+            ));
+        }
+        let lengths = [
+            ("y", state.y.len(), mc),
+            ("ubar", state.ubar.len(), nc),
+            ("vbar", state.vbar.len(), n),
+            ("u", state.u.len(), nc),
+            ("base_gait", state.base_gait.len(), nc),
+            ("eps", state.eps.len(), nc),
+        ];
+        let per_model = state
+            .models
+            .iter()
+            .enumerate()
+            .flat_map(|(i, s)| [(i, "x_star", s.x_star.len(), mc), (i, "u", s.u.len(), nc)]);
+        for (field, found, expected) in lengths {
+            if found != expected {
+                return Err(format!(
+                    "state.{field} has {found} entries, expected {expected}"
+                ));
+            }
+        }
+        for (i, field, found, expected) in per_model {
+            if found != expected {
+                return Err(format!(
+                    "state.models[{i}].{field} has {found} entries, expected {expected}"
+                ));
+            }
+        }
+        ctl.stage = state.stage;
+        ctl.last_tick = state.last_tick;
+        ctl.y = state.y;
+        ctl.ubar = state.ubar;
+        ctl.vbar = state.vbar;
+        ctl.u = state.u;
+        ctl.base_gait = state.base_gait;
+        ctl.eps = state.eps;
+        ctl.eps_tick = state.eps_tick;
+        ctl.babbler = Babbler::restore(state.rng);
+        ctl.awaiting_model = state.awaiting_model;
+        let spare = ctl.spare_states.len().saturating_sub(models.len());
+        ctl.spare_states.truncate(spare);
+        ctl.models = models;
+        ctl.states = state.models;
+        Ok(ctl)
+    }
+
+    pub fn state(&self) -> ControllerState {
+        ControllerState {
+            stage: self.stage,
+            last_tick: self.last_tick,
+            y: self.y.clone(),
+            ubar: self.ubar.clone(),
+            vbar: self.vbar.clone(),
+            u: self.u.clone(),
+            base_gait: self.base_gait.clone(),
+            eps: self.eps.clone(),
+            eps_tick: self.eps_tick,
+            rng: self.babbler.state(),
+            awaiting_model: self.awaiting_model,
+            models: self.states.clone(),
+        }
+    }
+
+    pub fn check_model(&self, model: &ForwardModel) -> Result<(), JoinError> {
+        let expected = (self.n, self.m, self.c);
+        if model.sizes() != expected {
+            return Err(JoinError::Sizes {
+                expected,
+                found: model.sizes(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Hands over the model fitted on the last babbling stage. It joins at the first period
+    /// boundary at or after now, before that tick's AIC updates (so, offered between
+    /// `observe` and `act` of the tick that ended babbling, it joins at that very tick).
+    pub fn offer_model(&mut self, model: ForwardModel) -> Result<(), JoinError> {
+        self.check_model(&model)?;
+        if !self.awaiting_model {
+            return Err(JoinError::NotAwaiting);
+        }
+        self.offered = Some(model);
+        Ok(())
+    }
+
+    /// Babbling has ended and its model has not been handed over yet.
+    pub fn awaiting_model(&self) -> bool {
+        self.awaiting_model && self.offered.is_none()
+    }
+
+    /// CPG, embedding, stage machine. Refused input leaves the state untouched.
+    pub fn observe(&mut self, k: u64, gamma: &[f64]) -> Result<Observed, StepError> {
+        if gamma.len() != self.m {
+            return Err(StepError::SensorCount {
+                expected: self.m,
+                found: gamma.len(),
+            });
+        }
+        if let Some(index) = gamma.iter().position(|g| !g.is_finite()) {
+            return Err(StepError::NotFinite {
+                what: "gamma",
+                index,
+            });
+        }
+        if let Some(last) = self.last_tick.filter(|&last| k <= last) {
+            return Err(StepError::TickOrder { last, found: k });
+        }
+        let phase = self.cpg.phase(k);
+        let last = self.last_tick.map(|l| self.cpg.phase(l));
+        self.cpg.activations(&phase, &mut self.activations);
+        embed(&mut self.y, gamma, &self.activations, self.gain_dt);
+        embed(&mut self.ubar, &self.vbar, &self.activations, self.gain_dt);
+
+        let first = last.is_none();
+        let period_boundary = last.is_some_and(|l| l.period != phase.period);
+        let segment_changed = last.is_none_or(|l| l.segment != phase.segment);
+        let (mut sample, mut babble_complete) = (false, false);
+        if first || period_boundary {
+            (sample, babble_complete) = self.stage_transitions(k, period_boundary);
+        }
+        self.last_tick = Some(k);
+        let observed = Observed {
+            phase,
+            angle: self.cpg.angle(&phase),
+            segment_changed,
+            period_boundary,
+            sample,
+            babble_complete,
+            stage: self.stage,
+        };
+        self.pending_act = Some(observed);
+        Ok(observed)
+    }
+
+    /// At the run's first tick or a period boundary, after the embedding step.
+    fn stage_transitions(&mut self, k: u64, period_boundary: bool) -> (bool, bool) {
+        let b = &self.preset.bootstrap;
+        let big_p = u64::from(self.cpg.period_ticks());
+        let (mut sample, mut complete) = (false, false);
+        match &mut self.stage {
+            Stage::Babble { increment, samples } => {
+                // A sample only when one ε drove a whole period.
+                if k >= big_p && self.eps_tick == Some(k - big_p) {
+                    self.sample_ubar.copy_from_slice(&self.ubar);
+                    self.sample_y.copy_from_slice(&self.y);
+                    *samples += 1;
+                    sample = true;
+                }
+                if *samples >= b.babble_periods {
+                    self.stage = Stage::Track {
+                        increment: *increment,
+                        periods: 0,
+                    };
+                    self.awaiting_model = true;
+                    self.eps_tick = None;
+                    complete = true;
+                } else {
+                    self.babbler.draw(b.babble_sigma, &mut self.eps);
+                    self.eps_tick = Some(k);
+                }
+            }
+            Stage::Track { increment, periods } => {
+                if period_boundary {
+                    *periods += 1;
+                }
+                if *periods >= b.track_periods {
+                    if *increment < b.increments {
+                        let next = *increment + 1;
+                        self.stage = Stage::Babble {
+                            increment: next,
+                            samples: 0,
+                        };
+                        self.base_gait.copy_from_slice(&self.u);
+                        self.babbler = Babbler::new(self.seed, next);
+                        self.babbler.draw(b.babble_sigma, &mut self.eps);
+                        self.eps_tick = Some(k);
+                    } else {
+                        self.stage = Stage::Deploy;
+                    }
+                }
+            }
+            Stage::Deploy => {}
+        }
+        (sample, complete)
+    }
+
+    /// Model hand-over, AIC updates (eqs. 6, 7, Line 15) and de-embedding (Line 17).
+    /// Panics unless `observe` succeeded since the last `act`.
+    pub fn act(&mut self, y_ref: &[f64]) -> Result<&[f64], StepError> {
+        self.check_reference(y_ref)?;
+        let observed = self.pending_act.take().expect("observe before act");
+        if observed.period_boundary && self.offered.is_some() {
+            let model = self.offered.take().expect("checked");
+            self.join(model);
+            self.awaiting_model = false;
+            self.average_gaits();
+        }
+        if observed.segment_changed && !self.stage.is_babbling() && !self.models.is_empty() {
+            let first = self.first_active();
+            for i in first..self.models.len() {
+                aic::estimate(
+                    &self.params,
+                    &self.models[i],
+                    &mut self.states[i],
+                    &self.y,
+                    &self.ubar,
+                    &mut self.scratch,
+                );
+                aic::control(
+                    &self.params,
+                    &self.models[i],
+                    &mut self.states[i],
+                    y_ref,
+                    &mut self.scratch,
+                );
+            }
+            self.average_gaits();
+        }
+        let drive: &[f64] = if self.stage.is_babbling() {
+            for ((d, &b), &e) in self.drive.iter_mut().zip(&self.base_gait).zip(&self.eps) {
+                *d = b + e;
+            }
+            &self.drive
+        } else {
+            &self.u
+        };
+        de_embed(drive, &self.activations, &mut self.v);
+        self.vbar.copy_from_slice(&self.v);
+        Ok(&self.v)
+    }
+
+    /// One whole tick: `observe` then `act`.
+    pub fn step(
+        &mut self,
+        k: u64,
+        gamma: &[f64],
+        y_ref: &[f64],
+    ) -> Result<(Observed, &[f64]), StepError> {
+        self.check_reference(y_ref)?;
+        let observed = self.observe(k, gamma)?;
+        Ok((observed, self.act(y_ref)?))
+    }
+
+    fn check_reference(&self, y_ref: &[f64]) -> Result<(), StepError> {
+        if y_ref.len() != self.m {
+            return Err(StepError::ReferenceCount {
+                expected: self.m,
+                found: y_ref.len(),
+            });
+        }
+        match y_ref.iter().position(|g| !g.is_finite()) {
+            Some(index) => Err(StepError::NotFinite {
+                what: "y_ref",
+                index,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    fn join(&mut self, model: ForwardModel) {
+        let state = match self.spare_states.pop() {
+            Some(mut s) => {
+                s.x_star.copy_from_slice(model.bias());
+                s.u.copy_from_slice(model.base_gait());
+                s
+            }
+            None => ModelState::joining(&model),
+        };
+        self.states.push(state);
+        self.models.push(model);
+    }
+
+    fn first_active(&self) -> usize {
+        match self.ablation.ensemble {
+            Ensemble::Multi => 0,
+            Ensemble::Single => self.models.len().saturating_sub(1),
+        }
+    }
+
+    /// Line 15: u = (1/B) Σᵢ uᵢ over the active models.
+    fn average_gaits(&mut self) {
+        let first = self.first_active();
+        let active = &self.states[first..];
+        if active.is_empty() {
+            return;
+        }
+        let inv = 1.0 / active.len() as f64;
+        for (j, u) in self.u.iter_mut().enumerate() {
+            *u = active.iter().map(|s| s.u[j]).sum::<f64>() * inv;
+        }
+    }
+
+    /// The (ū, y) recorded at the last tick whose [`Observed::sample`] was true.
+    pub fn last_sample(&self) -> (&[f64], &[f64]) {
+        (&self.sample_ubar, &self.sample_y)
+    }
+
+    pub fn stage(&self) -> Stage {
+        self.stage
+    }
+
+    pub fn preset(&self) -> &Preset {
+        &self.preset
+    }
+
+    pub fn ablation(&self) -> Ablation {
+        self.ablation
+    }
+
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// (N, M, C).
+    pub fn sizes(&self) -> (usize, usize, usize) {
+        (self.n, self.m, self.c)
+    }
+
+    pub fn models(&self) -> &[ForwardModel] {
+        &self.models
+    }
+
+    pub fn model_states(&self) -> &[ModelState] {
+        &self.states
+    }
+
+    /// The ensemble gait u (N·C).
+    pub fn gait(&self) -> &[f64] {
+        &self.u
+    }
+
+    /// The base gait u' of the current (or last) babbling stage.
+    pub fn base_gait(&self) -> &[f64] {
+        &self.base_gait
+    }
+
+    /// The babbling noise ε of the current period.
+    pub fn noise(&self) -> &[f64] {
+        &self.eps
+    }
+
+    /// The sensor embedding y (M·C).
+    pub fn sensor_embedding(&self) -> &[f64] {
+        &self.y
+    }
+
+    /// The motor embedding ū (N·C).
+    pub fn motor_embedding(&self) -> &[f64] {
+        &self.ubar
+    }
+
+    /// The activations a_c of the last observed tick.
+    pub fn activations(&self) -> &[f64] {
+        &self.activations
+    }
+
+    /// The last command v (N).
+    pub fn command(&self) -> &[f64] {
+        &self.v
+    }
+}

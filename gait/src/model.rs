@@ -1,0 +1,144 @@
+//! The linear forward model of eq. (1):
+//! f[m,c](ū) = b[m,c] + Σ_{n,d} w[m,c; n,d] (ū[n,d] − u'[n,d]).
+
+use nalgebra::DMatrix;
+
+/// One model of the world model: base gait u' (N·C), bias b (M·C), weights w (M·C × N·C).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ForwardModel {
+    pub(crate) n: usize,
+    pub(crate) m: usize,
+    pub(crate) c: usize,
+    pub(crate) base_gait: Vec<f64>,
+    pub(crate) bias: Vec<f64>,
+    /// Row m·C + c, column n·C + d; column-major, so each column is contiguous.
+    pub(crate) weights: DMatrix<f64>,
+    /// The same weights row-major (the transpose, column-major), built once: eq. (7)'s
+    /// product wᵀe then streams contiguous memory exactly as eq. (1)'s product does.
+    weights_t: Vec<f64>,
+}
+
+/// Sizes that do not fit together.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ShapeError(pub String);
+
+impl std::fmt::Display for ShapeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ShapeError {}
+
+impl ForwardModel {
+    pub fn new(
+        (n, m, c): (usize, usize, usize),
+        base_gait: Vec<f64>,
+        bias: Vec<f64>,
+        weights: DMatrix<f64>,
+    ) -> Result<Self, ShapeError> {
+        if base_gait.len() != n * c {
+            return Err(ShapeError(format!(
+                "base gait has {} entries, expected N·C = {}",
+                base_gait.len(),
+                n * c
+            )));
+        }
+        if bias.len() != m * c {
+            return Err(ShapeError(format!(
+                "bias has {} entries, expected M·C = {}",
+                bias.len(),
+                m * c
+            )));
+        }
+        if weights.shape() != (m * c, n * c) {
+            return Err(ShapeError(format!(
+                "weights are {}×{}, expected M·C × N·C = {}×{}",
+                weights.nrows(),
+                weights.ncols(),
+                m * c,
+                n * c
+            )));
+        }
+        let finite = base_gait
+            .iter()
+            .chain(&bias)
+            .chain(weights.iter())
+            .all(|x| x.is_finite());
+        if !finite {
+            return Err(ShapeError("the model holds a NaN or an infinity".into()));
+        }
+        let weights_t = weights.transpose().as_slice().to_vec();
+        Ok(ForwardModel {
+            n,
+            m,
+            c,
+            base_gait,
+            bias,
+            weights,
+            weights_t,
+        })
+    }
+
+    /// (N, M, C).
+    pub fn sizes(&self) -> (usize, usize, usize) {
+        (self.n, self.m, self.c)
+    }
+
+    pub fn base_gait(&self) -> &[f64] {
+        &self.base_gait
+    }
+
+    pub fn bias(&self) -> &[f64] {
+        &self.bias
+    }
+
+    pub fn weights(&self) -> &DMatrix<f64> {
+        &self.weights
+    }
+
+    /// w[m,c; n,d].
+    pub fn weight(&self, m: usize, c: usize, n: usize, d: usize) -> f64 {
+        self.weights[(m * self.c + c, n * self.c + d)]
+    }
+
+    /// out = f(ū), eq. (1). `dx` is scratch of N·C entries.
+    pub fn predict(&self, ubar: &[f64], dx: &mut [f64], out: &mut [f64]) {
+        for ((d, &u), &b) in dx.iter_mut().zip(ubar).zip(&self.base_gait) {
+            *d = u - b;
+        }
+        out.copy_from_slice(&self.bias);
+        accumulate_columns(self.weights.as_slice(), dx, out);
+    }
+
+    /// out[j] = Σ_i w[i, j] e[i]: the transpose product that eq. (7) needs.
+    pub(crate) fn transpose_times(&self, e: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        accumulate_columns(&self.weights_t, e, out);
+    }
+}
+
+/// out += A x for A column-major with out.len() rows: the sum for each output runs over the
+/// columns in order, (((o + a₀x₀) + a₁x₁) + …), whatever the blocking. Four columns share one
+/// pass over `out`, so `out` is loaded and stored a quarter as often; the loop is bound by
+/// streaming A from cache (docs/RESULTS.md).
+fn accumulate_columns(a: &[f64], x: &[f64], out: &mut [f64]) {
+    let rows = out.len();
+    debug_assert_eq!(a.len(), rows * x.len());
+    let mut blocks = a.chunks_exact(4 * rows).zip(x.chunks_exact(4));
+    for (cols, d) in &mut blocks {
+        let (c0, rest) = cols.split_at(rows);
+        let (c1, rest) = rest.split_at(rows);
+        let (c2, c3) = rest.split_at(rows);
+        let (d0, d1, d2, d3) = (d[0], d[1], d[2], d[3]);
+        for ((((o, &a0), &a1), &a2), &a3) in out.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
+            *o = (((*o + a0 * d0) + a1 * d1) + a2 * d2) + a3 * d3;
+        }
+    }
+    let done = x.len() - x.len() % 4;
+    for (col, &d) in a[done * rows..].chunks_exact(rows).zip(&x[done..]) {
+        for (o, &a0) in out.iter_mut().zip(col) {
+            *o += a0 * d;
+        }
+    }
+}

@@ -1,0 +1,303 @@
+//! A preset: the paper's hyperparameter set H plus the algorithm variant and the bootstrapping
+//! schedule. Plain data with serde derives; reading it from a file is the shell's job
+//! (`services::files`), checking it is [`Preset::validate`].
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// How eq. (7) forms its reference error (shared/DESIGN.md §3, "Variants").
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// The paper as written: per-segment error y_ref[m] − x*[m,d].
+    Paper,
+    /// The reference compared with the period mean of the estimate, (1/C) Σ_d x*[m,d].
+    Meanref,
+}
+
+/// Sizes of the sensorimotor vectors: N motors, M sensor modalities.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(deny_unknown_fields)]
+pub struct Sizes {
+    #[serde(rename = "N")]
+    pub n: usize,
+    #[serde(rename = "M")]
+    pub m: usize,
+}
+
+/// The paper's H = (C, σ_y, σ_u, σ_x, κ_x, κ_u, s_head, s_side, s_yaw, s_other, b_planar,
+/// b_turn), the CPG period T and tick Δt, and the two constants the paper leaves implicit.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Hyper {
+    #[serde(rename = "C")]
+    pub c: usize,
+    #[serde(rename = "T")]
+    pub t: f64,
+    pub dt: f64,
+    pub sigma_y: f64,
+    pub sigma_u: f64,
+    pub sigma_x: f64,
+    pub kappa_x: f64,
+    pub kappa_u: f64,
+    pub s_ref_head: f64,
+    pub s_ref_side: f64,
+    pub s_ref_yaw: f64,
+    pub s_ref_other: f64,
+    pub y_bound_planar: f64,
+    pub y_bound_turn: f64,
+    /// g of step 3: the embedding's gain (1.0 in the paper's Algorithm 1).
+    pub embedding_gain: f64,
+    /// Within this distance (m) of the goal every reference is 0.
+    pub goal_tolerance: f64,
+}
+
+/// The bootstrapping schedule of Section IV-B.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Bootstrap {
+    /// B: babble-then-track increments before deploying.
+    pub increments: u32,
+    /// Samples (whole periods) babbled per increment.
+    pub babble_periods: u32,
+    /// Periods tracked per increment.
+    pub track_periods: u32,
+    /// σ_b: standard deviation of the babbling noise in normalised command units.
+    pub babble_sigma: f64,
+    /// λ of the ridge regression.
+    pub ridge: f64,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Preset {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub variant: Variant,
+    /// Clamp each model's gait uᵢ to [−1, 1] after its update.
+    pub clip_gait: bool,
+    pub sizes: Sizes,
+    pub hyper: Hyper,
+    pub bootstrap: Bootstrap,
+}
+
+/// A preset value outside what the algorithm can run with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InvalidParam {
+    /// Dotted key as in the preset file, e.g. `hyper.sigma_y`.
+    pub key: &'static str,
+    pub expected: &'static str,
+    pub found: String,
+}
+
+impl fmt::Display for InvalidParam {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "key `{}`: expected {}, found {}",
+            self.key, self.expected, self.found
+        )
+    }
+}
+
+impl std::error::Error for InvalidParam {}
+
+impl Preset {
+    /// P = round(T/Δt): ticks per gait period.
+    pub fn period_ticks(&self) -> u32 {
+        (self.hyper.t / self.hyper.dt).round() as u32
+    }
+
+    /// Checks every value against what the algorithm needs, naming the first bad key.
+    pub fn validate(&self) -> Result<(), InvalidParam> {
+        let h = &self.hyper;
+        let positive = [
+            ("hyper.T", h.t),
+            ("hyper.dt", h.dt),
+            ("hyper.sigma_y", h.sigma_y),
+            ("hyper.sigma_u", h.sigma_u),
+            ("hyper.sigma_x", h.sigma_x),
+            ("hyper.s_ref_head", h.s_ref_head),
+            ("hyper.s_ref_side", h.s_ref_side),
+            ("hyper.s_ref_yaw", h.s_ref_yaw),
+            ("hyper.s_ref_other", h.s_ref_other),
+        ];
+        for (key, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(bad(key, "a finite number > 0", value));
+            }
+        }
+        let non_negative = [
+            ("hyper.kappa_x", h.kappa_x),
+            ("hyper.kappa_u", h.kappa_u),
+            ("hyper.y_bound_planar", h.y_bound_planar),
+            ("hyper.y_bound_turn", h.y_bound_turn),
+            ("hyper.embedding_gain", h.embedding_gain),
+            ("hyper.goal_tolerance", h.goal_tolerance),
+            ("bootstrap.babble_sigma", self.bootstrap.babble_sigma),
+            ("bootstrap.ridge", self.bootstrap.ridge),
+        ];
+        for (key, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(bad(key, "a finite number >= 0", value));
+            }
+        }
+        if h.embedding_gain * h.dt > 1.0 {
+            return Err(bad(
+                "hyper.embedding_gain",
+                "g·dt <= 1 (the embedding must not overshoot)",
+                h.embedding_gain,
+            ));
+        }
+        if self.sizes.n == 0 {
+            return Err(bad("sizes.N", "at least 1 motor", self.sizes.n));
+        }
+        if self.sizes.m < crate::sensors::POSE_MODALITIES {
+            return Err(bad(
+                "sizes.M",
+                "at least the 5 pose modalities",
+                self.sizes.m,
+            ));
+        }
+        if h.c < 2 {
+            return Err(bad("hyper.C", "at least 2 phase segments", h.c));
+        }
+        let p = self.period_ticks();
+        if (p as usize) < h.c || ((h.t / h.dt) - p as f64).abs() > 1e-9 {
+            return Err(bad(
+                "hyper.T",
+                "a whole number of ticks dt per period, at least C",
+                h.t,
+            ));
+        }
+        if self.bootstrap.babble_periods == 0 {
+            return Err(bad(
+                "bootstrap.babble_periods",
+                "at least 1",
+                self.bootstrap.babble_periods,
+            ));
+        }
+        Ok(())
+    }
+
+    /// s_ref[m] per sensor modality: head, side and yaw have their own, every other s_other.
+    pub fn s_ref(&self, m: usize) -> f64 {
+        let h = &self.hyper;
+        match m {
+            crate::sensors::HEAD => h.s_ref_head,
+            crate::sensors::SIDE => h.s_ref_side,
+            crate::sensors::YAW => h.s_ref_yaw,
+            _ => h.s_ref_other,
+        }
+    }
+}
+
+fn bad(key: &'static str, expected: &'static str, found: impl fmt::Display) -> InvalidParam {
+    InvalidParam {
+        key,
+        expected,
+        found: found.to_string(),
+    }
+}
+
+/// Table I's ablations: how the estimate weighs observation against prediction.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum LoopMode {
+    /// Eq. (6) with the preset's σ_y, σ_u.
+    #[default]
+    Closed,
+    /// Observation trusted little, prediction much: σ_y = 1000, σ_u = 1.
+    Open,
+    /// The paper's sentence read literally (σ_u = 1000, σ_y = 1): still closed loop, slower.
+    OpenLiteral,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ensemble {
+    /// All models, their gaits averaged (Line 15).
+    #[default]
+    Multi,
+    /// Only the last model f_B.
+    Single,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Ablation {
+    pub loop_mode: LoopMode,
+    pub ensemble: Ensemble,
+}
+
+impl Ablation {
+    pub const NAMES: [&'static str; 6] = [
+        "closed-multi",
+        "closed-single",
+        "open-multi",
+        "open-single",
+        "open-loop-literal-multi",
+        "open-loop-literal-single",
+    ];
+
+    /// (σ_y, σ_u) that eq. (6) uses under this ablation.
+    pub fn sigmas(&self, hyper: &Hyper) -> (f64, f64) {
+        match self.loop_mode {
+            LoopMode::Closed => (hyper.sigma_y, hyper.sigma_u),
+            LoopMode::Open => (1000.0, 1.0),
+            LoopMode::OpenLiteral => (1.0, 1000.0),
+        }
+    }
+}
+
+impl fmt::Display for Ablation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let l = match self.loop_mode {
+            LoopMode::Closed => "closed",
+            LoopMode::Open => "open",
+            LoopMode::OpenLiteral => "open-loop-literal",
+        };
+        let e = match self.ensemble {
+            Ensemble::Multi => "multi",
+            Ensemble::Single => "single",
+        };
+        write!(f, "{l}-{e}")
+    }
+}
+
+impl std::str::FromStr for Ablation {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (l, e) = s.rsplit_once('-').ok_or_else(|| {
+            format!(
+                "unknown ablation `{s}`: expected one of {}",
+                Self::NAMES.join(", ")
+            )
+        })?;
+        let loop_mode = match l {
+            "closed" => LoopMode::Closed,
+            "open" => LoopMode::Open,
+            "open-loop-literal" => LoopMode::OpenLiteral,
+            _ => {
+                return Err(format!(
+                    "unknown ablation `{s}`: expected one of {}",
+                    Self::NAMES.join(", ")
+                ));
+            }
+        };
+        let ensemble = match e {
+            "multi" => Ensemble::Multi,
+            "single" => Ensemble::Single,
+            _ => {
+                return Err(format!(
+                    "unknown ablation `{s}`: expected one of {}",
+                    Self::NAMES.join(", ")
+                ));
+            }
+        };
+        Ok(Ablation {
+            loop_mode,
+            ensemble,
+        })
+    }
+}

@@ -1,0 +1,182 @@
+//! Ridge regression from babbling samples to a forward model (Section IV-B, "Fit").
+//!
+//! For each output (m, c): minimise Σ_j (y_j[m,c] − b − w·(ū_j − u'))² + λ‖w‖² (a sum over
+//! samples, the bias not penalised). Every output shares the same inputs, so one Cholesky
+//! factorisation of XcᵀXc + λI serves them all (Xc: the centred inputs).
+
+use crate::model::ForwardModel;
+use nalgebra::{DMatrix, DVector};
+use std::fmt;
+
+/// The samples of one babbling stage, as flat rows: ū_j (N·C) and y_j (M·C).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dataset {
+    nc: usize,
+    mc: usize,
+    ubar: Vec<f64>,
+    y: Vec<f64>,
+}
+
+impl Dataset {
+    pub fn new(nc: usize, mc: usize) -> Self {
+        Dataset {
+            nc,
+            mc,
+            ubar: Vec::new(),
+            y: Vec::new(),
+        }
+    }
+
+    pub fn with_capacity(nc: usize, mc: usize, samples: usize) -> Self {
+        Dataset {
+            nc,
+            mc,
+            ubar: Vec::with_capacity(nc * samples),
+            y: Vec::with_capacity(mc * samples),
+        }
+    }
+
+    pub fn push(&mut self, ubar: &[f64], y: &[f64]) {
+        assert_eq!(
+            (ubar.len(), y.len()),
+            (self.nc, self.mc),
+            "sample sizes (N·C, M·C)"
+        );
+        self.ubar.extend_from_slice(ubar);
+        self.y.extend_from_slice(y);
+    }
+
+    pub fn len(&self) -> usize {
+        self.ubar.len() / self.nc.max(1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ubar.is_empty()
+    }
+
+    pub fn sample(&self, j: usize) -> (&[f64], &[f64]) {
+        (
+            &self.ubar[j * self.nc..(j + 1) * self.nc],
+            &self.y[j * self.mc..(j + 1) * self.mc],
+        )
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum FitError {
+    NoSamples,
+    /// The base gait's length is not the dataset's N·C.
+    BaseGaitSize {
+        expected: usize,
+        found: usize,
+    },
+    NotFinite {
+        sample: usize,
+    },
+    NegativeRidge(f64),
+    /// XcᵀXc + λI is not positive definite: with λ = 0, the samples do not span the gait space.
+    Singular,
+}
+
+impl fmt::Display for FitError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FitError::NoSamples => f.write_str("no samples to fit"),
+            FitError::BaseGaitSize { expected, found } => {
+                write!(f, "base gait has {found} entries, the samples have N·C = {expected}")
+            }
+            FitError::NotFinite { sample } => write!(f, "sample {sample} holds a NaN or an infinity"),
+            FitError::NegativeRidge(l) => write!(f, "ridge λ = {l} is negative"),
+            FitError::Singular => {
+                f.write_str("the normal equations are singular: with λ = 0 the samples must span every gait direction")
+            }
+        }
+    }
+}
+
+impl std::error::Error for FitError {}
+
+/// Fits f with base gait u' to the samples. `sizes` is (N, M, C).
+pub fn fit(
+    sizes: (usize, usize, usize),
+    base_gait: &[f64],
+    data: &Dataset,
+    ridge: f64,
+) -> Result<ForwardModel, FitError> {
+    let (n, m, c) = sizes;
+    let (nc, mc) = (n * c, m * c);
+    assert_eq!(
+        (data.nc, data.mc),
+        (nc, mc),
+        "dataset sizes match the model sizes"
+    );
+    if base_gait.len() != nc {
+        return Err(FitError::BaseGaitSize {
+            expected: nc,
+            found: base_gait.len(),
+        });
+    }
+    if !(ridge >= 0.0 && ridge.is_finite()) {
+        return Err(FitError::NegativeRidge(ridge));
+    }
+    let s = data.len();
+    if s == 0 {
+        return Err(FitError::NoSamples);
+    }
+    if let Some(j) = (0..s).find(|&j| {
+        let (u, y) = data.sample(j);
+        !u.iter().chain(y).all(|v| v.is_finite())
+    }) {
+        return Err(FitError::NotFinite { sample: j });
+    }
+    // Inputs relative to the base gait, then centred; outputs centred.
+    let x = DMatrix::from_fn(s, nc, |j, k| data.ubar[j * nc + k] - base_gait[k]);
+    let y = DMatrix::from_fn(s, mc, |j, k| data.y[j * mc + k]);
+    let x_mean = DVector::from_fn(nc, |k, _| x.column(k).sum() / s as f64);
+    let y_mean = DVector::from_fn(mc, |k, _| y.column(k).sum() / s as f64);
+    let xc = DMatrix::from_fn(s, nc, |j, k| x[(j, k)] - x_mean[k]);
+    let yc = DMatrix::from_fn(s, mc, |j, k| y[(j, k)] - y_mean[k]);
+    let mut gram = xc.tr_mul(&xc);
+    for k in 0..nc {
+        gram[(k, k)] += ridge;
+    }
+    let rhs = xc.tr_mul(&yc);
+    let chol = gram.cholesky().ok_or(FitError::Singular)?;
+    let w_t = chol.solve(&rhs); // N·C × M·C
+    let weights = w_t.transpose();
+    let bias = &y_mean - &weights * &x_mean;
+    if !weights.iter().chain(bias.iter()).all(|v| v.is_finite()) {
+        return Err(FitError::Singular);
+    }
+    ForwardModel::new(sizes, base_gait.to_vec(), bias.as_slice().to_vec(), weights)
+        .map_err(|_| FitError::Singular)
+}
+
+/// Coefficient of determination of `model` on `data` for the period mean of modality m
+/// (the mean over its C segments), the quantity the gait update steers.
+pub fn r_squared(model: &ForwardModel, data: &Dataset, m: usize) -> f64 {
+    let (nc, mc) = (data.nc, data.mc);
+    let c = model.c;
+    let mut dx = vec![0.0; nc];
+    let mut pred = vec![0.0; mc];
+    let mut obs = Vec::with_capacity(data.len());
+    let mut fit = Vec::with_capacity(data.len());
+    for j in 0..data.len() {
+        let (u, y) = data.sample(j);
+        model.predict(u, &mut dx, &mut pred);
+        obs.push(y[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
+        fit.push(pred[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
+    }
+    let mean = obs.iter().sum::<f64>() / obs.len() as f64;
+    let ss_tot: f64 = obs.iter().map(|o| (o - mean).powi(2)).sum();
+    let ss_res: f64 = obs.iter().zip(&fit).map(|(o, f)| (o - f).powi(2)).sum();
+    if ss_tot == 0.0 {
+        if ss_res == 0.0 {
+            1.0
+        } else {
+            f64::NEG_INFINITY
+        }
+    } else {
+        1.0 - ss_res / ss_tot
+    }
+}

@@ -1,0 +1,43 @@
+//! The bootstrapping stages of Section IV-B, counted in whole gait periods.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(tag = "stage", rename_all = "kebab-case")]
+pub enum Stage {
+    /// Motor babbling of `increment` (1-based): models frozen, one sample per whole period.
+    Babble { increment: u32, samples: u32 },
+    /// Tracking the reference with the models learned so far; `periods` ended so far.
+    Track { increment: u32, periods: u32 },
+    /// Tracking with no end, after the last increment (or from a world model).
+    Deploy,
+}
+
+impl Stage {
+    pub fn is_babbling(&self) -> bool {
+        matches!(self, Stage::Babble { .. })
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Stage::Babble { .. } => "babble",
+            Stage::Track { .. } => "track",
+            Stage::Deploy => "deploy",
+        }
+    }
+}
+
+impl fmt::Display for Stage {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Stage::Babble { increment, samples } => {
+                write!(f, "babble {increment} ({samples} samples)")
+            }
+            Stage::Track { increment, periods } => {
+                write!(f, "track {increment} ({periods} periods)")
+            }
+            Stage::Deploy => f.write_str("deploy"),
+        }
+    }
+}

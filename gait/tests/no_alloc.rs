@@ -1,0 +1,99 @@
+//! The per-tick path performs no heap allocation: a counting global allocator watches every
+//! `observe` and `act`, through babbling, the model hand-over, tracking and deployment.
+//! (One test in this binary, so nothing else allocates on the counted thread meanwhile.)
+
+use gait::regression::{Dataset, fit};
+use gait::testing::small_preset;
+use gait::{Ablation, Controller, Start};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.with(Cell::get) {
+            ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if COUNTING.with(Cell::get) {
+            ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn counted<T>(f: impl FnOnce() -> T) -> (T, u64) {
+    ALLOCATIONS.with(|a| a.set(0));
+    COUNTING.with(|c| c.set(true));
+    let out = f();
+    COUNTING.with(|c| c.set(false));
+    (out, ALLOCATIONS.with(Cell::get))
+}
+
+#[test]
+fn no_allocation_per_tick() {
+    // The Daisy's sizes (N = 18, M = 23, C = 6, P = 125), short stages, 3 increments.
+    let mut preset = small_preset();
+    preset.sizes.n = 18;
+    preset.sizes.m = 23;
+    preset.hyper.c = 6;
+    preset.hyper.t = 1.25;
+    preset.bootstrap.increments = 3;
+    preset.bootstrap.babble_periods = 4;
+    preset.bootstrap.track_periods = 3;
+    for (variant, clip) in [
+        (gait::preset::Variant::Paper, false),
+        (gait::preset::Variant::Meanref, true),
+    ] {
+        preset.variant = variant;
+        preset.clip_gait = clip;
+        let mut ctl = Controller::new(&preset, Ablation::default(), 1, Start::Bootstrap);
+        let mut data = Dataset::new(18 * 6, 23 * 6);
+        let (mut gamma, y_ref) = (vec![0.0; 23], vec![0.01; 23]);
+        let mut total = 0;
+        for k in 0..125 * 40 {
+            for (i, g) in gamma.iter_mut().enumerate() {
+                *g = 0.1 * ((k as f64) * 0.01 + i as f64).sin();
+            }
+            let (obs, n) = counted(|| ctl.observe(k, &gamma).unwrap());
+            total += n;
+            if obs.sample {
+                let (u, y) = ctl.last_sample();
+                data.push(u, y); // the learner's side: allowed to allocate
+            }
+            if obs.babble_complete {
+                let model = fit(ctl.sizes(), ctl.base_gait(), &data, 1e-3).unwrap();
+                data = Dataset::new(18 * 6, 23 * 6);
+                ctl.offer_model(model).unwrap();
+            }
+            let (_, n) = counted(|| {
+                ctl.act(&y_ref).unwrap();
+            });
+            total += n;
+        }
+        assert_eq!(
+            ctl.stage(),
+            gait::Stage::Deploy,
+            "the run reached deployment"
+        );
+        assert_eq!(ctl.models().len(), 3);
+        assert_eq!(total, 0, "allocations on the tick path ({variant:?})");
+    }
+    // The counter works: a Vec allocates.
+    let (_, n) = counted(|| std::hint::black_box(vec![1u8; 16]));
+    assert_eq!(n, 1);
+}

@@ -1,0 +1,285 @@
+//! The stage machine and the ensemble, at the controller's level, with the small test preset:
+//! P = 8 ticks per period, C = 4, B = 2 increments of 3 babbling samples and 2 tracking periods.
+//! Period boundaries (p = 0) fall at k = 7, 15, 23, …
+
+use gait::regression::{Dataset, fit};
+use gait::testing::small_preset;
+use gait::{Ablation, Controller, ForwardModel, Stage, Start};
+use nalgebra::DMatrix;
+
+fn gamma(k: u64) -> Vec<f64> {
+    (0..6)
+        .map(|m| 0.01 * ((k as f64) * 0.3 + m as f64).sin())
+        .collect()
+}
+
+fn y_ref() -> Vec<f64> {
+    let mut r = vec![0.0; 6];
+    r[gait::sensors::HEAD] = 0.03;
+    r
+}
+
+/// A model fitted on what the controller recorded.
+fn fit_on(ctl: &Controller, data: &Dataset) -> ForwardModel {
+    fit(ctl.sizes(), ctl.base_gait(), data, 1e-3).unwrap()
+}
+
+#[test]
+fn bootstrap_timeline() {
+    let preset = small_preset();
+    let mut ctl = Controller::new(&preset, Ablation::default(), 11, Start::Bootstrap);
+    let mut data = Dataset::new(8, 24);
+    let mut samples_at = Vec::new();
+    let mut stages = Vec::new();
+    let mut noise_changes = Vec::new();
+    let mut last_noise = Vec::new();
+    let mut frozen: Option<(Vec<f64>, Vec<gait::aic::ModelState>)> = None;
+    for k in 0..100u64 {
+        let obs = ctl.observe(k, &gamma(k)).unwrap();
+        if obs.sample {
+            samples_at.push(k);
+            let (u, y) = ctl.last_sample();
+            data.push(u, y);
+        }
+        if obs.babble_complete {
+            // Lockstep hand-over: fitted and offered before this tick's act, so it joins now.
+            let model = fit_on(&ctl, &data);
+            data = Dataset::new(8, 24);
+            ctl.offer_model(model).unwrap();
+        }
+        if ctl.noise() != last_noise.as_slice() {
+            noise_changes.push(k);
+            last_noise = ctl.noise().to_vec();
+        }
+        let v = ctl.act(&y_ref()).unwrap().to_vec();
+        stages.push(obs.stage);
+        // While babbling, the output is exactly the de-embedded base gait + ε.
+        if obs.stage.is_babbling() {
+            let drive: Vec<f64> = ctl
+                .base_gait()
+                .iter()
+                .zip(ctl.noise())
+                .map(|(b, e)| b + e)
+                .collect();
+            let mut expected = vec![0.0; 2];
+            gait::embedding::de_embed(&drive, ctl.activations(), &mut expected);
+            assert_eq!(v, expected, "babbling output at k = {k}");
+            // Models and gait are frozen for the whole stage.
+            let now = (ctl.gait().to_vec(), ctl.model_states().to_vec());
+            match &frozen {
+                Some(f) => assert_eq!(f, &now, "models frozen while babbling (k = {k})"),
+                None => frozen = Some(now),
+            }
+        } else {
+            frozen = None;
+        }
+    }
+    // The first, partial period (k = 0..6) gives no sample; then one per whole period.
+    assert_eq!(samples_at, [15, 23, 31, 55, 63, 71]);
+    // Noise drawn once per period while babbling: at the stage's first tick and at each
+    // boundary that does not end it.
+    assert_eq!(noise_changes, [0, 7, 15, 23, 47, 55, 63]);
+    let at = |k: usize| stages[k];
+    assert_eq!(
+        at(0),
+        Stage::Babble {
+            increment: 1,
+            samples: 0
+        }
+    );
+    assert_eq!(
+        at(30),
+        Stage::Babble {
+            increment: 1,
+            samples: 2
+        }
+    );
+    assert_eq!(
+        at(31),
+        Stage::Track {
+            increment: 1,
+            periods: 0
+        }
+    );
+    assert_eq!(
+        at(39),
+        Stage::Track {
+            increment: 1,
+            periods: 1
+        }
+    );
+    assert_eq!(
+        at(46),
+        Stage::Track {
+            increment: 1,
+            periods: 1
+        }
+    );
+    assert_eq!(
+        at(47),
+        Stage::Babble {
+            increment: 2,
+            samples: 0
+        }
+    );
+    assert_eq!(
+        at(71),
+        Stage::Track {
+            increment: 2,
+            periods: 0
+        }
+    );
+    assert_eq!(
+        at(86),
+        Stage::Track {
+            increment: 2,
+            periods: 1
+        }
+    );
+    assert_eq!(at(87), Stage::Deploy);
+    assert_eq!(at(99), Stage::Deploy);
+    assert_eq!(ctl.models().len(), 2);
+}
+
+#[test]
+fn models_join_at_a_period_boundary_and_the_gait_is_continuous() {
+    let preset = small_preset();
+    let mut ctl = Controller::new(&preset, Ablation::default(), 3, Start::Bootstrap);
+    let mut data = Dataset::new(8, 24);
+    let mut model = None;
+    let mut gait_before_babble2 = Vec::new();
+    for k in 0..100u64 {
+        let obs = ctl.observe(k, &gamma(k)).unwrap();
+        if obs.sample {
+            let (u, y) = ctl.last_sample();
+            data.push(u, y);
+        }
+        if obs.babble_complete {
+            model = Some(fit_on(&ctl, &data));
+            data = Dataset::new(8, 24);
+            assert!(ctl.awaiting_model());
+        }
+        // Realtime hand-over: the model arrives mid-period (k = 35 and k = 75) and joins at the
+        // next boundary (k = 39 and k = 79); until then the robot holds what it has.
+        if k == 35 || k == 75 {
+            ctl.offer_model(model.take().unwrap()).unwrap();
+        }
+        let joined_before = ctl.models().len();
+        let gait_before = ctl.gait().to_vec();
+        ctl.act(&y_ref()).unwrap();
+        let joined_now = ctl.models().len() > joined_before;
+        assert_eq!(joined_now, k == 39 || k == 79, "join tick (k = {k})");
+        if (32..39).contains(&k) {
+            assert!(
+                ctl.gait().iter().all(|&u| u == 0.0),
+                "no model yet: the zero base gait holds"
+            );
+        }
+        if k == 46 {
+            gait_before_babble2 = ctl.gait().to_vec();
+        }
+        if k == 47 {
+            // Tracking periods count from the end of babbling (k = 31), not from the late join:
+            // babble 2 starts at k = 47, with u' = the gait at that moment.
+            assert_eq!(
+                obs.stage,
+                Stage::Babble {
+                    increment: 2,
+                    samples: 0
+                }
+            );
+            assert_eq!(ctl.base_gait(), gait_before_babble2.as_slice());
+        }
+        if k == 79 {
+            // The joining model starts at u' = the current gait; the mean is unchanged by the
+            // join itself, so the only change is this tick's one AIC step.
+            let step: f64 = ctl
+                .gait()
+                .iter()
+                .zip(&gait_before)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                step < 0.05,
+                "gait continuous across the join (max change {step})"
+            );
+        }
+    }
+    assert!(
+        ctl.offer_model(fit_on(&ctl, &{
+            let mut d = Dataset::new(8, 24);
+            d.push(&[0.0; 8], &[0.0; 24]);
+            d
+        }))
+        .is_err(),
+        "no model is awaited in deploy"
+    );
+}
+
+#[test]
+fn ensemble_averages_the_model_gaits() {
+    let preset = small_preset();
+    // Two models with zero weights (eq. 7 moves nothing) and base gaits 0.2 and −0.4.
+    let model = |u: f64| {
+        ForwardModel::new((2, 6, 4), vec![u; 8], vec![0.0; 24], DMatrix::zeros(24, 8)).unwrap()
+    };
+    let mut ctl = Controller::new(
+        &preset,
+        Ablation::default(),
+        0,
+        Start::Deploy(vec![model(0.2), model(-0.4)]),
+    );
+    assert!(
+        ctl.gait().iter().all(|&u| (u - (-0.1)).abs() < 1e-15),
+        "(0.2 − 0.4)/2 = −0.1"
+    );
+    let v = ctl.step(0, &[0.0; 6], &y_ref()).unwrap().1.to_vec();
+    assert!(
+        v.iter().all(|&x| (x - (-0.1)).abs() < 1e-15),
+        "Σ_c a_c·(−0.1) = −0.1"
+    );
+    // Single-model ablation: only the last model's gait.
+    let single: Ablation = "closed-single".parse().unwrap();
+    let ctl = Controller::new(
+        &preset,
+        single,
+        0,
+        Start::Deploy(vec![model(0.2), model(-0.4)]),
+    );
+    assert!(ctl.gait().iter().all(|&u| u == -0.4));
+    // With real weights, u is the mean of the model states after every update.
+    let mut w = DMatrix::zeros(24, 8);
+    w[(0, 0)] = 1.0;
+    w[(1, 5)] = -0.5;
+    let m1 = ForwardModel::new((2, 6, 4), vec![0.1; 8], vec![0.0; 24], w.clone()).unwrap();
+    let m2 = ForwardModel::new((2, 6, 4), vec![-0.1; 8], vec![0.01; 24], w * 2.0).unwrap();
+    let mut ctl = Controller::new(&preset, Ablation::default(), 0, Start::Deploy(vec![m1, m2]));
+    for k in 0..40 {
+        ctl.step(k, &gamma(k), &y_ref()).unwrap();
+        let s = ctl.model_states();
+        for (j, u) in ctl.gait().iter().enumerate() {
+            assert_eq!(*u, (s[0].u[j] + s[1].u[j]) * 0.5);
+        }
+    }
+    assert!(ctl.model_states()[0].u[0] != 0.1, "eq. 7 moved the gait");
+}
+
+#[test]
+fn refused_input_leaves_the_state_alone() {
+    let preset = small_preset();
+    let mut ctl = Controller::new(&preset, Ablation::default(), 0, Start::Bootstrap);
+    ctl.step(0, &gamma(0), &y_ref()).unwrap();
+    let before = ctl.state();
+    let mut bad = gamma(1);
+    bad[3] = f64::NAN;
+    assert_eq!(
+        ctl.step(1, &bad, &y_ref()).unwrap_err().to_string(),
+        "gamma[3] is not a finite number"
+    );
+    assert!(ctl.step(1, &gamma(1)[..5], &y_ref()).is_err());
+    assert!(ctl.step(0, &gamma(0), &y_ref()).is_err(), "tick 0 again");
+    let mut bad_ref = y_ref();
+    bad_ref[0] = f64::INFINITY;
+    assert!(ctl.step(1, &gamma(1), &bad_ref).is_err());
+    assert_eq!(ctl.state(), before);
+}

@@ -1,0 +1,46 @@
+//! What every aicgait process agrees on before any byte crosses shared memory: the schema
+//! version, the size limits that fix every frame's layout, and the service names.
+//!
+//! No logic lives here. The frames themselves (`#[repr(C)]`, `ZeroCopySend`) join this crate
+//! with the multi-process stack; the limits are here already because a preset or world model
+//! whose sizes exceed them could never be carried by a frame, and is refused when it is loaded.
+//!
+//! ```
+//! use ipc_schema::{limits, SCHEMA_VERSION};
+//! // The Daisy's sizes (N = 18 motors, M = 23 sensors, C = 6 segments) fit every frame.
+//! assert!(18 <= limits::N_MAX && 23 <= limits::M_MAX && 6 <= limits::C_MAX);
+//! assert!(SCHEMA_VERSION >= 1);
+//! ```
+
+#![forbid(unsafe_code)]
+
+/// Bumped whenever a frame's layout or meaning changes; carried in every type name, so a
+/// process built against another version fails to connect instead of misreading bytes.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Upper bounds on the live sizes a frame can carry.
+pub mod limits {
+    /// Motors (joints) per robot: 6 legs × 3 joints, with room for a 4-joint leg design.
+    pub const N_MAX: usize = 24;
+    /// Sensor modalities: 5 pose rates + one effort per joint, with room to spare.
+    pub const M_MAX: usize = 32;
+    /// Phase segments per gait period (the paper uses 4 and 6).
+    pub const C_MAX: usize = 8;
+    /// Forward models in one world model (the paper bootstraps 3).
+    pub const B_MAX: usize = 8;
+}
+
+/// Service names, one per frame stream (shared/DESIGN.md §2). A domain prefix keeps parallel
+/// stacks apart; these are the names inside it.
+pub mod service {
+    pub const TICK: &str = "aicgait/tick";
+    pub const TICK_DONE: &str = "aicgait/tick_done";
+    pub const SERVO_FEEDBACK: &str = "aicgait/servo_feedback";
+    pub const ODOMETRY: &str = "aicgait/odometry";
+    pub const MOTOR_COMMAND: &str = "aicgait/motor_command";
+    pub const AIC_STATE: &str = "aicgait/aic_state";
+    pub const PERIOD_SAMPLE: &str = "aicgait/period_sample";
+    pub const WORLD_MODEL: &str = "aicgait/world_model";
+    pub const GOAL: &str = "aicgait/goal";
+    pub const FAULTS: &str = "aicgait/faults";
+}

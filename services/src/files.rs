@@ -1,0 +1,187 @@
+//! Reading and writing the world model and the checkpoint (docs/DESIGN.md §6).
+//!
+//! Checksums are CRC-32 (IEEE, as Python's `zlib.crc32`), written `"crc32:xxxxxxxx"`:
+//! - world model: over the little-endian bytes of every model number in file order
+//!   (per model: base_gait rows, bias rows, weights rows);
+//! - checkpoint: over the JSON text of `state` as this project writes it, then the world
+//!   model's numbers as above.
+//!
+//! A file whose checksum does not match is refused. Writes are atomic ([`crate::atomic`]).
+
+use crate::atomic;
+use gait::world_model::{CHECKPOINT_FORMAT, Checkpoint, FORMAT_VERSION, WorldModel};
+use gait::{Controller, ForwardModel};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum ReadError {
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path} is not valid JSON for this format: {message}")]
+    Json { path: PathBuf, message: String },
+    #[error("{path}: {message}")]
+    Content { path: PathBuf, message: String },
+    #[error(
+        "{path}: checksum {found} does not match the contents ({computed}); the file is damaged"
+    )]
+    Checksum {
+        path: PathBuf,
+        found: String,
+        computed: String,
+    },
+}
+
+#[derive(Debug, Error)]
+pub enum WriteError {
+    #[error("cannot write {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+fn crc_label(h: crc32fast::Hasher) -> String {
+    format!("crc32:{:08x}", h.finalize())
+}
+
+fn hash_numbers(h: &mut crc32fast::Hasher, wm: &WorldModel) {
+    for x in wm.numbers() {
+        h.update(&x.to_le_bytes());
+    }
+}
+
+pub fn world_model_checksum(wm: &WorldModel) -> String {
+    let mut h = crc32fast::Hasher::new();
+    hash_numbers(&mut h, wm);
+    crc_label(h)
+}
+
+pub fn checkpoint_checksum(cp: &Checkpoint) -> String {
+    let mut h = crc32fast::Hasher::new();
+    h.update(&serde_json::to_vec(&cp.state).expect("state serialises"));
+    hash_numbers(&mut h, &cp.world_model);
+    crc_label(h)
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ReadError> {
+    let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
+        path: path.into(),
+        source,
+    })?;
+    serde_json::from_slice(&bytes).map_err(|e| ReadError::Json {
+        path: path.into(),
+        message: e.to_string(),
+    })
+}
+
+/// Reads, checks (header, shapes, numbers, checksum if present) and converts a world model.
+pub fn read_world_model(path: &Path) -> Result<(WorldModel, Vec<ForwardModel>), ReadError> {
+    let wm: WorldModel = read_json(path)?;
+    let models = check_world_model(path, &wm)?;
+    Ok((wm, models))
+}
+
+fn check_world_model(path: &Path, wm: &WorldModel) -> Result<Vec<ForwardModel>, ReadError> {
+    let models = wm.to_models().map_err(|message| ReadError::Content {
+        path: path.into(),
+        message,
+    })?;
+    if let Some(found) = &wm.checksum {
+        let computed = world_model_checksum(wm);
+        if *found != computed {
+            return Err(ReadError::Checksum {
+                path: path.into(),
+                found: found.clone(),
+                computed,
+            });
+        }
+    }
+    Ok(models)
+}
+
+/// Writes the world model with its checksum, atomically.
+pub fn write_world_model(path: &Path, wm: &WorldModel) -> Result<(), WriteError> {
+    let mut wm = wm.clone();
+    wm.checksum = Some(world_model_checksum(&wm));
+    let text = serde_json::to_vec_pretty(&wm).expect("world model serialises");
+    atomic::write(path, &text).map_err(|source| WriteError::Io {
+        path: path.into(),
+        source,
+    })
+}
+
+/// The checkpoint of a running controller (its models in `wm`, which supplies provenance).
+pub fn checkpoint_of(
+    ctl: &Controller,
+    provenance: Option<gait::world_model::Provenance>,
+) -> Checkpoint {
+    Checkpoint {
+        format: CHECKPOINT_FORMAT.into(),
+        version: FORMAT_VERSION,
+        preset: ctl.preset().name.clone(),
+        ablation: ctl.ablation(),
+        seed: ctl.seed(),
+        world_model: WorldModel::from_models(ctl.sizes(), ctl.models(), provenance),
+        state: ctl.state(),
+        checksum: None,
+    }
+}
+
+pub fn write_checkpoint(path: &Path, cp: &Checkpoint) -> Result<(), WriteError> {
+    let mut cp = cp.clone();
+    cp.world_model.checksum = Some(world_model_checksum(&cp.world_model));
+    cp.checksum = Some(checkpoint_checksum(&cp));
+    let text = serde_json::to_vec(&cp).expect("checkpoint serialises");
+    atomic::write(path, &text).map_err(|source| WriteError::Io {
+        path: path.into(),
+        source,
+    })
+}
+
+/// Reads and checks a checkpoint; returns it with its runtime models.
+pub fn read_checkpoint(path: &Path) -> Result<(Checkpoint, Vec<ForwardModel>), ReadError> {
+    let cp: Checkpoint = read_json(path)?;
+    if cp.format != CHECKPOINT_FORMAT || cp.version != FORMAT_VERSION {
+        return Err(ReadError::Content {
+            path: path.into(),
+            message: format!(
+                "`format`/`version` are \"{}\"/{}, expected \"{CHECKPOINT_FORMAT}\"/{FORMAT_VERSION}",
+                cp.format, cp.version
+            ),
+        });
+    }
+    if let Some(found) = &cp.checksum {
+        let computed = checkpoint_checksum(&cp);
+        if *found != computed {
+            return Err(ReadError::Checksum {
+                path: path.into(),
+                found: found.clone(),
+                computed,
+            });
+        }
+    }
+    let models = check_world_model(path, &cp.world_model)?;
+    Ok((cp, models))
+}
+
+/// Rebuilds the controller a checkpoint describes, under `preset` (which must be the one it
+/// was written with, by name) and its own ablation and seed.
+pub fn restore(path: &Path, preset: &gait::Preset) -> Result<Controller, ReadError> {
+    let (cp, models) = read_checkpoint(path)?;
+    if cp.preset != preset.name {
+        return Err(ReadError::Content {
+            path: path.into(),
+            message: format!("written with preset `{}`, not `{}`", cp.preset, preset.name),
+        });
+    }
+    Controller::restore(preset, cp.ablation, cp.seed, models, cp.state).map_err(|message| {
+        ReadError::Content {
+            path: path.into(),
+            message,
+        }
+    })
+}

@@ -1,0 +1,11 @@
+//! The imperative shell around [`gait`]: everything that touches files. Later, the per-process
+//! tasks and their shells live here too (docs/DESIGN.md §1).
+//!
+//! ```
+//! let preset = services::presets::load("phantomx-sim").unwrap();
+//! assert_eq!((preset.sizes.n, preset.sizes.m, preset.hyper.c), (18, 23, 4));
+//! ```
+
+pub mod atomic;
+pub mod files;
+pub mod presets;

@@ -1,0 +1,96 @@
+//! Presets by name (the ones shipped in `config/`, built into the binary) or by TOML path.
+
+use gait::Preset;
+use ipc_schema::limits;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// The presets shipped under `config/`, by name.
+pub const BUILTIN: [(&str, &str); 2] = [
+    (
+        "phantomx-sim",
+        include_str!("../../config/phantomx-sim.toml"),
+    ),
+    ("daisy", include_str!("../../config/daisy.toml")),
+];
+
+#[derive(Debug, Error)]
+pub enum PresetError {
+    #[error("unknown preset `{name}`: expected one of {known} or a path to a .toml file")]
+    UnknownName { name: String, known: String },
+    #[error("cannot read preset {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("preset {path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("preset {path}: {source}")]
+    Invalid {
+        path: PathBuf,
+        source: gait::preset::InvalidParam,
+    },
+    #[error("preset {path}: key `{key}` is {found}, but frames carry at most {max}")]
+    TooLarge {
+        path: PathBuf,
+        key: &'static str,
+        found: usize,
+        max: usize,
+    },
+}
+
+/// A shipped preset by name, or a preset file by path (anything with a `/` or ending `.toml`).
+pub fn load(name_or_path: &str) -> Result<Preset, PresetError> {
+    if name_or_path.ends_with(".toml") || name_or_path.contains('/') {
+        let path = Path::new(name_or_path);
+        let text = std::fs::read_to_string(path).map_err(|source| PresetError::Read {
+            path: path.into(),
+            source,
+        })?;
+        return parse(path, &text);
+    }
+    match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+        Some((name, text)) => parse(Path::new(&format!("config/{name}.toml")), text),
+        None => Err(PresetError::UnknownName {
+            name: name_or_path.into(),
+            known: BUILTIN
+                .iter()
+                .map(|(n, _)| *n)
+                .collect::<Vec<_>>()
+                .join(", "),
+        }),
+    }
+}
+
+/// Parses and validates preset text; `path` names it in errors.
+pub fn parse(path: &Path, text: &str) -> Result<Preset, PresetError> {
+    let preset: Preset = toml::from_str(text).map_err(|e| PresetError::Parse {
+        path: path.into(),
+        message: e.to_string(),
+    })?;
+    preset.validate().map_err(|source| PresetError::Invalid {
+        path: path.into(),
+        source,
+    })?;
+    let sizes = [
+        ("sizes.N", preset.sizes.n, limits::N_MAX),
+        ("sizes.M", preset.sizes.m, limits::M_MAX),
+        ("hyper.C", preset.hyper.c, limits::C_MAX),
+        (
+            "bootstrap.increments",
+            preset.bootstrap.increments as usize,
+            limits::B_MAX,
+        ),
+    ];
+    for (key, found, max) in sizes {
+        if found > max {
+            return Err(PresetError::TooLarge {
+                path: path.into(),
+                key,
+                found,
+                max,
+            });
+        }
+    }
+    Ok(preset)
+}

@@ -1,0 +1,109 @@
+//! `gaitctl bench gait`: the controller's per-tick cost, warm, as latency percentiles.
+//!
+//! Each tick is timed on its own (the clock read costs tens of ns and is included), and split
+//! into plain ticks and segment-change ticks (the AIC update of every model). The models are
+//! dense and fixed (no babbling), at the preset's sizes; the figures depend only on the sizes.
+
+use crate::CliError;
+use clap::Subcommand;
+use gait::{Ablation, Controller, ForwardModel, Start};
+use nalgebra::DMatrix;
+use std::time::Instant;
+
+#[derive(Subcommand)]
+pub enum BenchCommand {
+    /// Per plain tick and per segment-change update, p50/p99/max, for each preset.
+    Gait {
+        /// Presets to measure (names or TOML paths).
+        #[arg(long, num_args = 1.., default_values_t = ["phantomx-sim".to_string(), "daisy".to_string()])]
+        preset: Vec<String>,
+        /// Models in the ensemble (B).
+        #[arg(long, default_value_t = 3)]
+        models: usize,
+        /// Ticks measured after warm-up.
+        #[arg(long, default_value_t = 200_000)]
+        ticks: u64,
+    },
+}
+
+/// A dense, deterministic model of the given sizes (smooth bounded values; no RNG needed).
+fn dense(n: usize, m: usize, c: usize, salt: f64) -> ForwardModel {
+    let (nc, mc) = (n * c, m * c);
+    let base = (0..nc)
+        .map(|j| 0.1 * (j as f64 * 0.7 + salt).sin())
+        .collect();
+    let bias = (0..mc)
+        .map(|i| 0.01 * (i as f64 * 0.3 + salt).cos())
+        .collect();
+    let w = DMatrix::from_fn(mc, nc, |i, j| {
+        0.02 * ((i * 31 + j * 17) as f64 * 0.013 + salt).sin()
+    });
+    ForwardModel::new((n, m, c), base, bias, w).expect("sizes")
+}
+
+pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
+    let BenchCommand::Gait {
+        preset,
+        models,
+        ticks,
+    } = cmd;
+    println!(
+        "gaitctl bench gait: {models} models, {ticks} ticks each, warm; latency of one tick in µs"
+    );
+    println!(
+        "{:<14} {:>4} {:>4} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
+        "preset", "M·C", "N·C", "kind", "count", "p50", "p99", "max", "mean", ""
+    );
+    for name in &preset {
+        let p = services::presets::load(name).map_err(|e| CliError::input(e.to_string()))?;
+        let (n, m, c) = (p.sizes.n, p.sizes.m, p.hyper.c);
+        let ensemble: Vec<ForwardModel> = (0..models).map(|i| dense(n, m, c, i as f64)).collect();
+        let mut ctl = Controller::new(&p, Ablation::default(), 1, Start::Deploy(ensemble));
+        let mut gamma = vec![0.0; m];
+        let mut y_ref = vec![0.0; m];
+        y_ref[gait::sensors::HEAD] = 0.03;
+        let (mut plain, mut update) = (Vec::with_capacity(ticks as usize), Vec::new());
+        let warm = 5_000u64;
+        for k in 0..warm + ticks {
+            for (i, g) in gamma.iter_mut().enumerate() {
+                *g = 0.05 * ((k as f64) * 0.05 + i as f64).sin();
+            }
+            let t0 = Instant::now();
+            let (obs, v) = ctl.step(k, &gamma, &y_ref).expect("valid input");
+            std::hint::black_box(v);
+            let dt = t0.elapsed().as_nanos() as f64 / 1000.0;
+            if k >= warm {
+                if obs.segment_changed {
+                    update.push(dt)
+                } else {
+                    plain.push(dt)
+                }
+            }
+        }
+        for (kind, xs) in [("plain", &mut plain), ("update", &mut update)] {
+            xs.sort_by(f64::total_cmp);
+            let q = |f: f64| xs[((xs.len() - 1) as f64 * f).round() as usize];
+            let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+            println!(
+                "{:<14} {:>4} {:>4} {:>10} {:>9} {:>9.3} {:>9.3} {:>9.1} {:>9.3}",
+                p.name,
+                m * c,
+                n * c,
+                kind,
+                xs.len(),
+                q(0.5),
+                q(0.99),
+                q(1.0),
+                mean
+            );
+        }
+        let flops = 2.0 * 2.0 * (m * c * n * c) as f64 * models as f64;
+        println!(
+            "{:<14} update arithmetic ≈ {:.0} kflop (two passes over {} weights per model)",
+            "",
+            flops / 1000.0,
+            m * c * n * c
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,126 @@
+//! gaitctl: the command line of aicgait. Every subcommand explains itself with `--help`.
+
+mod bench;
+mod inspect;
+mod numfmt;
+mod offline;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "gaitctl",
+    version,
+    about = "Run, inspect and benchmark the aicgait gait controller"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run Algorithm 1 (track stage) over a recorded trace: sensors and references in, commands out.
+    ///
+    /// IN.csv: header gamma_0..gamma_{M-1},yref_0..yref_{M-1}, one row per 10 ms tick.
+    /// OUT.csv: header k,phase,segment,v_0..v_{N-1}; phase is φ in radians, segment c* (0-based).
+    /// The controller starts from y = ū = 0, v̄ = 0, every model as it joins (x* = b, u = u');
+    /// the efferent copy is its own previous output. Bad input: an error naming file and line,
+    /// exit status 2, and no output file.
+    Offline {
+        /// World model JSON (docs/FORMATS.md).
+        #[arg(long, value_name = "WM.json")]
+        world_model: PathBuf,
+        #[arg(long, value_name = "IN.csv")]
+        trace: PathBuf,
+        #[arg(long, value_name = "OUT.csv")]
+        out: PathBuf,
+        /// Preset: phantomx-sim, daisy, or a path to a preset TOML file.
+        #[arg(
+            long,
+            default_value = "phantomx-sim",
+            value_name = "phantomx-sim|daisy|FILE.toml"
+        )]
+        preset: String,
+        /// Table I ablation: closed-multi, closed-single, open-multi, open-single, open-loop-literal-multi.
+        #[arg(long, default_value = "closed-multi")]
+        ablation: gait::Ablation,
+    },
+    /// Look at a world model.
+    Model {
+        #[command(subcommand)]
+        command: ModelCommand,
+    },
+    /// Benchmarks (figures for docs/RESULTS.md).
+    Bench {
+        #[command(subcommand)]
+        command: bench::BenchCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum ModelCommand {
+    /// Sizes, provenance and, per model, the strongest couplings in words.
+    Inspect {
+        #[arg(value_name = "WM.json")]
+        world_model: PathBuf,
+        /// Couplings listed per pose modality (and for the joint efforts together).
+        #[arg(long, default_value_t = 3)]
+        top: usize,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// A failure to report: the message, and the exit status (2: bad input, 1: anything else).
+pub struct CliError {
+    pub status: u8,
+    pub message: String,
+}
+
+impl CliError {
+    pub fn input(message: impl Into<String>) -> Self {
+        CliError {
+            status: 2,
+            message: message.into(),
+        }
+    }
+    pub fn other(message: impl Into<String>) -> Self {
+        CliError {
+            status: 1,
+            message: message.into(),
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Offline {
+            world_model,
+            trace,
+            out,
+            preset,
+            ablation,
+        } => offline::run(&world_model, &trace, &out, &preset, ablation),
+        Command::Model {
+            command:
+                ModelCommand::Inspect {
+                    world_model,
+                    top,
+                    json,
+                },
+        } => inspect::run(&world_model, top, json),
+        Command::Bench { command } => bench::run(command),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("gaitctl: {}", e.message);
+            ExitCode::from(e.status)
+        }
+    }
+}
