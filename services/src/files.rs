@@ -107,7 +107,7 @@ fn check_world_model(path: &Path, wm: &WorldModel) -> Result<Vec<ForwardModel>, 
 pub fn write_world_model(path: &Path, wm: &WorldModel) -> Result<(), WriteError> {
     let mut wm = wm.clone();
     wm.checksum = Some(world_model_checksum(&wm));
-    let text = serde_json::to_vec_pretty(&wm).expect("world model serialises");
+    let text = serde_json::to_vec(&wm).expect("world model serialises");
     atomic::write(path, &text).map_err(|source| WriteError::Io {
         path: path.into(),
         source,

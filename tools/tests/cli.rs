@@ -1,0 +1,313 @@
+//! gaitctl as a user runs it: the shipped example, and every kind of bad input the issue names.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn gaitctl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("gaitctl runs")
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aicgait-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn read_rows(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+/// Writes a trace with the example's first rows, after `edit` changed them.
+fn edited_trace(dir: &Path, edit: impl FnOnce(&mut Vec<String>)) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("examples/trace.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().take(50).map(str::to_string).collect();
+    edit(&mut lines);
+    let path = dir.join("trace.csv");
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    path
+}
+
+#[test]
+fn offline_replays_the_example_bit_for_bit() {
+    let dir = temp_dir("replay");
+    let out = dir.join("out.csv");
+    let o = gaitctl(&[
+        "offline",
+        "--world-model",
+        "examples/world_model.json",
+        "--trace",
+        "examples/trace.csv",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = read_rows(&out);
+    let header: Vec<String> = ["k", "phase", "segment"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain((0..18).map(|i| format!("v_{i}")))
+        .collect();
+    assert_eq!(rows[0], header);
+    let recorded = read_rows(&root().join("examples/commands.csv"));
+    assert_eq!(rows.len(), recorded.len());
+    for (k, (row, rec)) in rows[1..].iter().zip(&recorded[1..]).enumerate() {
+        assert_eq!(row[0], k.to_string());
+        let segment: usize = row[2].parse().unwrap();
+        let p = (k + 1) % 125;
+        assert_eq!(segment, 4 * p / 125, "segment at k = {k}");
+        let phase: f64 = row[1].parse().unwrap();
+        assert!((phase - std::f64::consts::TAU * p as f64 / 125.0).abs() < 1e-12);
+        for (ours, theirs) in row[3..].iter().zip(rec) {
+            assert_eq!(
+                ours.parse::<f64>().unwrap().to_bits(),
+                theirs.parse::<f64>().unwrap().to_bits(),
+                "tick {k}"
+            );
+            let digits = ours
+                .split('e')
+                .next()
+                .unwrap()
+                .chars()
+                .filter(char::is_ascii_digit)
+                .collect::<String>();
+            assert!(
+                ours == "0" || digits.trim_start_matches('0').len() >= 9,
+                "`{ours}` has 9 significant digits"
+            );
+        }
+    }
+}
+
+fn assert_refused(o: &Output, dir: &Path, needles: &[&str]) {
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "exit status 2; stderr: {}",
+        stderr(o)
+    );
+    let err = stderr(o);
+    for n in needles {
+        assert!(err.contains(n), "stderr names `{n}`: {err}");
+    }
+    let left: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert!(
+        !left
+            .iter()
+            .any(|f| f.to_string_lossy().starts_with(".out.csv")),
+        "no temporary file left: {left:?}"
+    );
+}
+
+fn offline(trace: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "offline",
+        "--world-model",
+        "examples/world_model.json",
+        "--trace",
+        trace.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    gaitctl(&args)
+}
+
+#[test]
+fn offline_refuses_a_wrong_column_count_naming_file_and_line() {
+    let dir = temp_dir("columns");
+    let trace = edited_trace(&dir, |l| {
+        let short: Vec<&str> = l[30].split(',').take(45).collect();
+        l[30] = short.join(",");
+    });
+    let out = dir.join("out.csv");
+    let o = offline(&trace, &out, &[]);
+    assert_refused(
+        &o,
+        &dir,
+        &["trace.csv", "line 31", "45 columns, expected 46"],
+    );
+    assert!(!out.exists(), "no partial output");
+}
+
+#[test]
+fn offline_refuses_nan_and_keeps_an_existing_output() {
+    let dir = temp_dir("nan");
+    let trace = edited_trace(&dir, |l| {
+        let mut f: Vec<String> = l[12].split(',').map(str::to_string).collect();
+        f[3] = "NaN".into();
+        l[12] = f.join(",");
+    });
+    let out = dir.join("out.csv");
+    std::fs::write(&out, "earlier results\n").unwrap();
+    let o = offline(&trace, &out, &[]);
+    assert_refused(
+        &o,
+        &dir,
+        &[
+            "trace.csv",
+            "line 13",
+            "column 4 (gamma_3)",
+            "expected a finite number",
+        ],
+    );
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        "earlier results\n",
+        "nothing already stored is lost"
+    );
+}
+
+#[test]
+fn offline_refuses_a_bad_header() {
+    let dir = temp_dir("header");
+    let trace = edited_trace(&dir, |l| l[0] = l[0].replace("yref_0", "y_ref_0"));
+    let o = offline(&trace, &dir.join("out.csv"), &[]);
+    assert_refused(&o, &dir, &["line 1", "gamma_0..gamma_22,yref_0..yref_22"]);
+}
+
+#[test]
+fn offline_refuses_a_model_that_does_not_fit_the_preset() {
+    let dir = temp_dir("sizes");
+    let o = offline(
+        &root().join("examples/trace.csv"),
+        &dir.join("out.csv"),
+        &["--preset", "daisy"],
+    );
+    assert_refused(
+        &o,
+        &dir,
+        &[
+            "examples/world_model.json",
+            "C = 4",
+            "expected N = 18, M = 23, C = 6",
+            "daisy",
+        ],
+    );
+}
+
+#[test]
+fn offline_refuses_a_damaged_world_model() {
+    let dir = temp_dir("damaged");
+    let mut text = std::fs::read_to_string(root().join("examples/world_model.json")).unwrap();
+    // Change one digit of one weight: still valid JSON, caught by the checksum.
+    let at = text.find("\"weights\":[[").unwrap() + 13;
+    let digit = text[at..]
+        .find(|c: char| c.is_ascii_digit() && c != '0')
+        .unwrap()
+        + at;
+    let replacement = if &text[digit..=digit] == "7" {
+        "8"
+    } else {
+        "7"
+    };
+    text.replace_range(digit..=digit, replacement);
+    let wm = dir.join("wm.json");
+    std::fs::write(&wm, text).unwrap();
+    let out = dir.join("out.csv");
+    let o = gaitctl(&[
+        "offline",
+        "--world-model",
+        wm.to_str().unwrap(),
+        "--trace",
+        "examples/trace.csv",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_refused(&o, &dir, &["wm.json", "checksum"]);
+}
+
+#[test]
+fn a_bad_preset_file_is_named_with_its_key() {
+    let dir = temp_dir("preset");
+    let good = std::fs::read_to_string(root().join("config/phantomx-sim.toml")).unwrap();
+    let cases = [
+        (
+            good.replace("sigma_y = 0.1", "sigma_y = -0.1"),
+            vec!["bad.toml", "hyper.sigma_y", "> 0"],
+        ),
+        (
+            good.replace("kappa_u = 0.01", "kappa_u = \"fast\""),
+            vec!["bad.toml", "line 20", "kappa_u", "expected f64"],
+        ),
+        (
+            good.replace("sigma_x = 100.0", "sigma_x = 100.0\nsigma_z = 1.0"),
+            vec!["bad.toml", "sigma_z"],
+        ),
+        (
+            good.replace("kappa_x = 0.02\n", ""),
+            vec!["bad.toml", "kappa_x"],
+        ),
+        (
+            good.replace("N = 18", "N = 99"),
+            vec!["bad.toml", "sizes.N", "24"],
+        ),
+    ];
+    for (text, needles) in cases {
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, text).unwrap();
+        let out = dir.join("out.csv");
+        let o = offline(
+            &root().join("examples/trace.csv"),
+            &out,
+            &["--preset", path.to_str().unwrap()],
+        );
+        assert_refused(&o, &dir, &needles);
+    }
+}
+
+#[test]
+fn model_inspect_says_what_was_learned() {
+    let o = gaitctl(&["model", "inspect", "examples/world_model.json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("3 model(s), N = 18 motors, M = 23 sensors, C = 4 phase segments"));
+    assert!(text.contains("preset phantomx-sim"));
+    assert!(text.contains("fitted on 120 samples"));
+    // The toy plant's yaw rate is 0.08·(left coxae − right coxae): the model found it.
+    let yaw = text
+        .lines()
+        .find(|l| l.contains("yaw rate at phase"))
+        .unwrap();
+    assert!(
+        yaw.contains("coxa at phase") && yaw.contains("+0.07"),
+        "{yaw}"
+    );
+    let o = gaitctl(&[
+        "model",
+        "inspect",
+        "examples/world_model.json",
+        "--json",
+        "--top",
+        "1",
+    ]);
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(json["models"].as_array().unwrap().len(), 3);
+    assert_eq!(json["models"][0]["couplings"].as_array().unwrap().len(), 6);
+    assert_eq!(
+        json["models"][0]["couplings"][0]["sensor"],
+        "heading velocity"
+    );
+}
