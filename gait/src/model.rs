@@ -119,23 +119,30 @@ impl ForwardModel {
 }
 
 /// out += A x for A column-major with out.len() rows: the sum for each output runs over the
-/// columns in order, (((o + a₀x₀) + a₁x₁) + …), whatever the blocking. Four columns share one
-/// pass over `out`, so `out` is loaded and stored a quarter as often; the loop is bound by
+/// columns in order, (((o + a₀x₀) + a₁x₁) + …), whatever the blocking. `BLOCK` columns share one
+/// pass over `out`, so `out` is loaded and stored that much less often; the loop is bound by
 /// streaming A from cache (docs/RESULTS.md).
 fn accumulate_columns(a: &[f64], x: &[f64], out: &mut [f64]) {
+    accumulate_blocked::<BLOCK>(a, x, out);
+}
+
+const BLOCK: usize = 8;
+
+fn accumulate_blocked<const K: usize>(a: &[f64], x: &[f64], out: &mut [f64]) {
     let rows = out.len();
     debug_assert_eq!(a.len(), rows * x.len());
-    let mut blocks = a.chunks_exact(4 * rows).zip(x.chunks_exact(4));
+    let mut blocks = a.chunks_exact(K * rows).zip(x.chunks_exact(K));
     for (cols, d) in &mut blocks {
-        let (c0, rest) = cols.split_at(rows);
-        let (c1, rest) = rest.split_at(rows);
-        let (c2, c3) = rest.split_at(rows);
-        let (d0, d1, d2, d3) = (d[0], d[1], d[2], d[3]);
-        for ((((o, &a0), &a1), &a2), &a3) in out.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
-            *o = (((*o + a0 * d0) + a1 * d1) + a2 * d2) + a3 * d3;
+        let c: [&[f64]; K] = std::array::from_fn(|k| &cols[k * rows..(k + 1) * rows]);
+        for (i, o) in out.iter_mut().enumerate() {
+            let mut s = *o;
+            for k in 0..K {
+                s += c[k][i] * d[k];
+            }
+            *o = s;
         }
     }
-    let done = x.len() - x.len() % 4;
+    let done = x.len() - x.len() % K;
     for (col, &d) in a[done * rows..].chunks_exact(rows).zip(&x[done..]) {
         for (o, &a0) in out.iter_mut().zip(col) {
             *o += a0 * d;

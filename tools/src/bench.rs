@@ -51,8 +51,8 @@ pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
         "gaitctl bench gait: {models} models, {ticks} ticks each, warm; latency of one tick in µs"
     );
     println!(
-        "{:<14} {:>4} {:>4} {:>10} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
-        "preset", "M·C", "N·C", "kind", "count", "p50", "p99", "max", "mean", ""
+        "{:<14} {:>4} {:>4} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
+        "preset", "M·C", "N·C", "kind", "count", "p50", "p90", "p99", "max", "mean"
     );
     for name in &preset {
         let p = services::presets::load(name).map_err(|e| CliError::input(e.to_string()))?;
@@ -85,13 +85,14 @@ pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
             let q = |f: f64| xs[((xs.len() - 1) as f64 * f).round() as usize];
             let mean = xs.iter().sum::<f64>() / xs.len() as f64;
             println!(
-                "{:<14} {:>4} {:>4} {:>10} {:>9} {:>9.3} {:>9.3} {:>9.1} {:>9.3}",
+                "{:<14} {:>4} {:>4} {:>8} {:>8} {:>8.3} {:>8.3} {:>8.3} {:>8.1} {:>8.3}",
                 p.name,
                 m * c,
                 n * c,
                 kind,
                 xs.len(),
                 q(0.5),
+                q(0.9),
                 q(0.99),
                 q(1.0),
                 mean

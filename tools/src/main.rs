@@ -29,12 +29,15 @@ enum Command {
     /// The controller starts from y = ū = 0, v̄ = 0, every model as it joins (x* = b, u = u');
     /// the efferent copy is its own previous output. Bad input: an error naming file and line,
     /// exit status 2, and no output file.
+    #[command(verbatim_doc_comment)]
     Offline {
         /// World model JSON (docs/FORMATS.md).
         #[arg(long, value_name = "WM.json")]
         world_model: PathBuf,
+        /// Recorded trace: gamma_0..gamma_{M-1},yref_0..yref_{M-1}, one row per tick.
         #[arg(long, value_name = "IN.csv")]
         trace: PathBuf,
+        /// Commands, one row per tick; written whole or not at all.
         #[arg(long, value_name = "OUT.csv")]
         out: PathBuf,
         /// Preset: phantomx-sim, daisy, or a path to a preset TOML file.
