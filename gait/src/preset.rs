@@ -171,6 +171,13 @@ impl Preset {
                 h.t,
             ));
         }
+        if self.bootstrap.increments == 0 {
+            return Err(bad(
+                "bootstrap.increments",
+                "at least 1",
+                self.bootstrap.increments,
+            ));
+        }
         if self.bootstrap.babble_periods == 0 {
             return Err(bad(
                 "bootstrap.babble_periods",

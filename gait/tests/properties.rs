@@ -125,6 +125,13 @@ proptest! {
         for (a, b) in fitted.bias().iter().zip(truth.bias()) {
             prop_assert!((a - b).abs() < 1e-6);
         }
+        // Noiseless data, the true model recovered: the period-mean R² is 1 for every modality.
+        for m in 0..2 {
+            prop_assert!((gait::regression::r_squared(&fitted, &data, m) - 1.0).abs() < 1e-9);
+        }
+        // A model that predicts only the bias explains none of the variance (R² ≤ 0).
+        let flat = ForwardModel::new(sizes, truth.base_gait().to_vec(), truth.bias().to_vec(), DMatrix::zeros(8, 12)).unwrap();
+        prop_assert!(gait::regression::r_squared(&flat, &data, 0) <= 0.0);
     }
 
     #[test]

@@ -24,13 +24,27 @@ fn python_recomputes_the_checksum() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("wm.json");
     let model = |s: f64| {
-        let w = DMatrix::from_fn(24, 8, |i, j| ((i * 8 + j) as f64 * s).sin() * 1e-3 - 1.0 / 3.0);
+        let w = DMatrix::from_fn(24, 8, |i, j| {
+            ((i * 8 + j) as f64 * s).sin() * 1e-3 - 1.0 / 3.0
+        });
         ForwardModel::new((2, 6, 4), vec![s; 8], vec![-s; 24], w).unwrap()
     };
-    services::files::write_world_model(&path, &WorldModel::from_models((2, 6, 4), &[model(0.3), model(0.7)], None))
-        .unwrap();
-    let out = Command::new("python3").arg("-c").arg(READER).arg(&path).output().expect("python3 is on the machine");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    services::files::write_world_model(
+        &path,
+        &WorldModel::from_models((2, 6, 4), &[model(0.3), model(0.7)], None),
+    )
+    .unwrap();
+    let out = Command::new("python3")
+        .arg("-c")
+        .arg(READER)
+        .arg(&path)
+        .output()
+        .expect("python3 is on the machine");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8(out.stdout).unwrap();
     let mut lines = text.lines();
     let (written, _) = services::files::read_world_model(&path).unwrap();

@@ -21,7 +21,11 @@ pub fn write_f64(out: &mut impl Write, x: f64) -> io::Result<()> {
 /// Digits of the mantissa after any leading zeros ("0.00123" has 3, "1.0" has 2).
 fn significant_digits(s: &str) -> usize {
     let mantissa = s.split(['e', 'E']).next().unwrap_or(s);
-    mantissa.bytes().filter(u8::is_ascii_digit).skip_while(|&b| b == b'0').count()
+    mantissa
+        .bytes()
+        .filter(u8::is_ascii_digit)
+        .skip_while(|&b| b == b'0')
+        .count()
 }
 
 #[cfg(test)]
