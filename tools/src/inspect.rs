@@ -92,11 +92,11 @@ pub fn run(path: &Path, top: usize, json: bool) -> Result<(), CliError> {
     match &wm.provenance {
         Some(p) => {
             let opt = |s: &Option<String>| s.clone().unwrap_or_else(|| "-".into());
+            let hash = p.robot_hash.as_ref().map_or(String::new(), |h| format!(" ({h})"));
             println!(
-                "  preset {}, robot {} ({}), seed {}, ridge {}",
+                "  preset {}, robot {}{hash}, seed {}, ridge {}",
                 opt(&p.preset),
                 opt(&p.robot),
-                opt(&p.robot_hash),
                 p.seed.map_or("-".into(), |s| s.to_string()),
                 p.ridge.map_or("-".into(), |r| r.to_string())
             );
