@@ -92,7 +92,10 @@ pub fn run(path: &Path, top: usize, json: bool) -> Result<(), CliError> {
     match &wm.provenance {
         Some(p) => {
             let opt = |s: &Option<String>| s.clone().unwrap_or_else(|| "-".into());
-            let hash = p.robot_hash.as_ref().map_or(String::new(), |h| format!(" ({h})"));
+            let hash = p
+                .robot_hash
+                .as_ref()
+                .map_or(String::new(), |h| format!(" ({h})"));
             println!(
                 "  preset {}, robot {}{hash}, seed {}, ridge {}",
                 opt(&p.preset),

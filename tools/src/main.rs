@@ -4,6 +4,7 @@ mod bench;
 mod inspect;
 mod numfmt;
 mod offline;
+mod simcmd;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -55,6 +56,11 @@ enum Command {
     Model {
         #[command(subcommand)]
         command: ModelCommand,
+    },
+    /// The simulated hexapod on its own.
+    Sim {
+        #[command(subcommand)]
+        command: simcmd::SimCommand,
     },
     /// Benchmarks (figures for docs/RESULTS.md).
     Bench {
@@ -117,6 +123,7 @@ fn main() -> ExitCode {
                     json,
                 },
         } => inspect::run(&world_model, top, json),
+        Command::Sim { command } => simcmd::run(command),
         Command::Bench { command } => bench::run(command),
     };
     match result {

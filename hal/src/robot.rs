@@ -1,0 +1,237 @@
+//! Robot files: body, links, legs, joints, servos and sensor mounting, checked on load.
+
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+#[derive(Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Body {
+    /// Box size (x, y, z), m.
+    pub size: [f64; 3],
+    pub mass: f64,
+}
+
+#[derive(Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Links {
+    pub coxa_length: f64,
+    pub coxa_mass: f64,
+    pub femur_length: f64,
+    pub femur_mass: f64,
+    pub tibia_length: f64,
+    pub tibia_mass: f64,
+    pub foot_radius: f64,
+    pub friction: f64,
+}
+
+#[derive(Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Leg {
+    pub name: String,
+    /// Mount point on the body (x, y), m.
+    pub mount: [f64; 2],
+    /// Direction the leg points, rad counter-clockwise from body x.
+    pub yaw: f64,
+}
+
+#[derive(Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Joint {
+    pub limits: [f64; 2],
+    pub stand: f64,
+    /// rad per unit of normalised command.
+    pub scale: f64,
+}
+
+#[derive(Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Joints {
+    pub coxa: Joint,
+    pub femur: Joint,
+    pub tibia: Joint,
+}
+
+#[derive(Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Servo {
+    pub kp: f64,
+    pub kd: f64,
+    pub max_torque: f64,
+}
+
+#[derive(Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct T265Mount {
+    /// Camera position in the body frame, m; it looks along body x.
+    pub mount: [f64; 3],
+}
+
+#[derive(Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RobotFile {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub body: Body,
+    pub links: Links,
+    pub legs: Vec<Leg>,
+    pub joints: Joints,
+    pub servo: Servo,
+    pub t265: T265Mount,
+}
+
+#[derive(Debug, Error)]
+pub enum RobotError {
+    #[error("cannot read robot file {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("robot file {path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("robot file {path}: `{field}` is {found}, expected {expected}")]
+    Invalid {
+        path: PathBuf,
+        field: String,
+        found: String,
+        expected: &'static str,
+    },
+}
+
+/// The joint types of a leg, in joint order.
+pub const JOINT_TYPES: [&str; 3] = ["coxa", "femur", "tibia"];
+
+impl RobotFile {
+    pub fn load(path: &Path) -> Result<Self, RobotError> {
+        let text = std::fs::read_to_string(path).map_err(|source| RobotError::Read {
+            path: path.into(),
+            source,
+        })?;
+        Self::parse(path, &text)
+    }
+
+    /// Parses and checks robot-file text; `path` names it in errors.
+    pub fn parse(path: &Path, text: &str) -> Result<Self, RobotError> {
+        let robot: RobotFile = toml::from_str(text).map_err(|e| RobotError::Parse {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+        robot
+            .validate()
+            .map_err(|(field, found, expected)| RobotError::Invalid {
+                path: path.into(),
+                field,
+                found,
+                expected,
+            })?;
+        Ok(robot)
+    }
+
+    fn validate(&self) -> Result<(), (String, String, &'static str)> {
+        let positive = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err((field.to_string(), v.to_string(), "a finite number > 0"))
+            }
+        };
+        positive("body.mass", self.body.mass)?;
+        for (i, s) in self.body.size.iter().enumerate() {
+            positive(&format!("body.size[{i}]"), *s)?;
+        }
+        let l = &self.links;
+        for (f, v) in [
+            ("links.coxa_length", l.coxa_length),
+            ("links.coxa_mass", l.coxa_mass),
+            ("links.femur_length", l.femur_length),
+            ("links.femur_mass", l.femur_mass),
+            ("links.tibia_length", l.tibia_length),
+            ("links.tibia_mass", l.tibia_mass),
+            ("links.foot_radius", l.foot_radius),
+            ("links.friction", l.friction),
+            ("servo.kp", self.servo.kp),
+            ("servo.max_torque", self.servo.max_torque),
+        ] {
+            positive(f, v)?;
+        }
+        if !(self.servo.kd.is_finite() && self.servo.kd >= 0.0) {
+            return Err((
+                "servo.kd".into(),
+                self.servo.kd.to_string(),
+                "a finite number >= 0",
+            ));
+        }
+        if self.legs.len() != 6 {
+            return Err((
+                "legs".into(),
+                format!("{} legs", self.legs.len()),
+                "6 legs (L1 L2 L3 R1 R2 R3)",
+            ));
+        }
+        for (name, j) in self.joint_types() {
+            let [lo, hi] = j.limits;
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err((
+                    format!("joints.{name}.limits"),
+                    format!("[{lo}, {hi}]"),
+                    "[lower, upper] with lower < upper",
+                ));
+            }
+            if !(lo..=hi).contains(&j.stand) {
+                return Err((
+                    format!("joints.{name}.stand"),
+                    j.stand.to_string(),
+                    "a standing angle within the limits",
+                ));
+            }
+            positive(&format!("joints.{name}.scale"), j.scale)?;
+        }
+        Ok(())
+    }
+
+    fn joint_types(&self) -> [(&'static str, &Joint); 3] {
+        [
+            ("coxa", &self.joints.coxa),
+            ("femur", &self.joints.femur),
+            ("tibia", &self.joints.tibia),
+        ]
+    }
+
+    /// Joint `n` (legs in file order, each coxa, femur, tibia).
+    pub fn joint(&self, n: usize) -> &Joint {
+        self.joint_types()[n % 3].1
+    }
+
+    pub fn joint_count(&self) -> usize {
+        3 * self.legs.len()
+    }
+
+    /// "L1 coxa", … in joint order.
+    pub fn joint_names(&self) -> Vec<String> {
+        (0..self.joint_count())
+            .map(|n| format!("{} {}", self.legs[n / 3].name, JOINT_TYPES[n % 3]))
+            .collect()
+    }
+
+    /// The standing pose, joint by joint.
+    pub fn standing_pose(&self) -> Vec<f64> {
+        (0..self.joint_count())
+            .map(|n| self.joint(n).stand)
+            .collect()
+    }
+
+    /// The controller's normalised command to joint targets: stand + scale·v, clamped to the
+    /// joint limits. The simulator and the real servo HAL both use exactly this.
+    pub fn joint_targets(&self, v: &[f64], targets: &mut [f64]) {
+        for (n, (t, &vn)) in targets.iter_mut().zip(v).enumerate() {
+            let j = self.joint(n);
+            *t = (j.stand + j.scale * vn).clamp(j.limits[0], j.limits[1]);
+        }
+    }
+
+    pub fn total_mass(&self) -> f64 {
+        let l = &self.links;
+        self.body.mass + self.legs.len() as f64 * (l.coxa_mass + l.femur_mass + l.tibia_mass)
+    }
+}

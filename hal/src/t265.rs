@@ -1,0 +1,110 @@
+//! The Intel RealSense T265 pose stream in its own conventions, and the pose reader's conversion
+//! to body-frame odometry.
+//!
+//! T265 frames are right-handed with +X right, +Y up, +Z back (out of the lens). Its reference
+//! ("world") frame is the camera frame at start, Y aligned with gravity; translation, velocity and
+//! angular velocity are given in that frame, rotation maps camera axes to it. The body frame is x
+//! forward, y left, z up; the odometry frame is z up, x along the heading at start.
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+
+/// Tracker confidence as the T265 reports it.
+pub const CONFIDENCE_FAILED: u8 = 0;
+pub const CONFIDENCE_HIGH: u8 = 3;
+
+/// One sample of the pose stream.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseSample {
+    pub translation: [f64; 3],
+    /// Quaternion (x, y, z, w).
+    pub rotation: [f64; 4],
+    pub velocity: [f64; 3],
+    pub angular_velocity: [f64; 3],
+    /// 0 failed, 1 low, 2 medium, 3 high.
+    pub tracker_confidence: u8,
+}
+
+/// What the pose reader publishes: the body origin's motion in the body frame and its pose in
+/// the odometry frame.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct BodyOdometry {
+    /// Velocity along body x (forward), y (left), z (up), m/s.
+    pub head: f64,
+    pub side: f64,
+    pub up: f64,
+    /// Angular velocity about body x, y, z, rad/s.
+    pub roll_rate: f64,
+    pub pitch_rate: f64,
+    pub yaw_rate: f64,
+    /// Position (m) and heading (rad) in the odometry frame.
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub heading: f64,
+    pub confidence: u8,
+}
+
+/// Body axes to camera axes: camera x (right) = −body y, camera y (up) = body z, camera z (back)
+/// = −body x. A proper rotation; its transpose maps back.
+pub fn body_to_camera() -> Matrix3<f64> {
+    Matrix3::new(0.0, -1.0, 0.0, 0.0, 0.0, 1.0, -1.0, 0.0, 0.0)
+}
+
+/// The pose reader's conversion. `mount` is the camera position in the body frame.
+pub fn to_body(s: &PoseSample, mount: [f64; 3]) -> BodyOdometry {
+    let a = body_to_camera();
+    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        s.rotation[3],
+        s.rotation[0],
+        s.rotation[1],
+        s.rotation[2],
+    ));
+    // Body orientation in the odometry frame: R = Aᵀ R_t A.
+    let r = a.transpose() * q.to_rotation_matrix().matrix() * a;
+    let rt = r.transpose();
+    let omega_body = rt * (a.transpose() * Vector3::from(s.angular_velocity));
+    let v_cam_body = rt * (a.transpose() * Vector3::from(s.velocity));
+    let r_mount = Vector3::from(mount);
+    // The camera moves with the body: v_cam = v_origin + ω × r_mount.
+    let v_body = v_cam_body - omega_body.cross(&r_mount);
+    let p_cam = a.transpose() * Vector3::from(s.translation);
+    let p = p_cam - r * r_mount;
+    BodyOdometry {
+        head: v_body.x,
+        side: v_body.y,
+        up: v_body.z,
+        roll_rate: omega_body.x,
+        pitch_rate: omega_body.y,
+        yaw_rate: omega_body.z,
+        x: p.x,
+        y: p.y,
+        z: p.z,
+        heading: r[(1, 0)].atan2(r[(0, 0)]),
+        confidence: s.tracker_confidence,
+    }
+}
+
+/// The camera's motion as the T265 reports it, from the camera's pose and velocities in the
+/// odometry frame (the emulator's side): rotation R (body to odometry), camera position p,
+/// camera velocity v and angular velocity ω, all odometry-frame.
+pub fn sample_from_odometry_frame(
+    rotation: &Rotation3<f64>,
+    camera_position: Vector3<f64>,
+    camera_velocity: Vector3<f64>,
+    angular_velocity: Vector3<f64>,
+    tracker_confidence: u8,
+) -> PoseSample {
+    let a = body_to_camera();
+    let rt = a * rotation.matrix() * a.transpose();
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rt));
+    let t = a * camera_position;
+    let v = a * camera_velocity;
+    let w = a * angular_velocity;
+    PoseSample {
+        translation: [t.x, t.y, t.z],
+        rotation: [q.i, q.j, q.k, q.w],
+        velocity: [v.x, v.y, v.z],
+        angular_velocity: [w.x, w.y, w.z],
+        tracker_confidence,
+    }
+}

@@ -1,0 +1,28 @@
+//! A simulated PhantomX-like hexapod: the default robot wherever there is no real one.
+//!
+//! rapier3d multibody legs with servo-like position motors ([`world`]), terrains that never run
+//! out ([`terrain`]), faults over time ([`faults`]), the T265 pose stream in its own conventions
+//! ([`t265`]), and the hand-tuned tripod baseline ([`tripod`]). Bitwise deterministic: a run is
+//! fully described by (robot file, terrain, seed, fault schedule, commands).
+//!
+//! ```no_run
+//! let robot = hal::robot::RobotFile::load(std::path::Path::new("robots/phantomx.toml")).unwrap();
+//! let mut sim = sim::Sim::new(&robot, sim::Terrain::Flat);
+//! let mut v = [0.0; 18];
+//! for _ in 0..3000 {
+//!     sim::tripod::command(sim.time(), &mut v);
+//!     sim.step_command(&v);
+//! }
+//! println!("walked {:.2} m", sim.body_state().position[0]);
+//! ```
+
+pub mod contacts;
+mod effort;
+pub mod faults;
+pub mod t265;
+pub mod terrain;
+pub mod tripod;
+pub mod world;
+
+pub use terrain::Terrain;
+pub use world::{BodyState, DT, JointState, Sim};

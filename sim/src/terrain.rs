@@ -1,0 +1,95 @@
+//! Ground for a walk of any length in any direction: flat (an unbounded plane in practice), rough
+//! (a seeded heightfield) and steps. Rough and stepped ground are a function of world
+//! position; the simulator keeps a finite heightfield patch of it under the robot and re-centres
+//! it before the robot nears its edge, so the field never runs out and never changes under a
+//! foot (heights come from the world cell, wherever the patch is).
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Terrain {
+    Flat,
+    /// Heights uniform in ±`amplitude` (m) at the corners of `cell` × `cell` (m) cells, from `seed`.
+    Rough {
+        seed: u64,
+        amplitude: f64,
+        cell: f64,
+    },
+    /// Steps of `height` (m) every `length` (m) along x, up then down, so the ground stays
+    /// bounded; flat for `length` either side of the start.
+    Steps {
+        height: f64,
+        length: f64,
+    },
+}
+
+impl Terrain {
+    /// The default rough ground: ±1.5 cm per 5 cm cell.
+    pub fn rough(seed: u64) -> Self {
+        Terrain::Rough {
+            seed,
+            amplitude: 0.015,
+            cell: 0.05,
+        }
+    }
+
+    /// The default steps: 2 cm every 1 m.
+    pub fn steps() -> Self {
+        Terrain::Steps {
+            height: 0.02,
+            length: 1.0,
+        }
+    }
+
+    /// Parses `flat`, `rough` or `steps` (the CLI's names); `seed` seeds rough ground.
+    pub fn named(name: &str, seed: u64) -> Result<Self, String> {
+        match name {
+            "flat" => Ok(Terrain::Flat),
+            "rough" => Ok(Terrain::rough(seed)),
+            "steps" => Ok(Terrain::steps()),
+            other => Err(format!(
+                "unknown terrain `{other}`: expected flat, rough or steps"
+            )),
+        }
+    }
+
+    /// Grid spacing of the heightfield patch (m); None for flat ground.
+    pub fn cell(&self) -> Option<f64> {
+        match self {
+            Terrain::Flat => None,
+            Terrain::Rough { cell, .. } => Some(*cell),
+            Terrain::Steps { .. } => Some(0.02),
+        }
+    }
+
+    /// Height of the ground at grid corner (i, j) = world (i·cell, j·cell).
+    pub fn corner_height(&self, i: i64, j: i64) -> f64 {
+        match *self {
+            Terrain::Flat => 0.0,
+            Terrain::Rough {
+                seed, amplitude, ..
+            } => amplitude * (2.0 * unit_hash(seed, i, j) - 1.0),
+            Terrain::Steps { height, length } => {
+                let x = i as f64 * self.cell().expect("steps have a grid");
+                if (x.abs() / length).floor().rem_euclid(2.0) == 1.0 {
+                    height
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
+/// A uniform number in [0, 1) from (seed, i, j): SplitMix64 over the mixed inputs. Same
+/// corner, same height, in every process and on every machine.
+fn unit_hash(seed: u64, i: i64, j: i64) -> f64 {
+    let mut z = seed
+        ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}

@@ -1,0 +1,339 @@
+//! The simulated hexapod against what issue 3 asks of it. Figures are asserted as ranges: the
+//! engine is deterministic for a binary, but open-loop drift depends on solver details.
+
+use hal::robot::RobotFile;
+use sim::faults::{Fault, LegFault};
+use sim::t265::T265Emulator;
+use sim::{Sim, Terrain};
+use std::path::Path;
+
+fn robot() -> RobotFile {
+    RobotFile::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../robots/phantomx.toml"
+    )))
+    .unwrap()
+}
+
+/// Walks the tripod for `seconds`; returns (forward distance, heading change deg, max tilt deg).
+fn tripod(sim: &mut Sim, seconds: f64) -> (f64, f64, f64) {
+    let start = sim.body_state();
+    let mut v = [0.0; 18];
+    let mut max_tilt: f64 = 0.0;
+    for _ in 0..(seconds / sim::DT).round() as u64 {
+        sim::tripod::command(sim.time(), &mut v);
+        sim.step_command(&v);
+        max_tilt = max_tilt.max(sim.body_state().tilt);
+    }
+    let end = sim.body_state();
+    let (dx, dy) = (
+        end.position[0] - start.position[0],
+        end.position[1] - start.position[1],
+    );
+    let forward = dx * start.heading.cos() + dy * start.heading.sin();
+    (
+        forward,
+        gait::reference::wrap_angle(end.heading - start.heading).to_degrees(),
+        max_tilt.to_degrees(),
+    )
+}
+
+#[test]
+fn standing_still_for_ten_seconds() {
+    let robot = robot();
+    let mut sim = Sim::new(&robot, Terrain::Flat);
+    let start = sim.body_state();
+    let stand = robot.standing_pose();
+    for _ in 0..1000 {
+        sim.step(&stand);
+    }
+    let end = sim.body_state();
+    let drift = (0..3)
+        .map(|k| (end.position[k] - start.position[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let turn = gait::reference::wrap_angle(end.heading - start.heading)
+        .abs()
+        .to_degrees();
+    assert!(drift < 0.01, "drift {drift} m");
+    assert!(
+        turn < 1.0 && (end.tilt - start.tilt).abs().to_degrees() < 1.0,
+        "turned {turn}°"
+    );
+}
+
+#[test]
+fn tripod_walks_on_flat_and_rough_ground() {
+    for terrain in [Terrain::Flat, Terrain::rough(1)] {
+        let mut sim = Sim::new(&robot(), terrain);
+        let patch = sim.ground_patch_centre();
+        let (forward, _, tilt) = tripod(&mut sim, 30.0);
+        assert!(forward > 2.0, "{terrain:?}: {forward} m in 30 s");
+        assert!(tilt < 25.0, "{terrain:?}: did not tip (max tilt {tilt}°)");
+        if terrain != Terrain::Flat {
+            assert_ne!(
+                sim.ground_patch_centre(),
+                patch,
+                "the rough patch followed the robot"
+            );
+            assert!(
+                sim.body_state().position[2] > 0.08,
+                "still standing on the ground after re-centring"
+            );
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_state_other_seed_other_state() {
+    let run = |terrain| {
+        let mut sim = Sim::new(&robot(), terrain);
+        tripod(&mut sim, 60.0);
+        sim.state_hash()
+    };
+    assert_eq!(run(Terrain::rough(7)), run(Terrain::rough(7)));
+    assert_ne!(run(Terrain::rough(7)), run(Terrain::rough(8)));
+    assert_eq!(run(Terrain::Flat), run(Terrain::Flat));
+}
+
+/// τ that the foot's contact force and the links' weights impose on joint n, which the servo
+/// must cancel in (quasi-)static balance: −Σ ((r − p) × F)·axis over the distal links.
+fn static_torque(sim: &Sim, n: usize) -> f64 {
+    let (p, axis) = sim.joint_axis(n);
+    let moment = |r: [f64; 3], f: [f64; 3]| {
+        let d = [r[0] - p[0], r[1] - p[1], r[2] - p[2]];
+        let c = [
+            d[1] * f[2] - d[2] * f[1],
+            d[2] * f[0] - d[0] * f[2],
+            d[0] * f[1] - d[1] * f[0],
+        ];
+        c[0] * axis[0] + c[1] * axis[1] + c[2] * axis[2]
+    };
+    let leg = n / 3;
+    let mut total = 0.0;
+    for link in n..3 * leg + 3 {
+        let (mass, com) = sim.link_mass(link);
+        total += moment(com, [0.0, 0.0, -9.81 * mass]);
+    }
+    if let Some(c) = sim.foot_contact(leg) {
+        total += moment(c.point, c.force);
+    }
+    -total
+}
+
+fn check_efforts(sim: &Sim, when: &str) -> usize {
+    let mut checked = 0;
+    for n in 0..18 {
+        let reported = sim.joint_state(n).effort;
+        let expected = static_torque(sim, n);
+        let tolerance = (0.1 * expected.abs()).max(0.02);
+        assert!(
+            (reported - expected).abs() <= tolerance,
+            "{when}: joint {n} effort {reported:.4} vs {expected:.4} N·m"
+        );
+        checked += usize::from(expected.abs() > 0.02);
+    }
+    checked
+}
+
+#[test]
+fn efforts_agree_with_contact_forces_and_weights() {
+    let robot = robot();
+    let mut sim = Sim::new(&robot, Terrain::Flat);
+    let stand = robot.standing_pose();
+    for _ in 0..50 {
+        sim.step(&stand);
+    }
+    assert!(
+        check_efforts(&sim, "standing") >= 12,
+        "femur and tibia of every leg carry load"
+    );
+    // Independently of the contact solver: standing still, the servo's spring law
+    // kp(q* − q) − kd q̇ is the torque it holds, and the reported effort must be it.
+    for (n, &q_star) in stand.iter().enumerate() {
+        let s = sim.joint_state(n);
+        let law = robot.servo.kp * (q_star - s.position) - robot.servo.kd * s.velocity;
+        let tolerance = (0.1 * law.abs()).max(0.02);
+        assert!(
+            (s.effort - law).abs() <= tolerance,
+            "joint {n}: effort {:.4} vs servo law {law:.4}",
+            s.effort
+        );
+        assert!(
+            n % 3 == 0 || law.abs() > 0.02,
+            "joint {n} is loaded standing ({law})"
+        );
+    }
+    // Mid-stride: the tripod at a quarter and three quarters of its 5th period.
+    let mut v = [0.0; 18];
+    let mut checked = 0;
+    while sim.time() < 5.0 * sim::tripod::PERIOD + 0.75 * sim::tripod::PERIOD {
+        sim::tripod::command(sim.time(), &mut v);
+        sim.step_command(&v);
+        let phase = (sim.time() / sim::tripod::PERIOD).fract();
+        if sim.time() > 5.0 && ((phase - 0.25).abs() < 0.004 || (phase - 0.75).abs() < 0.004) {
+            checked += check_efforts(&sim, &format!("mid-stride t = {:.2} s", sim.time()));
+        }
+    }
+    assert!(
+        checked >= 12,
+        "mid-stride checks covered loaded joints ({checked})"
+    );
+}
+
+#[test]
+fn t265_stream_converts_back_to_the_simulators_body_velocities() {
+    let robot = robot();
+    let mut sim = Sim::new(&robot, Terrain::rough(3));
+    let mut camera = T265Emulator::new(&sim, 0);
+    let start = sim.body_state();
+    let mut v = [0.0; 18];
+    let mut worst: f64 = 0.0;
+    for _ in 0..500 {
+        sim::tripod::command(sim.time(), &mut v);
+        sim.step_command(&v);
+        let odo = hal::t265::to_body(&camera.sample(&sim), robot.t265.mount);
+        let truth = sim.body_state();
+        let ours = [
+            odo.head,
+            odo.side,
+            odo.up,
+            odo.roll_rate,
+            odo.pitch_rate,
+            odo.yaw_rate,
+        ];
+        let theirs = [truth.body_linvel, truth.body_angvel].concat();
+        for (a, b) in ours.iter().zip(&theirs) {
+            worst = worst.max((a - b).abs());
+        }
+        let turned = gait::reference::wrap_angle(truth.heading - start.heading);
+        assert!(
+            (gait::reference::wrap_angle(odo.heading - turned)).abs() < 1e-4,
+            "heading"
+        );
+        assert_eq!(odo.confidence, hal::t265::CONFIDENCE_HIGH);
+    }
+    assert!(worst < 1e-4, "worst velocity or rate difference {worst}");
+}
+
+#[test]
+fn paralysing_a_middle_leg_changes_the_tripods_progress() {
+    let (healthy, ..) = tripod(&mut Sim::new(&robot(), Terrain::Flat), 30.0);
+    for mode in [LegFault::Hold, LegFault::Limp] {
+        let mut sim = Sim::new(&robot(), Terrain::Flat);
+        sim.faults_mut()
+            .add(0.0, f64::INFINITY, Fault::Paralyse { leg: 1, mode });
+        let (lame, turn, _) = tripod(&mut sim, 30.0);
+        assert!(
+            healthy - lame > 1.0 || turn.abs() > 30.0,
+            "{mode:?}: {lame} m, {turn}° vs healthy {healthy} m"
+        );
+    }
+}
+
+#[test]
+fn faults_act_inside_their_window() {
+    let robot = robot();
+    let mut sim = Sim::new(&robot, Terrain::Flat);
+    sim.faults_mut()
+        .add(
+            0.0,
+            1.0,
+            Fault::TorqueLimit {
+                joint: 1,
+                max_torque: 0.01,
+            },
+        )
+        .add(
+            0.0,
+            1.0,
+            Fault::TorqueLimit {
+                joint: 2,
+                max_torque: 0.01,
+            },
+        )
+        .add(0.5, 0.6, Fault::PoseDropout)
+        .add(0.7, 0.8, Fault::PoseLatency { ticks: 5 })
+        .add(
+            0.9,
+            1.0,
+            Fault::PoseBias {
+                velocity: [0.0, 0.0, -0.5],
+                angular_velocity: [0.0; 3],
+            },
+        );
+    let mut camera = T265Emulator::new(&sim, 1);
+    let stand = robot.standing_pose();
+    let mut head = Vec::new();
+    let mut confidence = Vec::new();
+    let mut load_in_window = f64::INFINITY;
+    for _ in 0..300 {
+        sim.step(&stand);
+        let s = camera.sample(&sim);
+        confidence.push(s.tracker_confidence);
+        head.push(hal::t265::to_body(&s, robot.t265.mount).head);
+        if (0.5..=1.0).contains(&sim.time()) {
+            load_in_window = load_in_window.min(sim.foot_contact(0).map_or(0.0, |c| c.force[2]));
+        }
+    }
+    // With femur and tibia limited to 0.01 N·m, L1 cannot carry its share of the weight (~0.1
+    // N·m at the femur; limiting the femur alone, friction turns the foot force through the hip):
+    // the foot unloads while the limit holds and takes its share again afterwards.
+    let load_after = sim.foot_contact(0).map_or(0.0, |c| c.force[2]);
+    assert!(
+        load_in_window < 0.5 * load_after && load_after > 1.5,
+        "L1 foot load {load_in_window} N limited, {load_after} N after"
+    );
+    assert!(
+        sim.joint_state(1).effort.abs() > 0.05,
+        "the femur carries its load again"
+    );
+    // Ticks are 1-based in time here: tick k samples at t = k·Δt.
+    assert!(
+        confidence[50..59].iter().all(|&c| c == 0) && confidence[40] == 3 && confidence[62] == 3
+    );
+    // Camera −z is body forward: a −0.5 m/s camera-z bias reads as +0.5 m/s heading velocity.
+    assert!(
+        head[95] > 0.45 && head[85].abs() < 0.01,
+        "bias {} / {}",
+        head[95],
+        head[85]
+    );
+}
+
+#[test]
+fn a_bad_robot_file_names_the_field() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../robots/phantomx.toml"
+    ))
+    .unwrap();
+    let cases = [
+        (text.replace("mass = 0.84\n", ""), "mass"),
+        (
+            text.replace("mass = 0.84", "mass = -0.84"),
+            "`body.mass` is -0.84",
+        ),
+        (
+            text.replace("femur_mass = 0.040", "femur_mass = 0.0"),
+            "links.femur_mass",
+        ),
+        (
+            text.replace(
+                "limits = [-1.7, 1.7]\nstand = 0.2",
+                "limits = [1.7, -1.7]\nstand = 0.2",
+            ),
+            "joints.femur.limits",
+        ),
+        (text.replace("kp = 8.0", "kp = \"stiff\""), "kp"),
+    ];
+    for (bad, needle) in cases {
+        let err = RobotFile::parse(Path::new("robots/bad.toml"), &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("robots/bad.toml") && err.contains(needle),
+            "{needle}: {err}"
+        );
+    }
+}

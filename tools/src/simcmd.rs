@@ -1,0 +1,100 @@
+//! `gaitctl sim …`: the simulated robot on its own.
+
+use crate::CliError;
+use clap::Subcommand;
+use sim::faults::{Fault, LegFault, leg_index};
+use sim::{Sim, Terrain};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Subcommand)]
+pub enum SimCommand {
+    /// Walk the hand-tuned open-loop tripod (the baseline for every learned gait) and report
+    /// distance, heading change and real-time factor.
+    Tripod {
+        #[arg(long, default_value_t = 30.0)]
+        seconds: f64,
+        #[arg(long, default_value = "flat", value_parser = ["flat", "rough", "steps"])]
+        terrain: String,
+        /// Seeds the rough terrain.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Hold this leg at its standing pose for the whole run: L1 L2 L3 R1 R2 R3.
+        #[arg(long, value_name = "LEG")]
+        paralyse: Option<String>,
+        #[arg(long, default_value = "robots/phantomx.toml")]
+        robot: PathBuf,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+pub fn run(cmd: SimCommand) -> Result<(), CliError> {
+    let SimCommand::Tripod {
+        seconds,
+        terrain,
+        seed,
+        paralyse,
+        robot,
+        json,
+    } = cmd;
+    if !(seconds.is_finite() && seconds > 0.0) {
+        return Err(CliError::input(format!(
+            "--seconds {seconds}: expected a duration > 0"
+        )));
+    }
+    let robot = hal::robot::RobotFile::load(&robot).map_err(|e| CliError::input(e.to_string()))?;
+    let terrain = Terrain::named(&terrain, seed).map_err(CliError::input)?;
+    let mut sim = Sim::new(&robot, terrain);
+    if let Some(leg) = &paralyse {
+        let leg = leg_index(leg).map_err(CliError::input)?;
+        sim.faults_mut().add(
+            0.0,
+            f64::INFINITY,
+            Fault::Paralyse {
+                leg,
+                mode: LegFault::Hold,
+            },
+        );
+    }
+    let start = sim.body_state();
+    let ticks = (seconds / sim::DT).round() as u64;
+    let mut v = vec![0.0; sim.joint_count()];
+    let wall = Instant::now();
+    for _ in 0..ticks {
+        sim::tripod::command(sim.time(), &mut v);
+        sim.step_command(&v);
+    }
+    let wall_seconds = wall.elapsed().as_secs_f64();
+    let end = sim.body_state();
+    // Forward displacement: along the starting heading.
+    let (dx, dy) = (
+        end.position[0] - start.position[0],
+        end.position[1] - start.position[1],
+    );
+    let distance = dx * start.heading.cos() + dy * start.heading.sin();
+    let heading_change = gait::reference::wrap_angle(end.heading - start.heading).to_degrees();
+    let sim_seconds = ticks as f64 * sim::DT;
+    let rtf = sim_seconds / wall_seconds;
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "distance_m": distance,
+                "heading_change_deg": heading_change,
+                "sim_seconds": sim_seconds,
+                "wall_seconds": wall_seconds,
+                "real_time_factor": rtf,
+            })
+        );
+    } else {
+        println!(
+            "tripod on {:?} for {sim_seconds:.1} s{}: {distance:+.3} m forward, heading {heading_change:+.1}°, {:.1} m sideways; {rtf:.0}× real time ({wall_seconds:.2} s wall)",
+            sim.terrain(),
+            paralyse.map_or(String::new(), |l| format!(" with {l} paralysed")),
+            -dx * start.heading.sin() + dy * start.heading.cos(),
+        );
+    }
+    Ok(())
+}
