@@ -235,3 +235,33 @@ impl RobotFile {
         self.body.mass + self.legs.len() as f64 * (l.coxa_mass + l.femur_mass + l.tibia_mass)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn phantomx() -> RobotFile {
+        RobotFile::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../robots/phantomx.toml"
+        )))
+        .unwrap()
+    }
+
+    #[test]
+    fn commands_map_to_stand_plus_scale_times_v_clamped_to_the_limits() {
+        let r = phantomx();
+        assert_eq!(r.joint_names()[4], "L2 femur");
+        assert!((r.total_mass() - 1.5).abs() < 1e-9, "1.5 kg in all");
+        let mut v = [0.0; 18];
+        v[0] = 1.0; // L1 coxa: 0 + 0.32
+        v[1] = -1.0; // L1 femur: 0.2 − 0.25
+        v[2] = 0.5; // L1 tibia: −0.2 + 0.125
+        v[3] = 10.0; // L2 coxa: 3.2 rad, clamped to the 1.2 rad limit
+        v[5] = -20.0; // L2 tibia: −5.2, clamped to −1.7
+        let mut t = [0.0; 18];
+        r.joint_targets(&v, &mut t);
+        assert_eq!(&t[..6], &[0.32, 0.2 - 0.25, -0.2 + 0.125, 1.2, 0.2, -1.7]);
+        assert_eq!(t[6..], r.standing_pose()[6..]);
+    }
+}

@@ -108,3 +108,49 @@ pub fn sample_from_odometry_frame(
         tracker_confidence,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_follow_the_t265_convention() {
+        // Body forward is camera −z, body left is camera −x, body up is camera +y.
+        let a = body_to_camera();
+        assert_eq!(a * Vector3::x(), -Vector3::z());
+        assert_eq!(a * Vector3::y(), -Vector3::x());
+        assert_eq!(a * Vector3::z(), Vector3::y());
+    }
+
+    #[test]
+    fn a_turning_robot_reads_back_its_own_motion() {
+        // Heading 30°, moving 0.1 m/s forward and 0.02 m/s left while yawing at 0.5 rad/s; the
+        // camera is 0.1 m ahead and 0.04 m above the body origin, so it moves faster sideways.
+        let heading = 30f64.to_radians();
+        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), heading);
+        let mount = [0.1, 0.0, 0.04];
+        let omega = Vector3::new(0.0, 0.0, 0.5);
+        let v_origin = r * Vector3::new(0.1, 0.02, 0.0);
+        let v_cam = v_origin + omega.cross(&(r * Vector3::from(mount)));
+        let p_origin = Vector3::new(2.0, -1.0, 0.13);
+        let p_cam = p_origin + r * Vector3::from(mount);
+        let s = sample_from_odometry_frame(&r, p_cam, v_cam, omega, CONFIDENCE_HIGH);
+        // In camera terms the yaw rate is about +y (up) and forward motion is along −z.
+        assert!((s.angular_velocity[1] - 0.5).abs() < 1e-12);
+        let o = to_body(&s, mount);
+        for (found, expected) in [
+            (o.head, 0.1),
+            (o.side, 0.02),
+            (o.up, 0.0),
+            (o.yaw_rate, 0.5),
+            (o.roll_rate, 0.0),
+            (o.pitch_rate, 0.0),
+            (o.x, 2.0),
+            (o.y, -1.0),
+            (o.z, 0.13),
+            (o.heading, heading),
+        ] {
+            assert!((found - expected).abs() < 1e-12, "{found} vs {expected}");
+        }
+    }
+}

@@ -93,3 +93,26 @@ fn unit_hash(seed: u64, i: i64, j: i64) -> f64 {
     z ^= z >> 31;
     (z >> 11) as f64 / (1u64 << 53) as f64
 }
+
+impl std::fmt::Display for Terrain {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Terrain::Flat => f.write_str("flat ground"),
+            Terrain::Rough {
+                seed,
+                amplitude,
+                cell,
+            } => {
+                write!(
+                    f,
+                    "rough ground (±{:.1} cm per {:.0} cm cell, seed {seed})",
+                    amplitude * 100.0,
+                    cell * 100.0
+                )
+            }
+            Terrain::Steps { height, length } => {
+                write!(f, "steps ({:.0} cm every {length} m)", height * 100.0)
+            }
+        }
+    }
+}

@@ -472,8 +472,9 @@ impl Sim {
         let f1 = *p.position() * j.frame1;
         let f2 = *c.position() * j.frame2;
         let rel = f1.rotation.inverse() * f2.rotation;
-        let position = 2.0 * (rel.x as f64).atan2(rel.w as f64);
-        let position = hal_wrap(position);
+        // A rotation about X: (x, w) = (sin θ/2, cos θ/2); with w ≥ 0, θ is in [−π, π].
+        let sign = if rel.w < 0.0 { -1.0 } else { 1.0 };
+        let position = 2.0 * ((sign * rel.x) as f64).atan2((sign * rel.w) as f64);
         let axis = f1.rotation * Vector::X;
         let velocity = ((c.angvel() - p.angvel()).dot(axis)) as f64;
         JointState {
@@ -567,14 +568,6 @@ impl Sim {
 
 const JOINT_KINDS: [&str; 3] = ["coxa", "femur", "tibia"];
 
-fn hal_wrap(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + std::f64::consts::TAU
-    } else {
-        w
-    }
-}
 
 fn v3(x: f64, y: f64, z: f64) -> Vector {
     Vector::new(x as Real, y as Real, z as Real)

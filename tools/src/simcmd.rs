@@ -90,7 +90,7 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
         );
     } else {
         println!(
-            "tripod on {:?} for {sim_seconds:.1} s{}: {distance:+.3} m forward, heading {heading_change:+.1}°, {:.1} m sideways; {rtf:.0}× real time ({wall_seconds:.2} s wall)",
+            "tripod on {} for {sim_seconds:.1} s{}: {distance:+.3} m forward, heading {heading_change:+.1}°, {:.1} m sideways; {rtf:.0}× real time ({wall_seconds:.2} s wall)",
             sim.terrain(),
             paralyse.map_or(String::new(), |l| format!(" with {l} paralysed")),
             -dx * start.heading.sin() + dy * start.heading.cos(),

@@ -311,3 +311,43 @@ fn model_inspect_says_what_was_learned() {
         "heading velocity"
     );
 }
+
+#[test]
+fn sim_tripod_reports_json_and_refuses_bad_input() {
+    let o = gaitctl(&["sim", "tripod", "--seconds", "20", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in [
+        "distance_m",
+        "heading_change_deg",
+        "sim_seconds",
+        "wall_seconds",
+        "real_time_factor",
+    ] {
+        assert!(json[key].is_number(), "{key} in {json}");
+    }
+    assert!(
+        json["distance_m"].as_f64().unwrap() > 1.3,
+        "the tripod walks forward: {json}"
+    );
+    assert_eq!(json["sim_seconds"].as_f64().unwrap(), 20.0);
+    let dir = temp_dir("sim");
+    let o = gaitctl(&["sim", "tripod", "--seconds", "1", "--paralyse", "L4"]);
+    assert_refused(&o, &dir, &["unknown leg `L4`", "L1, L2, L3, R1, R2, R3"]);
+    let bad = dir.join("robot.toml");
+    let text = std::fs::read_to_string(root().join("robots/phantomx.toml")).unwrap();
+    std::fs::write(
+        &bad,
+        text.replace("coxa_mass = 0.030", "coxa_mass = -0.030"),
+    )
+    .unwrap();
+    let o = gaitctl(&[
+        "sim",
+        "tripod",
+        "--seconds",
+        "1",
+        "--robot",
+        bad.to_str().unwrap(),
+    ]);
+    assert_refused(&o, &dir, &["robot.toml", "links.coxa_mass", "-0.03"]);
+}
