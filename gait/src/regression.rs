@@ -180,3 +180,45 @@ pub fn r_squared(model: &ForwardModel, data: &Dataset, m: usize) -> f64 {
         1.0 - ss_res / ss_tot
     }
 }
+
+/// k-fold cross-validated R² of the period mean of modality m: the samples split into `folds`
+/// contiguous blocks of babbling periods; each block is predicted by a model fitted on the rest.
+pub fn cross_validated_r2(
+    sizes: (usize, usize, usize),
+    base_gait: &[f64],
+    data: &Dataset,
+    ridge: f64,
+    folds: usize,
+    m: usize,
+) -> Result<f64, FitError> {
+    let s = data.len();
+    let folds = folds.clamp(2, s.max(2));
+    let (nc, mc) = (data.nc, data.mc);
+    let c = sizes.2;
+    let mut obs = Vec::with_capacity(s);
+    let mut pred = Vec::with_capacity(s);
+    let (mut dx, mut out) = (vec![0.0; nc], vec![0.0; mc]);
+    for f in 0..folds {
+        let (lo, hi) = (f * s / folds, (f + 1) * s / folds);
+        let mut train = Dataset::with_capacity(nc, mc, s - (hi - lo));
+        for j in (0..lo).chain(hi..s) {
+            let (u, y) = data.sample(j);
+            train.push(u, y);
+        }
+        let model = fit(sizes, base_gait, &train, ridge)?;
+        for j in lo..hi {
+            let (u, y) = data.sample(j);
+            model.predict(u, &mut dx, &mut out);
+            obs.push(y[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
+            pred.push(out[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
+        }
+    }
+    let mean = obs.iter().sum::<f64>() / obs.len() as f64;
+    let ss_tot: f64 = obs.iter().map(|o| (o - mean).powi(2)).sum();
+    let ss_res: f64 = obs.iter().zip(&pred).map(|(o, p)| (o - p).powi(2)).sum();
+    Ok(if ss_tot == 0.0 {
+        0.0
+    } else {
+        1.0 - ss_res / ss_tot
+    })
+}

@@ -14,6 +14,8 @@
 
 #![forbid(unsafe_code)]
 
+pub mod frames;
+
 /// Bumped whenever a frame's layout or meaning changes; carried in every type name, so a
 /// process built against another version fails to connect instead of misreading bytes.
 pub const SCHEMA_VERSION: u32 = 1;

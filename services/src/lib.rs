@@ -7,5 +7,8 @@
 //! ```
 
 pub mod atomic;
+pub mod experiment;
 pub mod files;
+pub mod harness;
 pub mod presets;
+pub mod tasks;

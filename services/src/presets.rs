@@ -6,13 +6,25 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 /// The presets shipped under `config/`, by name.
-pub const BUILTIN: [(&str, &str); 2] = [
+pub const BUILTIN: [(&str, &str); 4] = [
     (
         "phantomx-sim",
         include_str!("../../config/phantomx-sim.toml"),
     ),
+    (
+        "phantomx-sim-meanref",
+        include_str!("../../config/phantomx-sim-meanref.toml"),
+    ),
+    (
+        "phantomx-sim-meanref-clip",
+        include_str!("../../config/phantomx-sim-meanref-clip.toml"),
+    ),
     ("daisy", include_str!("../../config/daisy.toml")),
 ];
+
+/// The preset the experiments use unless told otherwise: the one that walks
+/// (docs/RESULTS.md; `phantomx-sim` is the literal paper).
+pub const WALKING: &str = "phantomx-sim-meanref-clip";
 
 #[derive(Debug, Error)]
 pub enum PresetError {

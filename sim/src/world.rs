@@ -86,6 +86,8 @@ pub struct Sim {
     efforts: Vec<f64>,
     /// Scratch: link velocities before the step.
     before: Vec<LinkVelocity>,
+    /// The targets the servos held during the last step, after fault overrides.
+    applied: Vec<f64>,
     faults: Faults,
     tick: u64,
 }
@@ -129,6 +131,7 @@ impl Sim {
             patch_centre: None,
             efforts: Vec::new(),
             before: Vec::new(),
+            applied: Vec::new(),
             faults: Faults::default(),
             tick: 0,
         };
@@ -185,8 +188,10 @@ impl Sim {
 
     fn physics_step(&mut self, targets: &[f64]) {
         let time = self.tick as f64 * DT;
+        self.applied.clear();
         for (n, &target) in targets.iter().enumerate() {
             let law = self.servo_law(n, target, time);
+            self.applied.push(law.target);
             let j = &self.joints[n];
             let (mb, link) = self
                 .multibody_joints
@@ -490,6 +495,11 @@ impl Sim {
         }
     }
 
+    /// The position targets the servos held during the last step, after fault overrides.
+    pub fn applied_targets(&self) -> &[f64] {
+        &self.applied
+    }
+
     pub fn joint_count(&self) -> usize {
         self.joints.len()
     }
@@ -567,7 +577,6 @@ impl Sim {
 }
 
 const JOINT_KINDS: [&str; 3] = ["coxa", "femur", "tibia"];
-
 
 fn v3(x: f64, y: f64, z: f64) -> Vector {
     Vector::new(x as Real, y as Real, z as Real)

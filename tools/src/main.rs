@@ -1,6 +1,7 @@
 //! gaitctl: the command line of aicgait. Every subcommand explains itself with `--help`.
 
 mod bench;
+mod experiment;
 mod inspect;
 mod numfmt;
 mod offline;
@@ -56,6 +57,11 @@ enum Command {
     Model {
         #[command(subcommand)]
         command: ModelCommand,
+    },
+    /// Learning to walk on the simulated robot: walk (bootstrap), navigate (deploy).
+    Experiment {
+        #[command(subcommand)]
+        command: experiment::ExperimentCommand,
     },
     /// The simulated hexapod on its own.
     Sim {
@@ -123,6 +129,7 @@ fn main() -> ExitCode {
                     json,
                 },
         } => inspect::run(&world_model, top, json),
+        Command::Experiment { command } => experiment::run(command),
         Command::Sim { command } => simcmd::run(command),
         Command::Bench { command } => bench::run(command),
     };

@@ -1,0 +1,173 @@
+//! The frames processes exchange (docs/DESIGN.md §2): `#[repr(C)]`, `Copy`, fixed size, live
+//! sizes inside. The in-process harness passes every value through these same types, so the
+//! multi-process stack (which sends them through shared memory) computes the same thing.
+
+use crate::limits::{C_MAX, M_MAX, N_MAX};
+
+/// The clock's tick: index k, its due time, and the CPG counter p_k.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Tick {
+    pub k: u64,
+    pub t_ns: u64,
+    pub p: u32,
+    /// Ticks the clock skipped before this one (realtime overruns).
+    pub skipped: u32,
+}
+
+/// What the servos report: per joint position (rad), velocity (rad/s) and effort (N·m).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoFeedback {
+    pub tick: u64,
+    pub n: u32,
+    /// The HAL's state (see [`HalState`]).
+    pub hal_state: u32,
+    pub position: [f64; N_MAX],
+    pub velocity: [f64; N_MAX],
+    pub effort: [f64; N_MAX],
+}
+
+impl Default for ServoFeedback {
+    fn default() -> Self {
+        ServoFeedback {
+            tick: 0,
+            n: 0,
+            hal_state: 0,
+            position: [0.0; N_MAX],
+            velocity: [0.0; N_MAX],
+            effort: [0.0; N_MAX],
+        }
+    }
+}
+
+/// The HAL's state, as carried in [`ServoFeedback::hal_state`].
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HalState {
+    SoftStart = 0,
+    Running = 1,
+    SafeHold = 2,
+    EStop = 3,
+    Fall = 4,
+}
+
+/// The pose reader's output: body-frame velocities and rates, and the planar pose in the
+/// odometry frame.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Odometry {
+    pub tick: u64,
+    pub head: f64,
+    pub side: f64,
+    pub roll_rate: f64,
+    pub pitch_rate: f64,
+    pub yaw_rate: f64,
+    pub x: f64,
+    pub y: f64,
+    pub heading: f64,
+    /// Tracker confidence, 0 (failed) to 3 (high).
+    pub confidence: u32,
+    pub _pad: u32,
+}
+
+/// The aic's command: the normalised v per joint, before the HAL maps and limits it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotorCommand {
+    pub tick: u64,
+    pub n: u32,
+    pub _pad: u32,
+    pub v: [f64; N_MAX],
+}
+
+impl Default for MotorCommand {
+    fn default() -> Self {
+        MotorCommand {
+            tick: 0,
+            n: 0,
+            _pad: 0,
+            v: [0.0; N_MAX],
+        }
+    }
+}
+
+/// One babbling sample (ū, y) of an increment, with the base gait it was babbled around.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PeriodSample {
+    pub tick: u64,
+    pub increment: u32,
+    /// 0-based index of this sample within the increment.
+    pub index: u32,
+    /// 1 if this sample ends the babbling stage (the learner fits now).
+    pub last: u32,
+    pub n: u32,
+    pub m: u32,
+    pub c: u32,
+    pub ubar: [f64; N_MAX * C_MAX],
+    pub y: [f64; M_MAX * C_MAX],
+    pub base_gait: [f64; N_MAX * C_MAX],
+}
+
+impl Default for PeriodSample {
+    fn default() -> Self {
+        PeriodSample {
+            tick: 0,
+            increment: 0,
+            index: 0,
+            last: 0,
+            n: 0,
+            m: 0,
+            c: 0,
+            ubar: [0.0; N_MAX * C_MAX],
+            y: [0.0; M_MAX * C_MAX],
+            base_gait: [0.0; N_MAX * C_MAX],
+        }
+    }
+}
+
+/// One fitted model, as the learner hands it to the aic (393 KB: box it).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelFrame {
+    pub increment: u32,
+    pub n: u32,
+    pub m: u32,
+    pub c: u32,
+    pub samples: u32,
+    pub _pad: u32,
+    pub base_gait: [f64; N_MAX * C_MAX],
+    pub bias: [f64; M_MAX * C_MAX],
+    /// Row-major, M·C rows of N·C (row m·C + c, column n·C + d), packed at the live sizes.
+    pub weights: [f64; M_MAX * C_MAX * N_MAX * C_MAX],
+}
+
+impl ModelFrame {
+    pub fn boxed_zero() -> Box<Self> {
+        Box::new(ModelFrame {
+            increment: 0,
+            n: 0,
+            m: 0,
+            c: 0,
+            samples: 0,
+            _pad: 0,
+            base_gait: [0.0; N_MAX * C_MAX],
+            bias: [0.0; M_MAX * C_MAX],
+            weights: [0.0; M_MAX * C_MAX * N_MAX * C_MAX],
+        })
+    }
+}
+
+// Layouts fixed at compile time: no implicit padding anywhere.
+const _: () = assert!(std::mem::size_of::<Tick>() == 24);
+const _: () = assert!(std::mem::size_of::<ServoFeedback>() == 16 + 3 * 8 * N_MAX);
+const _: () = assert!(std::mem::size_of::<Odometry>() == 8 + 8 * 8 + 8);
+const _: () = assert!(std::mem::size_of::<MotorCommand>() == 16 + 8 * N_MAX);
+const _: () = assert!(
+    std::mem::size_of::<PeriodSample>() == 8 + 6 * 4 + 8 * (2 * N_MAX * C_MAX + M_MAX * C_MAX)
+);
+const _: () = assert!(
+    std::mem::size_of::<ModelFrame>()
+        == 24 + 8 * (N_MAX * C_MAX + M_MAX * C_MAX + M_MAX * C_MAX * N_MAX * C_MAX)
+);

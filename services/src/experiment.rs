@@ -1,0 +1,237 @@
+//! The experiments of docs/DESIGN.md §5 on the simulated robot: `walk` (bootstrapping from the
+//! zero gait, paper Fig. 2) and `navigate` (deploying a checkpoint, Table I's runs).
+
+use crate::harness::Harness;
+use crate::tasks::aic::AicTask;
+use gait::reference::{Pose2, Strategy};
+use gait::{Ablation, Controller, Preset, Stage, Start};
+use hal::robot::RobotFile;
+use serde::Serialize;
+use sim::faults::{Fault, LegFault};
+use sim::{Sim, Terrain};
+use std::time::Instant;
+
+#[derive(Clone, Debug)]
+pub struct WalkConfig {
+    /// With the bootstrap schedule (increments, stage lengths) as it should run.
+    pub preset: Preset,
+    pub robot: RobotFile,
+    pub terrain: Terrain,
+    /// In the robot's frame (x forward, y left), re-anchored at each tracking stage's start.
+    pub goal: (f64, f64),
+    pub seed: u64,
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct IncrementReport {
+    pub index: u32,
+    pub babble_periods: u32,
+    pub track_periods: u32,
+    /// Reduction of the distance to the goal during the tracking stage (ground truth).
+    pub distance_toward_goal_m: f64,
+    pub fit_ms: f64,
+    /// Heading velocity, period mean, 5-fold cross-validated over babbling periods.
+    pub heading_r2: f64,
+    pub heading_r2_in_sample: f64,
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct WalkReport {
+    pub increments: Vec<IncrementReport>,
+    /// The last increment's distance toward the goal.
+    pub final_distance_toward_goal_m: f64,
+    pub sim_seconds: f64,
+    pub wall_seconds: f64,
+}
+
+/// Where the run is, for a progress display.
+pub struct Progress {
+    pub stage: Stage,
+    pub tick: u64,
+    pub distance_toward_goal_m: f64,
+}
+
+/// The goal `rel` (robot frame) seen from `pose`, in the pose's frame.
+fn anchor(pose: Pose2, rel: (f64, f64)) -> (f64, f64) {
+    let (c, s) = (pose.heading.cos(), pose.heading.sin());
+    (
+        pose.x + c * rel.0 - s * rel.1,
+        pose.y + s * rel.0 + c * rel.1,
+    )
+}
+
+fn truth(sim: &Sim) -> Pose2 {
+    let b = sim.body_state();
+    Pose2 {
+        x: b.position[0],
+        y: b.position[1],
+        heading: b.heading,
+    }
+}
+
+fn distance(a: Pose2, g: (f64, f64)) -> f64 {
+    (g.0 - a.x).hypot(g.1 - a.y)
+}
+
+/// Bootstraps a world model from the zero gait; returns the report and the harness at the end
+/// (its controller holds the world model and the state for the checkpoint).
+pub fn walk(
+    cfg: &WalkConfig,
+    mut progress: impl FnMut(&Progress),
+) -> Result<(WalkReport, Harness), String> {
+    let wall = Instant::now();
+    let sim = Sim::new(&cfg.robot, cfg.terrain);
+    let ctl = Controller::new(&cfg.preset, Ablation::default(), cfg.seed, Start::Bootstrap);
+    let aic = AicTask::new(ctl, Strategy::Turngo, cfg.goal);
+    let mut h = Harness::new(&cfg.robot, sim, aic, 0, cfg.seed);
+    let b = &cfg.preset.bootstrap;
+    let mut increments: Vec<IncrementReport> = Vec::new();
+    // (goal in world coordinates, distance at the stage's start) while tracking.
+    let mut tracking: Option<((f64, f64), f64)> = None;
+    let mut last_stage = Stage::Babble {
+        increment: 1,
+        samples: 0,
+    };
+    let mut fits = Vec::new();
+    let rel = cfg.goal;
+    loop {
+        let mut entered_track = None;
+        let out = h.tick_with(|aic, observed, sim| {
+            if let Stage::Track {
+                increment,
+                periods: 0,
+            } = observed.stage
+                && observed.babble_complete
+            {
+                aic.set_goal(anchor(aic.pose(), rel));
+                let goal = anchor(truth(sim), rel);
+                entered_track = Some((increment, goal, distance(truth(sim), goal)));
+            }
+        })?;
+        if let Some(f) = out.fit {
+            fits.push(f);
+        }
+        let stage = out.observed.stage;
+        if let (Stage::Track { increment, .. }, false) =
+            (last_stage, matches!(stage, Stage::Track { .. }))
+        {
+            let (goal, d0) = tracking.take().expect("a tracking stage began");
+            let fit = fits.iter().find(|f| f.increment == increment).cloned();
+            increments.push(IncrementReport {
+                index: increment,
+                babble_periods: b.babble_periods,
+                track_periods: b.track_periods,
+                distance_toward_goal_m: d0 - distance(truth(&h.sim), goal),
+                fit_ms: fit.as_ref().map_or(f64::NAN, |f| f.fit_ms),
+                heading_r2: fit.as_ref().map_or(f64::NAN, |f| f.heading_r2),
+                heading_r2_in_sample: fit.as_ref().map_or(f64::NAN, |f| f.heading_r2_in_sample),
+            });
+        }
+        if let Some((_, goal, d0)) = entered_track {
+            tracking = Some((goal, d0));
+        }
+        let toward = tracking.map_or(0.0, |(g, d0)| d0 - distance(truth(&h.sim), g));
+        if out.tick.k % 125 == 0 {
+            progress(&Progress {
+                stage,
+                tick: out.tick.k,
+                distance_toward_goal_m: toward,
+            });
+        }
+        last_stage = stage;
+        if stage == Stage::Deploy {
+            break;
+        }
+    }
+    let report = WalkReport {
+        final_distance_toward_goal_m: increments.last().map_or(0.0, |i| i.distance_toward_goal_m),
+        increments,
+        sim_seconds: h.sim.time(),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+    };
+    Ok((report, h))
+}
+
+#[derive(Clone, Debug)]
+pub struct NavigateConfig {
+    pub preset: Preset,
+    pub robot: RobotFile,
+    pub terrain: Terrain,
+    /// In the frame of the robot's start: at the origin, facing +x.
+    pub goal: (f64, f64),
+    pub minutes: f64,
+    pub strategy: Strategy,
+    pub ablation: Ablation,
+    /// (leg, from, to) in seconds from the start of the navigation.
+    pub paralyse: Option<(usize, f64, f64)>,
+    pub seed: u64,
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct NavigateReport {
+    /// Initial minus final distance to the goal (Table I's metric).
+    pub distance_toward_goal_m: f64,
+    pub final_distance_m: f64,
+    pub path_length_m: f64,
+    pub minutes: f64,
+    pub wall_seconds: f64,
+}
+
+/// Deploys a checkpoint's controller (state and world model) in a fresh world.
+pub fn navigate(
+    cfg: &NavigateConfig,
+    checkpoint: &gait::world_model::Checkpoint,
+    models: Vec<gait::ForwardModel>,
+    mut on_tick: impl FnMut(&Harness),
+) -> Result<NavigateReport, String> {
+    let wall = Instant::now();
+    let first_tick = checkpoint.state.last_tick.map_or(0, |k| k + 1);
+    let ctl = Controller::restore(
+        &cfg.preset,
+        cfg.ablation,
+        checkpoint.seed,
+        models,
+        checkpoint.state.clone(),
+    )?;
+    let sim = Sim::new(&cfg.robot, cfg.terrain);
+    let aic = AicTask::new(ctl, cfg.strategy, (0.0, 0.0));
+    let mut h = Harness::new(&cfg.robot, sim, aic, first_tick, cfg.seed);
+    // The goal, given in the start frame, into the odometry frame the aic navigates in.
+    let (w0, o) = (truth(&h.sim), h.aic.pose());
+    let turn = o.heading - w0.heading;
+    let (dx, dy) = (cfg.goal.0 - w0.x, cfg.goal.1 - w0.y);
+    h.aic.set_goal((
+        o.x + turn.cos() * dx - turn.sin() * dy,
+        o.y + turn.sin() * dx + turn.cos() * dy,
+    ));
+    let t0 = h.sim.time();
+    if let Some((leg, from, to)) = cfg.paralyse {
+        h.sim.faults_mut().add(
+            t0 + from,
+            t0 + to,
+            Fault::Paralyse {
+                leg,
+                mode: LegFault::Hold,
+            },
+        );
+    }
+    let d0 = distance(w0, cfg.goal);
+    let mut path = 0.0;
+    let mut last = w0;
+    let ticks = (cfg.minutes * 60.0 / sim::DT).round() as u64;
+    for _ in 0..ticks {
+        h.tick()?;
+        let now = truth(&h.sim);
+        path += (now.x - last.x).hypot(now.y - last.y);
+        last = now;
+        on_tick(&h);
+    }
+    let d1 = distance(last, cfg.goal);
+    Ok(NavigateReport {
+        distance_toward_goal_m: d0 - d1,
+        final_distance_m: d1,
+        path_length_m: path,
+        minutes: cfg.minutes,
+        wall_seconds: wall.elapsed().as_secs_f64(),
+    })
+}

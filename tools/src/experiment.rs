@@ -1,0 +1,299 @@
+//! `gaitctl experiment …`: learning to walk on the simulated robot.
+
+use crate::CliError;
+use clap::Subcommand;
+use gait::reference::Strategy;
+use gait::{Ablation, Preset};
+use hal::robot::RobotFile;
+use services::experiment::{self, NavigateConfig, WalkConfig};
+use sim::Terrain;
+use std::path::{Path, PathBuf};
+
+#[derive(Subcommand)]
+pub enum ExperimentCommand {
+    /// Bootstrap from the zero gait: B × (babble, fit, track) toward a goal in the robot's frame,
+    /// re-anchored at each tracking stage (the paper's Fig. 2). Writes world_model.json and
+    /// checkpoint.json into --out.
+    Walk {
+        /// Preset (default: the walking preset; `phantomx-sim` is the literal paper).
+        #[arg(long)]
+        preset: Option<String>,
+        #[arg(long, default_value = "robots/phantomx.toml")]
+        robot: PathBuf,
+        /// Goal in the robot's frame, m: forward,left.
+        #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
+        goal: (f64, f64),
+        #[arg(long, default_value = "flat", value_parser = ["flat", "rough", "steps"])]
+        terrain: String,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        increments: Option<u32>,
+        #[arg(long)]
+        babble_periods: Option<u32>,
+        #[arg(long)]
+        track_periods: Option<u32>,
+        #[arg(long, default_value = "walk")]
+        out: PathBuf,
+        /// One JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Deploy a checkpoint in a fresh world (robot at the origin facing +x) and navigate.
+    Navigate {
+        #[arg(long)]
+        checkpoint: PathBuf,
+        /// Goal in the start frame, m.
+        #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
+        goal: (f64, f64),
+        #[arg(long, default_value_t = 30.0)]
+        minutes: f64,
+        #[arg(long, default_value = "turngo", value_parser = ["turngo", "anygo"])]
+        strategy: String,
+        #[arg(long, default_value = "closed-multi")]
+        ablation: Ablation,
+        /// Hold this leg at its standing pose between --from and --to: L1 … R3.
+        #[arg(long, value_name = "LEG")]
+        paralyse: Option<String>,
+        /// Start of the paralysis, e.g. 3m or 180s.
+        #[arg(long, default_value = "3m", value_parser = parse_duration)]
+        from: f64,
+        #[arg(long, default_value = "21m", value_parser = parse_duration)]
+        to: f64,
+        #[arg(long, default_value = "flat", value_parser = ["flat", "rough", "steps"])]
+        terrain: String,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value = "robots/phantomx.toml")]
+        robot: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn parse_xy(s: &str) -> Result<(f64, f64), String> {
+    let (x, y) = s
+        .split_once(',')
+        .ok_or_else(|| format!("`{s}`: expected X,Y in metres"))?;
+    let p = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|f| f.is_finite())
+            .ok_or_else(|| format!("`{s}`: expected X,Y in metres"))
+    };
+    Ok((p(x)?, p(y)?))
+}
+
+fn parse_duration(s: &str) -> Result<f64, String> {
+    let (num, unit) = s.split_at(s.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(s.len()));
+    let v: f64 = num
+        .parse()
+        .map_err(|_| format!("`{s}`: expected a duration like 3m or 180s"))?;
+    match unit {
+        "m" | "min" => Ok(v * 60.0),
+        "s" | "" => Ok(v),
+        _ => Err(format!("`{s}`: expected a duration like 3m or 180s")),
+    }
+}
+
+fn load_robot(path: &Path) -> Result<RobotFile, CliError> {
+    RobotFile::load(path).map_err(|e| CliError::input(e.to_string()))
+}
+
+fn load_preset(name: &str) -> Result<Preset, CliError> {
+    services::presets::load(name).map_err(|e| CliError::input(e.to_string()))
+}
+
+pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
+    match cmd {
+        ExperimentCommand::Walk {
+            preset,
+            robot,
+            goal,
+            terrain,
+            seed,
+            increments,
+            babble_periods,
+            track_periods,
+            out,
+            json,
+        } => {
+            let mut preset = load_preset(preset.as_deref().unwrap_or(services::presets::WALKING))?;
+            if let Some(b) = increments {
+                preset.bootstrap.increments = b;
+            }
+            if let Some(p) = babble_periods {
+                preset.bootstrap.babble_periods = p;
+            }
+            if let Some(p) = track_periods {
+                preset.bootstrap.track_periods = p;
+            }
+            preset.validate().map_err(|e| {
+                CliError::input(format!(
+                    "--increments/--babble-periods/--track-periods: {e}"
+                ))
+            })?;
+            let robot_file = load_robot(&robot)?;
+            let cfg = WalkConfig {
+                preset,
+                robot: robot_file,
+                terrain: Terrain::named(&terrain, seed).map_err(CliError::input)?,
+                goal,
+                seed,
+            };
+            std::fs::create_dir_all(&out)
+                .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
+            let total = cfg.preset.bootstrap.increments as u64
+                * (cfg.preset.bootstrap.babble_periods + cfg.preset.bootstrap.track_periods) as u64
+                + 1;
+            let bar = indicatif::ProgressBar::new(total);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] period {pos}/{len} {msg}",
+                )
+                .expect("template"),
+            );
+            let (report, harness) = experiment::walk(&cfg, |p| {
+                bar.set_position(p.tick / 125);
+                bar.set_message(format!(
+                    "{}, {:+.2} m toward the goal",
+                    p.stage, p.distance_toward_goal_m
+                ));
+            })
+            .map_err(CliError::other)?;
+            bar.finish_and_clear();
+            let ctl = harness.aic.controller();
+            let provenance = provenance(&cfg, &robot, &harness);
+            let wm = gait::world_model::WorldModel::from_models(
+                ctl.sizes(),
+                ctl.models(),
+                Some(provenance.clone()),
+            );
+            services::files::write_world_model(&out.join("world_model.json"), &wm)
+                .map_err(|e| CliError::other(e.to_string()))?;
+            services::files::write_checkpoint(
+                &out.join("checkpoint.json"),
+                &services::files::checkpoint_of(ctl, Some(provenance)),
+            )
+            .map_err(|e| CliError::other(e.to_string()))?;
+            if json {
+                println!("{}", serde_json::to_string(&report).expect("serialises"));
+            } else {
+                for i in &report.increments {
+                    println!(
+                        "increment {}: {:+.2} m toward the goal in {} tracking periods (fit {:.0} ms, heading R² {:.2} cross-validated, {:.2} in-sample)",
+                        i.index,
+                        i.distance_toward_goal_m,
+                        i.track_periods,
+                        i.fit_ms,
+                        i.heading_r2,
+                        i.heading_r2_in_sample
+                    );
+                }
+                println!(
+                    "{:.1} simulated minutes in {:.1} s ({:.0}× real time); world model and checkpoint in {}",
+                    report.sim_seconds / 60.0,
+                    report.wall_seconds,
+                    report.sim_seconds / report.wall_seconds,
+                    out.display()
+                );
+            }
+            Ok(())
+        }
+        ExperimentCommand::Navigate {
+            checkpoint,
+            goal,
+            minutes,
+            strategy,
+            ablation,
+            paralyse,
+            from,
+            to,
+            terrain,
+            seed,
+            robot,
+            json,
+        } => {
+            let (cp, models) = services::files::read_checkpoint(&checkpoint)
+                .map_err(|e| CliError::input(e.to_string()))?;
+            let preset = load_preset(&cp.preset)?;
+            let strategy = if strategy == "anygo" {
+                Strategy::Anygo
+            } else {
+                Strategy::Turngo
+            };
+            let paralyse = match paralyse {
+                Some(l) => Some((
+                    sim::faults::leg_index(&l).map_err(CliError::input)?,
+                    from,
+                    to,
+                )),
+                None => None,
+            };
+            if !(minutes > 0.0) {
+                return Err(CliError::input(format!(
+                    "--minutes {minutes}: expected a duration > 0"
+                )));
+            }
+            let cfg = NavigateConfig {
+                preset,
+                robot: load_robot(&robot)?,
+                terrain: Terrain::named(&terrain, seed).map_err(CliError::input)?,
+                goal,
+                minutes,
+                strategy,
+                ablation,
+                paralyse,
+                seed,
+            };
+            let report =
+                experiment::navigate(&cfg, &cp, models, |_| {}).map_err(CliError::other)?;
+            if json {
+                println!("{}", serde_json::to_string(&report).expect("serialises"));
+            } else {
+                println!(
+                    "{:+.2} m toward the goal in {} minutes ({:.2} m left, {:.1} m walked), {:.1} s wall",
+                    report.distance_toward_goal_m,
+                    report.minutes,
+                    report.final_distance_m,
+                    report.path_length_m,
+                    report.wall_seconds
+                );
+            }
+            Ok(())
+        }
+    }
+}
+
+fn provenance(
+    cfg: &WalkConfig,
+    robot: &Path,
+    h: &services::harness::Harness,
+) -> gait::world_model::Provenance {
+    let robot_text = std::fs::read(robot).unwrap_or_default();
+    let (n, m, _) = h.aic.controller().sizes();
+    gait::world_model::Provenance {
+        preset: Some(cfg.preset.name.clone()),
+        robot: Some(robot.display().to_string()),
+        robot_hash: Some(format!("crc32:{:08x}", crc32(&robot_text))),
+        joint_names: cfg.robot.joint_names(),
+        sensor_names: (0..m).map(gait::sensors::sensor_name).collect(),
+        sensor_units: (0..m)
+            .map(|i| gait::sensors::sensor_unit(i).to_string())
+            .collect(),
+        ridge: Some(cfg.preset.bootstrap.ridge),
+        seed: Some(cfg.seed),
+        samples_per_model: h.learner.history().iter().map(|(_, d)| d.len()).collect(),
+        note: Some(format!(
+            "gaitctl experiment walk on {}, {n} joints, goal {:?} in the robot's frame",
+            cfg.terrain, cfg.goal
+        )),
+    }
+}
+
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut h = crc32fast::Hasher::new();
+    h.update(bytes);
+    h.finalize()
+}
