@@ -39,6 +39,21 @@ pub enum ExperimentCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The paper's Table I: per trial one bootstrap, then every ablation × scenario (a leg held
+    /// from minute 3 to 21) for 30 minutes toward (100 m, 100 m).
+    Table1 {
+        #[arg(long, default_value_t = 5)]
+        trials: u64,
+        /// Worker threads (the machine has 2 cores).
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        #[arg(long, default_value_t = 30.0)]
+        minutes: f64,
+        #[arg(long, default_value = "robots/phantomx.toml")]
+        robot: PathBuf,
+        #[arg(long, default_value = "table1")]
+        out: PathBuf,
+    },
     /// Deploy a checkpoint in a fresh world (robot at the origin facing +x) and navigate.
     Navigate {
         #[arg(long)]
@@ -107,6 +122,13 @@ fn load_preset(name: &str) -> Result<Preset, CliError> {
 
 pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
     match cmd {
+        ExperimentCommand::Table1 {
+            trials,
+            jobs,
+            minutes,
+            robot,
+            out,
+        } => crate::table1::run(trials, jobs, minutes, &robot, &out),
         ExperimentCommand::Walk {
             preset,
             robot,

@@ -6,6 +6,7 @@ mod inspect;
 mod numfmt;
 mod offline;
 mod simcmd;
+mod table1;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;

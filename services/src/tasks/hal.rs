@@ -146,3 +146,133 @@ impl HalTask {
         f
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn robot() -> RobotFile {
+        RobotFile::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../robots/phantomx.toml"
+        )))
+        .unwrap()
+    }
+
+    fn command(v: f64) -> MotorCommand {
+        let mut c = MotorCommand {
+            n: 18,
+            ..Default::default()
+        };
+        c.v[..18].fill(v);
+        c
+    }
+
+    #[test]
+    fn soft_start_ramps_to_the_standing_pose_then_runs() {
+        let r = robot();
+        let cfg = HalConfig {
+            soft_start_ticks: 10,
+            ..HalConfig::default()
+        };
+        let mut hal = HalTask::new(&r, cfg, &[0.5; 18]);
+        let stand = r.standing_pose();
+        for i in 1..=10 {
+            let t = hal.step(Some(&command(1.0)), 0.0).to_vec(); // commands are ignored meanwhile
+            let f = i as f64 / 10.0;
+            assert!((t[1] - (0.5 + (stand[1] - 0.5) * f)).abs() < 1e-12);
+        }
+        assert_eq!(hal.state(), HalState::Running);
+        assert_eq!(hal.step(Some(&command(0.0)), 0.0), stand.as_slice());
+    }
+
+    #[test]
+    fn targets_are_slew_limited() {
+        let r = robot();
+        let mut hal = HalTask::new(
+            &r,
+            HalConfig {
+                soft_start_ticks: 1,
+                ..HalConfig::default()
+            },
+            &r.standing_pose(),
+        );
+        hal.step(None, 0.0);
+        // v = 1 asks the coxa for +0.32 rad at once: it gets 0.1 per tick.
+        let t1 = hal.step(Some(&command(1.0)), 0.0)[0];
+        let t2 = hal.step(Some(&command(1.0)), 0.0)[0];
+        let t4 = (0..2)
+            .map(|_| hal.step(Some(&command(1.0)), 0.0)[0])
+            .last()
+            .unwrap();
+        assert_eq!((t1, t2), (0.1, 0.2));
+        assert!((t4 - 0.32).abs() < 1e-12);
+    }
+
+    #[test]
+    fn missing_commands_hold_the_safe_posture_until_a_command_returns() {
+        let r = robot();
+        let stand = r.standing_pose();
+        let mut hal = HalTask::new(
+            &r,
+            HalConfig {
+                soft_start_ticks: 1,
+                ..HalConfig::default()
+            },
+            &stand,
+        );
+        hal.step(None, 0.0);
+        for _ in 0..5 {
+            hal.step(Some(&command(0.3)), 0.0);
+        }
+        hal.step(None, 0.0);
+        hal.step(None, 0.0);
+        assert_eq!(
+            hal.state(),
+            HalState::Running,
+            "two missing ticks are tolerated"
+        );
+        hal.step(None, 0.0);
+        assert_eq!(hal.state(), HalState::SafeHold, "the third one holds");
+        for _ in 0..5 {
+            hal.step(None, 0.0);
+        }
+        assert_eq!(hal.step(None, 0.0), stand.as_slice());
+        hal.step(Some(&command(0.3)), 0.0);
+        assert_eq!(hal.state(), HalState::Running);
+    }
+
+    #[test]
+    fn estop_and_fall_hold_until_resumed_through_the_soft_start() {
+        let r = robot();
+        let stand = r.standing_pose();
+        let mut hal = HalTask::new(
+            &r,
+            HalConfig {
+                soft_start_ticks: 1,
+                ..HalConfig::default()
+            },
+            &stand,
+        );
+        hal.step(None, 0.0);
+        hal.estop();
+        for _ in 0..10 {
+            hal.step(Some(&command(1.0)), 0.0);
+        }
+        assert_eq!(
+            (hal.state(), hal.step(Some(&command(1.0)), 0.0)),
+            (HalState::EStop, stand.as_slice())
+        );
+        hal.resume(&stand);
+        assert_eq!(hal.state(), HalState::SoftStart);
+        hal.step(None, 0.0);
+        assert_eq!(hal.state(), HalState::Running);
+        hal.step(Some(&command(0.0)), 1.2);
+        assert_eq!(hal.state(), HalState::Fall, "tilted beyond 0.8 rad");
+        assert_eq!(
+            hal.step(Some(&command(1.0)), 0.0),
+            stand.as_slice(),
+            "a fall holds"
+        );
+    }
+}

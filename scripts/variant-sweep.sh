@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Bootstraps every seed with one preset, then navigates 10 minutes toward a goal 20 m ahead;
+# one JSON line per seed: {"preset", "seed", "walk": {...}, "navigate": {...}}.
+#   scripts/variant-sweep.sh PRESET [SEEDS (default 1..10)] [JOBS (default 2)]
+set -euo pipefail
+preset=$1
+seeds=${2:-"1 2 3 4 5 6 7 8 9 10"}
+jobs=${3:-2}
+bin=${GAITCTL:-target/release/gaitctl}
+out=${OUT:-/tmp/aicgait-sweep}
+mkdir -p "$out"
+one() {
+    local preset=$1 seed=$2 bin=$3 out=$4
+    local dir="$out/$preset-$seed"
+    local walk nav
+    walk=$("$bin" experiment walk --preset "$preset" --seed "$seed" --out "$dir" --json)
+    nav=$("$bin" experiment navigate --checkpoint "$dir/checkpoint.json" --minutes 10 --goal 20,0 --seed "$seed" --json)
+    echo "{\"preset\": \"$preset\", \"seed\": $seed, \"walk\": $walk, \"navigate\": $nav}"
+}
+export -f one
+printf '%s\n' $seeds | xargs -P "$jobs" -I{} bash -c "one $preset {} $bin $out"

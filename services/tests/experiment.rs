@@ -1,0 +1,228 @@
+//! Learning to walk, CI-sized: short stages, and one full default walk.
+
+use gait::Stage;
+use hal::robot::RobotFile;
+use services::experiment::{self, NavigateConfig, WalkConfig, WalkReport};
+use sim::Terrain;
+use std::path::Path;
+
+fn robot() -> RobotFile {
+    RobotFile::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../robots/phantomx.toml"
+    )))
+    .unwrap()
+}
+
+fn short(increments: u32, babble: u32, track: u32, seed: u64) -> WalkConfig {
+    let mut preset = services::presets::load(services::presets::WALKING).unwrap();
+    preset.bootstrap.increments = increments;
+    preset.bootstrap.babble_periods = babble;
+    preset.bootstrap.track_periods = track;
+    WalkConfig {
+        preset,
+        robot: robot(),
+        terrain: Terrain::Flat,
+        goal: (20.0, 0.0),
+        seed,
+    }
+}
+
+fn without_timing(mut r: WalkReport) -> WalkReport {
+    r.wall_seconds = 0.0;
+    for i in &mut r.increments {
+        i.fit_ms = 0.0;
+    }
+    r
+}
+
+#[test]
+fn a_short_bootstrap_is_reproducible_and_faithful_to_its_data() {
+    let cfg = short(1, 60, 30, 5);
+    let (a, ha) = experiment::walk(&cfg, |_| {}).unwrap();
+    let (b, hb) = experiment::walk(&cfg, |_| {}).unwrap();
+    let bytes = |h: &services::harness::Harness| {
+        let c = h.aic.controller();
+        serde_json::to_vec(&gait::world_model::WorldModel::from_models(
+            c.sizes(),
+            c.models(),
+            None,
+        ))
+        .unwrap()
+    };
+    assert_eq!(bytes(&ha), bytes(&hb), "identical world-model bytes");
+    let (a, b) = (without_timing(a), without_timing(b));
+    assert_eq!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&b).unwrap(),
+        "identical JSON but for timing"
+    );
+    assert_eq!(a.increments.len(), 1);
+    assert_eq!(a.sim_seconds, b.sim_seconds);
+    // Faithful to its data: in-sample heading R² well above 0.
+    let fit = &a.increments[0];
+    assert!(
+        fit.heading_r2_in_sample > 0.3,
+        "in-sample heading R² {}",
+        fit.heading_r2_in_sample
+    );
+    // A step of eq. 7 driven by a heading error alone is predicted to raise heading velocity.
+    let c = ha.aic.controller();
+    let model = &c.models()[0];
+    let (n, m, cs) = model.sizes();
+    let mut e = vec![0.0; m * cs];
+    e[..cs].fill(1.0 / c.preset().hyper.s_ref_head); // y_ref above the estimate, heading only
+    let step: Vec<f64> = (0..n * cs)
+        .map(|j| {
+            (0..m * cs)
+                .map(|i| model.weights()[(i, j)] * e[i])
+                .sum::<f64>()
+                * c.preset().hyper.kappa_u
+        })
+        .collect();
+    let predicted: f64 = (0..cs)
+        .map(|d| {
+            (0..n * cs)
+                .map(|j| model.weights()[(d, j)] * step[j])
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        / cs as f64;
+    assert!(
+        predicted > 0.0,
+        "the heading step raises predicted heading velocity ({predicted})"
+    );
+}
+
+#[test]
+fn the_harness_stage_machine_freezes_joins_at_a_boundary_and_keeps_the_gait_continuous() {
+    let cfg = short(2, 60, 20, 3);
+    let sim = sim::Sim::new(&cfg.robot, cfg.terrain);
+    let ctl = gait::Controller::new(
+        &cfg.preset,
+        gait::Ablation::default(),
+        cfg.seed,
+        gait::Start::Bootstrap,
+    );
+    let aic =
+        services::tasks::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
+    let mut h = services::harness::Harness::new(&cfg.robot, sim, aic, 0, cfg.seed);
+    let mut frozen: Option<Vec<gait::aic::ModelState>> = None;
+    let mut joins = Vec::new();
+    loop {
+        let before = (
+            h.aic.controller().gait().to_vec(),
+            h.aic.controller().models().len(),
+        );
+        let out = h.tick().unwrap();
+        let c = h.aic.controller();
+        if out.observed.stage.is_babbling() {
+            let states = c.model_states().to_vec();
+            match &frozen {
+                Some(f) => assert_eq!(
+                    f, &states,
+                    "models frozen while babbling (tick {})",
+                    out.tick.k
+                ),
+                None => frozen = Some(states),
+            }
+            assert_eq!(
+                c.gait(),
+                before.0.as_slice(),
+                "the gait is frozen while babbling"
+            );
+        } else {
+            frozen = None;
+        }
+        if c.models().len() > before.1 {
+            assert!(
+                out.observed.period_boundary && out.tick.p == 0,
+                "joins at a period boundary"
+            );
+            let jump = c
+                .gait()
+                .iter()
+                .zip(&before.0)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(jump < 0.05, "gait continuous across the join ({jump})");
+            joins.push(out.tick.k);
+        }
+        if out.observed.stage == Stage::Deploy {
+            break;
+        }
+    }
+    assert_eq!(joins.len(), 2, "both models joined");
+}
+
+#[test]
+fn navigate_overrides_the_paralysed_leg_exactly_inside_its_window() {
+    let cfg = short(1, 80, 10, 2);
+    let (_, h) = experiment::walk(&cfg, |_| {}).unwrap();
+    let cp = services::files::checkpoint_of(h.aic.controller(), None);
+    let models = h.aic.controller().models().to_vec();
+    let nav = NavigateConfig {
+        preset: cfg.preset.clone(),
+        robot: cfg.robot.clone(),
+        terrain: Terrain::Flat,
+        goal: (5.0, 0.0),
+        minutes: 0.15, // 9 s
+        strategy: gait::reference::Strategy::Turngo,
+        ablation: gait::Ablation::default(),
+        paralyse: Some((4, 3.0, 6.0)), // R2, from 3 s to 6 s
+        seed: 2,
+    };
+    let stand = cfg.robot.standing_pose();
+    let (mut inside, mut outside) = (0, 0);
+    let mut t0 = None;
+    let mut mapped = vec![0.0; 18];
+    experiment::navigate(&nav, &cp, models, |h| {
+        let start = *t0.get_or_insert(h.sim.time() - sim::DT);
+        let t = h.sim.time() - sim::DT - start; // the step just taken began at t
+        let applied = h.sim.applied_targets();
+        cfg.robot
+            .joint_targets(&h.last_command().v[..18], &mut mapped);
+        for j in 12..15 {
+            if (3.0..6.0).contains(&t) {
+                assert_eq!(applied[j], stand[j], "R2 held at stand at t = {t}");
+                inside += 1;
+            } else if (mapped[j] - applied[j]).abs() < 1e-12 {
+                outside += 1;
+            }
+        }
+    })
+    .unwrap();
+    assert_eq!(inside, 3 * 300, "exactly the 300 ticks of the window");
+    assert!(
+        outside > 3 * 200,
+        "outside the window R2 follows its commands ({outside})"
+    );
+}
+
+#[test]
+fn one_full_default_walk_learns_to_go_toward_the_goal() {
+    let preset = services::presets::load(services::presets::WALKING).unwrap();
+    let cfg = WalkConfig {
+        preset,
+        robot: robot(),
+        terrain: Terrain::Flat,
+        goal: (20.0, 0.0),
+        seed: 1,
+    };
+    let (report, _) = experiment::walk(&cfg, |_| {}).unwrap();
+    let d: Vec<f64> = report
+        .increments
+        .iter()
+        .map(|i| i.distance_toward_goal_m)
+        .collect();
+    assert_eq!(d.len(), 3);
+    assert!(
+        d[2] > 0.0 && d[2] > d[0],
+        "last tracking stage {d:?} moves toward the goal, more than the first"
+    );
+    assert!(
+        (report.sim_seconds - (1.0 + 3.0 * 415.0 * 1.25)).abs() < 1.5,
+        "≈ 26 simulated minutes: {}",
+        report.sim_seconds
+    );
+}
