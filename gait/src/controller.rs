@@ -187,7 +187,17 @@ impl Controller {
             kappa_u: preset.hyper.kappa_u,
             variant: preset.variant,
             clip_gait: preset.clip_gait,
-            s_ref: (0..m).map(|k| preset.s_ref(k)).collect(),
+            // An infinite s_ref makes a modality's error, and so its pull on the gait, zero.
+            s_ref: (0..m)
+                .map(|k| match preset.control_modalities {
+                    crate::preset::ControlModalities::Pose
+                        if k >= crate::sensors::POSE_MODALITIES =>
+                    {
+                        f64::INFINITY
+                    }
+                    _ => preset.s_ref(k),
+                })
+                .collect(),
         };
         let mut ctl = Controller {
             preset: preset.clone(),

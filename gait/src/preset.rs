@@ -68,6 +68,18 @@ pub struct Bootstrap {
     pub ridge: f64,
 }
 
+/// Which modalities' reference errors drive eq. (7).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControlModalities {
+    /// All M, as the paper writes it.
+    #[default]
+    All,
+    /// Only the 5 pose modalities (heading, side, roll, pitch, yaw): the joint efforts still
+    /// inform the estimate (eq. 6) but do not steer the gait.
+    Pose,
+}
+
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Preset {
@@ -77,6 +89,9 @@ pub struct Preset {
     pub variant: Variant,
     /// Clamp each model's gait uᵢ to [−1, 1] after its update.
     pub clip_gait: bool,
+    /// Absent in a preset: `all`, as the paper.
+    #[serde(default)]
+    pub control_modalities: ControlModalities,
     pub sizes: Sizes,
     pub hyper: Hyper,
     pub bootstrap: Bootstrap,

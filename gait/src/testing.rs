@@ -10,6 +10,7 @@ pub fn small_preset() -> Preset {
         description: "test preset".into(),
         variant: Variant::Paper,
         clip_gait: false,
+        control_modalities: Default::default(),
         sizes: Sizes { n: 2, m: 6 },
         hyper: Hyper {
             c: 4,

@@ -48,6 +48,8 @@ pub struct WalkReport {
 pub struct Progress {
     pub stage: Stage,
     pub tick: u64,
+    /// Gait periods so far.
+    pub period: u64,
     pub distance_toward_goal_m: f64,
 }
 
@@ -131,10 +133,12 @@ pub fn walk(
             tracking = Some((goal, d0));
         }
         let toward = tracking.map_or(0.0, |(g, d0)| d0 - distance(truth(&h.sim), g));
-        if out.tick.k % 125 == 0 {
+        let period = u64::from(cfg.preset.period_ticks());
+        if out.tick.k % period == 0 {
             progress(&Progress {
                 stage,
                 tick: out.tick.k,
+                period: out.tick.k / period,
                 distance_toward_goal_m: toward,
             });
         }
@@ -172,6 +176,7 @@ pub struct NavigateReport {
     /// Initial minus final distance to the goal (Table I's metric).
     pub distance_toward_goal_m: f64,
     pub final_distance_m: f64,
+    /// Ground-truth path, sampled once per gait period.
     pub path_length_m: f64,
     pub minutes: f64,
     pub wall_seconds: f64,
@@ -216,14 +221,19 @@ pub fn navigate(
         );
     }
     let d0 = distance(w0, cfg.goal);
+    // The path is sampled once per gait period, so it measures travel, not the body's sway
+    // within a stride.
+    let period = u64::from(cfg.preset.period_ticks());
     let mut path = 0.0;
-    let mut last = w0;
+    let (mut last, mut sampled) = (w0, w0);
     let ticks = (cfg.minutes * 60.0 / sim::DT).round() as u64;
-    for _ in 0..ticks {
+    for i in 1..=ticks {
         h.tick()?;
-        let now = truth(&h.sim);
-        path += (now.x - last.x).hypot(now.y - last.y);
-        last = now;
+        last = truth(&h.sim);
+        if i % period == 0 || i == ticks {
+            path += (last.x - sampled.x).hypot(last.y - sampled.y);
+            sampled = last;
+        }
         on_tick(&h);
     }
     let d1 = distance(last, cfg.goal);

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 /// The presets shipped under `config/`, by name.
-pub const BUILTIN: [(&str, &str); 4] = [
+pub const BUILTIN: [(&str, &str); 5] = [
     (
         "phantomx-sim",
         include_str!("../../config/phantomx-sim.toml"),
@@ -18,6 +18,10 @@ pub const BUILTIN: [(&str, &str); 4] = [
     (
         "phantomx-sim-meanref-clip",
         include_str!("../../config/phantomx-sim-meanref-clip.toml"),
+    ),
+    (
+        "phantomx-sim-meanref-clip-pose",
+        include_str!("../../config/phantomx-sim-meanref-clip-pose.toml"),
     ),
     ("daisy", include_str!("../../config/daisy.toml")),
 ];

@@ -85,11 +85,12 @@ fn shipped_presets_are_the_papers_hyperparameters() {
         ),
         (3, 300, 115)
     );
+    let unknown = services::presets::load("phantomx").unwrap_err().to_string();
     assert!(
-        services::presets::load("phantomx")
-            .unwrap_err()
-            .to_string()
-            .contains("phantomx-sim, daisy")
+        unknown.contains("unknown preset `phantomx`")
+            && unknown.contains("phantomx-sim-meanref-clip")
+            && unknown.contains("daisy"),
+        "{unknown}"
     );
 }
 

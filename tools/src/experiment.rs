@@ -177,7 +177,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                 .expect("template"),
             );
             let (report, harness) = experiment::walk(&cfg, |p| {
-                bar.set_position(p.tick / 125);
+                bar.set_position(p.period);
                 bar.set_message(format!(
                     "{}, {:+.2} m toward the goal",
                     p.stage, p.distance_toward_goal_m
@@ -253,7 +253,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                 )),
                 None => None,
             };
-            if !(minutes > 0.0) {
+            if !minutes.is_finite() || minutes <= 0.0 {
                 return Err(CliError::input(format!(
                     "--minutes {minutes}: expected a duration > 0"
                 )));

@@ -62,7 +62,11 @@ pub fn run(
     std::thread::scope(|s| {
         for _ in 0..jobs.max(1) {
             s.spawn(|| {
-                while let Some(seed) = seeds.lock().expect("queue").pop_front() {
+                // Take the next job and release the lock at once: a guard in the `while let`
+                // condition would live through the body and serialise the workers.
+                loop {
+                    let next = seeds.lock().expect("queue").pop_front();
+                    let Some(seed) = next else { break };
                     let cfg = WalkConfig {
                         preset: preset.clone(),
                         robot: robot.clone(),
@@ -111,8 +115,11 @@ pub fn run(
     std::thread::scope(|s| {
         for _ in 0..jobs.max(1) {
             s.spawn(|| {
-                while let Some((seed, a, scenario, leg)) = queue.lock().expect("queue").pop_front()
-                {
+                loop {
+                    let next = queue.lock().expect("queue").pop_front();
+                    let Some((seed, a, scenario, leg)) = next else {
+                        break;
+                    };
                     let (_, cp, models) = boots.iter().find(|b| b.0 == seed).expect("bootstrapped");
                     let cfg = NavigateConfig {
                         preset: preset.clone(),

@@ -351,3 +351,98 @@ fn sim_tripod_reports_json_and_refuses_bad_input() {
     ]);
     assert_refused(&o, &dir, &["robot.toml", "links.coxa_mass", "-0.03"]);
 }
+
+#[test]
+fn experiment_walk_and_navigate_speak_json_and_write_their_files() {
+    let dir = temp_dir("walk");
+    let out = dir.join("run");
+    let o = gaitctl(&[
+        "experiment",
+        "walk",
+        "--increments",
+        "1",
+        "--babble-periods",
+        "60",
+        "--track-periods",
+        "8",
+        "--seed",
+        "4",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let inc = &json["increments"][0];
+    assert_eq!(
+        (
+            inc["index"].as_u64(),
+            inc["babble_periods"].as_u64(),
+            inc["track_periods"].as_u64()
+        ),
+        (Some(1), Some(60), Some(8))
+    );
+    for key in ["distance_toward_goal_m", "fit_ms", "heading_r2"] {
+        assert!(inc[key].is_number(), "{key}: {json}");
+    }
+    for key in [
+        "final_distance_toward_goal_m",
+        "sim_seconds",
+        "wall_seconds",
+    ] {
+        assert!(json[key].is_number(), "{key}: {json}");
+    }
+    assert!(out.join("world_model.json").exists() && out.join("checkpoint.json").exists());
+    let inspect = gaitctl(&[
+        "model",
+        "inspect",
+        out.join("world_model.json").to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&inspect.stdout).contains("fitted on 60 samples"));
+    let cp = out.join("checkpoint.json");
+    let o = gaitctl(&[
+        "experiment",
+        "navigate",
+        "--checkpoint",
+        cp.to_str().unwrap(),
+        "--minutes",
+        "0.2",
+        "--json",
+        "--paralyse",
+        "R1",
+        "--from",
+        "2s",
+        "--to",
+        "5s",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in [
+        "distance_toward_goal_m",
+        "final_distance_m",
+        "path_length_m",
+        "minutes",
+        "wall_seconds",
+    ] {
+        assert!(json[key].is_number(), "{key}: {json}");
+    }
+    // Bad input names what was wrong.
+    let o = gaitctl(&[
+        "experiment",
+        "navigate",
+        "--checkpoint",
+        dir.join("none.json").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("none.json"));
+    let o = gaitctl(&[
+        "experiment",
+        "walk",
+        "--goal",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("expected X,Y"), "{}", stderr(&o));
+}
