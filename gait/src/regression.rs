@@ -155,30 +155,12 @@ pub fn fit(
 /// Coefficient of determination of `model` on `data` for the period mean of modality m
 /// (the mean over its C segments), the quantity the gait update steers.
 pub fn r_squared(model: &ForwardModel, data: &Dataset, m: usize) -> f64 {
-    let (nc, mc) = (data.nc, data.mc);
-    let c = model.c;
-    let mut dx = vec![0.0; nc];
-    let mut pred = vec![0.0; mc];
-    let mut obs = Vec::with_capacity(data.len());
-    let mut fit = Vec::with_capacity(data.len());
-    for j in 0..data.len() {
-        let (u, y) = data.sample(j);
-        model.predict(u, &mut dx, &mut pred);
-        obs.push(y[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
-        fit.push(pred[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
-    }
-    let mean = obs.iter().sum::<f64>() / obs.len() as f64;
-    let ss_tot: f64 = obs.iter().map(|o| (o - mean).powi(2)).sum();
-    let ss_res: f64 = obs.iter().zip(&fit).map(|(o, f)| (o - f).powi(2)).sum();
-    if ss_tot == 0.0 {
-        if ss_res == 0.0 {
-            1.0
-        } else {
-            f64::NEG_INFINITY
-        }
-    } else {
-        1.0 - ss_res / ss_tot
-    }
+    let (mut obs, mut pred) = (
+        Vec::with_capacity(data.len()),
+        Vec::with_capacity(data.len()),
+    );
+    period_means(model, data, 0..data.len(), m, &mut obs, &mut pred);
+    coefficient_of_determination(&obs, &pred)
 }
 
 /// k-fold cross-validated R² of the period mean of modality m: the samples split into `folds`
@@ -193,32 +175,47 @@ pub fn cross_validated_r2(
 ) -> Result<f64, FitError> {
     let s = data.len();
     let folds = folds.clamp(2, s.max(2));
-    let (nc, mc) = (data.nc, data.mc);
-    let c = sizes.2;
-    let mut obs = Vec::with_capacity(s);
-    let mut pred = Vec::with_capacity(s);
-    let (mut dx, mut out) = (vec![0.0; nc], vec![0.0; mc]);
+    let (mut obs, mut pred) = (Vec::with_capacity(s), Vec::with_capacity(s));
     for f in 0..folds {
         let (lo, hi) = (f * s / folds, (f + 1) * s / folds);
-        let mut train = Dataset::with_capacity(nc, mc, s - (hi - lo));
+        let mut train = Dataset::with_capacity(data.nc, data.mc, s - (hi - lo));
         for j in (0..lo).chain(hi..s) {
             let (u, y) = data.sample(j);
             train.push(u, y);
         }
         let model = fit(sizes, base_gait, &train, ridge)?;
-        for j in lo..hi {
-            let (u, y) = data.sample(j);
-            model.predict(u, &mut dx, &mut out);
-            obs.push(y[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
-            pred.push(out[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
-        }
+        period_means(&model, data, lo..hi, m, &mut obs, &mut pred);
     }
+    Ok(coefficient_of_determination(&obs, &pred))
+}
+
+/// Observed and predicted period means of modality m over the samples `js`.
+fn period_means(
+    model: &ForwardModel,
+    data: &Dataset,
+    js: std::ops::Range<usize>,
+    m: usize,
+    obs: &mut Vec<f64>,
+    pred: &mut Vec<f64>,
+) {
+    let c = model.c;
+    let (mut dx, mut out) = (vec![0.0; data.nc], vec![0.0; data.mc]);
+    for j in js {
+        let (u, y) = data.sample(j);
+        model.predict(u, &mut dx, &mut out);
+        obs.push(y[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
+        pred.push(out[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
+    }
+}
+
+/// 1 − SS_res/SS_tot; for observations without variance, 1 if predicted exactly, else −∞.
+fn coefficient_of_determination(obs: &[f64], pred: &[f64]) -> f64 {
     let mean = obs.iter().sum::<f64>() / obs.len() as f64;
     let ss_tot: f64 = obs.iter().map(|o| (o - mean).powi(2)).sum();
-    let ss_res: f64 = obs.iter().zip(&pred).map(|(o, p)| (o - p).powi(2)).sum();
-    Ok(if ss_tot == 0.0 {
-        0.0
-    } else {
-        1.0 - ss_res / ss_tot
-    })
+    let ss_res: f64 = obs.iter().zip(pred).map(|(o, p)| (o - p).powi(2)).sum();
+    match (ss_tot == 0.0, ss_res == 0.0) {
+        (false, _) => 1.0 - ss_res / ss_tot,
+        (true, true) => 1.0,
+        (true, false) => f64::NEG_INFINITY,
+    }
 }

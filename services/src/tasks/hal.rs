@@ -42,6 +42,8 @@ pub struct HalTask {
     ramp_tick: u32,
     missed: u32,
     mapped: Vec<f64>,
+    /// The standing pose, computed once: the tick path does not allocate.
+    stand: Vec<f64>,
     /// The HAL's own tick counter.
     ticks: u64,
 }
@@ -58,6 +60,7 @@ impl HalTask {
             ramp_tick: 0,
             missed: 0,
             mapped: vec![0.0; measured.len()],
+            stand: robot.standing_pose(),
             ticks: 0,
         }
     }
@@ -90,12 +93,12 @@ impl HalTask {
         if tilt > self.cfg.fall_tilt && self.state != HalState::EStop {
             self.state = HalState::Fall;
         }
-        let stand = self.robot.standing_pose();
+        let stand = &self.stand;
         match self.state {
             HalState::SoftStart => {
                 self.ramp_tick += 1;
                 let f = f64::from(self.ramp_tick) / f64::from(self.cfg.soft_start_ticks.max(1));
-                for ((t, a), b) in self.targets.iter_mut().zip(&self.ramp_from).zip(&stand) {
+                for ((t, a), b) in self.targets.iter_mut().zip(&self.ramp_from).zip(stand) {
                     *t = a + (b - a) * f.min(1.0);
                 }
                 if self.ramp_tick >= self.cfg.soft_start_ticks {
@@ -105,7 +108,7 @@ impl HalTask {
                 return &self.targets;
             }
             HalState::EStop | HalState::Fall => {
-                self.mapped.copy_from_slice(&stand);
+                self.mapped.copy_from_slice(stand);
             }
             HalState::Running | HalState::SafeHold => match command {
                 Some(c) => {
@@ -118,7 +121,7 @@ impl HalTask {
                     self.missed += 1;
                     if self.missed >= self.cfg.command_timeout {
                         self.state = HalState::SafeHold;
-                        self.mapped.copy_from_slice(&stand);
+                        self.mapped.copy_from_slice(stand);
                     }
                 }
             },
