@@ -58,6 +58,10 @@ pub enum ExperimentCommand {
     Navigate {
         #[arg(long)]
         checkpoint: PathBuf,
+        /// The preset the checkpoint was bootstrapped with, when it is a file (default: the
+        /// shipped preset the checkpoint names).
+        #[arg(long)]
+        preset: Option<String>,
         /// Goal in the start frame, m.
         #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
         goal: (f64, f64),
@@ -225,6 +229,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
         }
         ExperimentCommand::Navigate {
             checkpoint,
+            preset,
             goal,
             minutes,
             strategy,
@@ -239,7 +244,15 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
         } => {
             let (cp, models) = services::files::read_checkpoint(&checkpoint)
                 .map_err(|e| CliError::input(e.to_string()))?;
-            let preset = load_preset(&cp.preset)?;
+            let preset = load_preset(preset.as_deref().unwrap_or(&cp.preset))?;
+            if preset.name != cp.preset {
+                return Err(CliError::input(format!(
+                    "{}: bootstrapped with preset `{}`, but --preset is `{}`",
+                    checkpoint.display(),
+                    cp.preset,
+                    preset.name
+                )));
+            }
             let strategy = if strategy == "anygo" {
                 Strategy::Anygo
             } else {

@@ -446,3 +446,61 @@ fn experiment_walk_and_navigate_speak_json_and_write_their_files() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("expected X,Y"), "{}", stderr(&o));
 }
+
+#[test]
+fn navigate_takes_the_preset_file_a_checkpoint_was_bootstrapped_with() {
+    let dir = temp_dir("preset-file");
+    let text =
+        std::fs::read_to_string(root().join("config/phantomx-sim-meanref-clip.toml")).unwrap();
+    let preset = dir.join("mine.toml");
+    std::fs::write(
+        &preset,
+        text.replace("name = \"phantomx-sim-meanref-clip\"", "name = \"mine\""),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let o = gaitctl(&[
+        "experiment",
+        "walk",
+        "--preset",
+        preset.to_str().unwrap(),
+        "--increments",
+        "1",
+        "--babble-periods",
+        "60",
+        "--track-periods",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cp = out.join("checkpoint.json");
+    let nav = |extra: &[&str]| {
+        let mut args = vec![
+            "experiment",
+            "navigate",
+            "--checkpoint",
+            cp.to_str().unwrap(),
+            "--minutes",
+            "0.05",
+        ];
+        args.extend_from_slice(extra);
+        gaitctl(&args)
+    };
+    let o = nav(&[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("unknown preset `mine`"),
+        "{}",
+        stderr(&o)
+    );
+    let o = nav(&["--preset", "phantomx-sim"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("bootstrapped with preset `mine`"),
+        "{}",
+        stderr(&o)
+    );
+    let o = nav(&["--preset", preset.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
