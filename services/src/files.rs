@@ -54,6 +54,13 @@ fn hash_numbers(h: &mut crc32fast::Hasher, wm: &WorldModel) {
     }
 }
 
+/// `crc32:xxxxxxxx` of some bytes (e.g. a robot file, for provenance).
+pub fn crc32_label(bytes: &[u8]) -> String {
+    let mut h = crc32fast::Hasher::new();
+    h.update(bytes);
+    crc_label(h)
+}
+
 pub fn world_model_checksum(wm: &WorldModel) -> String {
     let mut h = crc32fast::Hasher::new();
     hash_numbers(&mut h, wm);

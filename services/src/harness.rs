@@ -131,8 +131,4 @@ impl Harness {
     pub fn last_command(&self) -> &MotorCommand {
         &self.last_command
     }
-
-    pub fn odometry(&self) -> &Odometry {
-        &self.odometry
-    }
 }

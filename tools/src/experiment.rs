@@ -311,7 +311,7 @@ fn provenance(
     gait::world_model::Provenance {
         preset: Some(cfg.preset.name.clone()),
         robot: Some(robot.display().to_string()),
-        robot_hash: Some(format!("crc32:{:08x}", crc32(&robot_text))),
+        robot_hash: Some(services::files::crc32_label(&robot_text)),
         joint_names: cfg.robot.joint_names(),
         sensor_names: (0..m).map(gait::sensors::sensor_name).collect(),
         sensor_units: (0..m)
@@ -325,10 +325,4 @@ fn provenance(
             cfg.terrain, cfg.goal
         )),
     }
-}
-
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut h = crc32fast::Hasher::new();
-    h.update(bytes);
-    h.finalize()
 }

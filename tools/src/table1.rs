@@ -57,39 +57,26 @@ pub fn run(
         .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
     let wall = std::time::Instant::now();
     // 1. One bootstrap per trial, in parallel.
-    let seeds: Mutex<VecDeque<u64>> = Mutex::new((1..=trials).collect());
-    let checkpoints = Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..jobs.max(1) {
-            s.spawn(|| {
-                // Take the next job and release the lock at once: a guard in the `while let`
-                // condition would live through the body and serialise the workers.
-                loop {
-                    let next = seeds.lock().expect("queue").pop_front();
-                    let Some(seed) = next else { break };
-                    let cfg = WalkConfig {
-                        preset: preset.clone(),
-                        robot: robot.clone(),
-                        terrain: Terrain::Flat,
-                        goal: (20.0, 0.0),
-                        seed,
-                    };
-                    let result = experiment::walk(&cfg, |_| {}).map(|(report, h)| {
-                        let c = h.aic.controller();
-                        (
-                            seed,
-                            report,
-                            services::files::checkpoint_of(c, None),
-                            c.models().to_vec(),
-                        )
-                    });
-                    checkpoints.lock().expect("results").push(result);
-                }
-            });
-        }
+    let bootstrapped = parallel_map(jobs, (1..=trials).collect(), |seed| {
+        let cfg = WalkConfig {
+            preset: preset.clone(),
+            robot: robot.clone(),
+            terrain: Terrain::Flat,
+            goal: (20.0, 0.0),
+            seed,
+        };
+        experiment::walk(&cfg, |_| {}).map(|(report, h)| {
+            let c = h.aic.controller();
+            (
+                seed,
+                report,
+                services::files::checkpoint_of(c, None),
+                c.models().to_vec(),
+            )
+        })
     });
     let mut boots = Vec::new();
-    for r in checkpoints.into_inner().expect("results") {
+    for r in bootstrapped {
         let (seed, report, cp, models) = r.map_err(CliError::other)?;
         eprintln!(
             "trial {seed}: bootstrapped, last tracking stage {:+.2} m",
@@ -99,56 +86,45 @@ pub fn run(
             .map_err(|e| CliError::other(e.to_string()))?;
         boots.push((seed, cp, models));
     }
-    boots.sort_by_key(|b| b.0);
     // 2. Every trial × ablation × scenario.
-    let mut queue = VecDeque::new();
+    let mut jobs_list = Vec::new();
     for (seed, ..) in &boots {
         for a in ABLATIONS {
             for (scenario, leg) in SCENARIOS {
-                queue.push_back((*seed, a, scenario, leg));
+                jobs_list.push((*seed, a, scenario, leg));
             }
         }
     }
-    let total = queue.len();
-    let queue = Mutex::new(queue);
-    let runs = Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..jobs.max(1) {
-            s.spawn(|| {
-                loop {
-                    let next = queue.lock().expect("queue").pop_front();
-                    let Some((seed, a, scenario, leg)) = next else {
-                        break;
-                    };
-                    let (_, cp, models) = boots.iter().find(|b| b.0 == seed).expect("bootstrapped");
-                    let cfg = NavigateConfig {
-                        preset: preset.clone(),
-                        robot: robot.clone(),
-                        terrain: Terrain::Flat,
-                        goal: (100.0, 100.0),
-                        minutes,
-                        strategy: Strategy::Turngo,
-                        ablation: a.parse::<Ablation>().expect("known ablation"),
-                        paralyse: leg.map(|l| (l, 180.0, 1260.0)),
-                        seed,
-                    };
-                    let result =
-                        experiment::navigate(&cfg, cp, models.clone(), |_| {}).map(|report| Run {
-                            trial: seed,
-                            ablation: a.into(),
-                            scenario: scenario.into(),
-                            report,
-                        });
-                    let mut done = runs.lock().expect("runs");
-                    done.push(result);
-                    eprint!("\r{}/{total} runs", done.len());
-                }
-            });
-        }
+    let total = jobs_list.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let results = parallel_map(jobs, jobs_list, |(seed, a, scenario, leg)| {
+        let (_, cp, models) = boots.iter().find(|b| b.0 == seed).expect("bootstrapped");
+        let cfg = NavigateConfig {
+            preset: preset.clone(),
+            robot: robot.clone(),
+            terrain: Terrain::Flat,
+            goal: (100.0, 100.0),
+            minutes,
+            strategy: Strategy::Turngo,
+            ablation: a.parse::<Ablation>().expect("known ablation"),
+            paralyse: leg.map(|l| (l, 180.0, 1260.0)),
+            seed,
+        };
+        let run = experiment::navigate(&cfg, cp, models.clone(), |_| {}).map(|report| Run {
+            trial: seed,
+            ablation: a.into(),
+            scenario: scenario.into(),
+            report,
+        });
+        eprint!(
+            "\r{}/{total} runs",
+            done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1
+        );
+        run
     });
     eprintln!();
     let mut all = Vec::new();
-    for r in runs.into_inner().expect("runs") {
+    for r in results {
         all.push(r.map_err(CliError::other)?);
     }
     all.sort_by(|a, b| {
@@ -197,4 +173,27 @@ pub fn run(
         wall.elapsed().as_secs_f64() / 60.0
     );
     Ok(())
+}
+
+/// `f` over `items` on `jobs` threads; results in the order of `items`, whatever the scheduling.
+fn parallel_map<T: Send, R: Send>(jobs: usize, items: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+    let queue = Mutex::new(items.into_iter().enumerate().collect::<VecDeque<_>>());
+    let results = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..jobs.max(1) {
+            s.spawn(|| {
+                // Take the next item and release the lock at once: a guard in a `while let`
+                // condition would live through the body and serialise the workers.
+                loop {
+                    let next = queue.lock().expect("queue").pop_front();
+                    let Some((i, item)) = next else { break };
+                    let r = f(item);
+                    results.lock().expect("results").push((i, r));
+                }
+            });
+        }
+    });
+    let mut results = results.into_inner().expect("results");
+    results.sort_by_key(|(i, _)| *i);
+    results.into_iter().map(|(_, r)| r).collect()
 }

@@ -15,7 +15,6 @@ pub struct AicTask {
     gamma: Vec<f64>,
     y_ref: Vec<f64>,
     pose: Pose2,
-    arrived: bool,
     sample: Box<PeriodSample>,
     command: MotorCommand,
 }
@@ -37,7 +36,6 @@ impl AicTask {
             gamma: vec![0.0; m],
             y_ref: vec![0.0; m],
             pose: Pose2::default(),
-            arrived: false,
             sample: Box::default(),
             command: MotorCommand::default(),
         }
@@ -51,21 +49,9 @@ impl AicTask {
         self.goal = goal;
     }
 
-    pub fn goal(&self) -> (f64, f64) {
-        self.goal
-    }
-
-    pub fn set_strategy(&mut self, strategy: Strategy) {
-        self.strategy = strategy;
-    }
-
     /// The robot's pose as the aic last saw it (odometry frame).
     pub fn pose(&self) -> Pose2 {
         self.pose
-    }
-
-    pub fn arrived(&self) -> bool {
-        self.arrived
     }
 
     /// First half of the tick: γ_k from the sensors, then the CPG, embedding and stage machine.
@@ -129,7 +115,8 @@ impl AicTask {
 
     /// Second half of the tick: reference, AIC updates, the command.
     pub fn act(&mut self, tick: &Tick) -> &MotorCommand {
-        self.arrived = reference(
+        // Within the goal tolerance every reference is 0: the robot stands.
+        reference(
             self.strategy,
             self.pose,
             self.goal,
@@ -141,10 +128,6 @@ impl AicTask {
         self.command.n = v.len() as u32;
         self.command.v[..v.len()].copy_from_slice(v);
         &self.command
-    }
-
-    pub fn reference(&self) -> &[f64] {
-        &self.y_ref
     }
 }
 

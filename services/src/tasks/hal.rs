@@ -44,8 +44,6 @@ pub struct HalTask {
     mapped: Vec<f64>,
     /// The standing pose, computed once: the tick path does not allocate.
     stand: Vec<f64>,
-    /// The HAL's own tick counter.
-    ticks: u64,
 }
 
 impl HalTask {
@@ -61,16 +59,11 @@ impl HalTask {
             missed: 0,
             mapped: vec![0.0; measured.len()],
             stand: robot.standing_pose(),
-            ticks: 0,
         }
     }
 
     pub fn state(&self) -> HalState {
         self.state
-    }
-
-    pub fn ticks(&self) -> u64 {
-        self.ticks
     }
 
     pub fn estop(&mut self) {
@@ -89,7 +82,6 @@ impl HalTask {
     /// One HAL tick: this tick's command if one arrived, the body's tilt; the joint targets to
     /// send to the servos.
     pub fn step(&mut self, command: Option<&MotorCommand>, tilt: f64) -> &[f64] {
-        self.ticks += 1;
         if tilt > self.cfg.fall_tilt && self.state != HalState::EStop {
             self.state = HalState::Fall;
         }
@@ -162,6 +154,17 @@ mod tests {
         .unwrap()
     }
 
+    /// A HAL past a one-tick soft start, standing.
+    fn running(r: &RobotFile) -> HalTask {
+        let cfg = HalConfig {
+            soft_start_ticks: 1,
+            ..HalConfig::default()
+        };
+        let mut hal = HalTask::new(r, cfg, &r.standing_pose());
+        hal.step(None, 0.0);
+        hal
+    }
+
     fn command(v: f64) -> MotorCommand {
         let mut c = MotorCommand {
             n: 18,
@@ -192,15 +195,7 @@ mod tests {
     #[test]
     fn targets_are_slew_limited() {
         let r = robot();
-        let mut hal = HalTask::new(
-            &r,
-            HalConfig {
-                soft_start_ticks: 1,
-                ..HalConfig::default()
-            },
-            &r.standing_pose(),
-        );
-        hal.step(None, 0.0);
+        let mut hal = running(&r);
         // v = 1 asks the coxa for +0.32 rad at once: it gets 0.1 per tick.
         let t1 = hal.step(Some(&command(1.0)), 0.0)[0];
         let t2 = hal.step(Some(&command(1.0)), 0.0)[0];
@@ -216,15 +211,7 @@ mod tests {
     fn missing_commands_hold_the_safe_posture_until_a_command_returns() {
         let r = robot();
         let stand = r.standing_pose();
-        let mut hal = HalTask::new(
-            &r,
-            HalConfig {
-                soft_start_ticks: 1,
-                ..HalConfig::default()
-            },
-            &stand,
-        );
-        hal.step(None, 0.0);
+        let mut hal = running(&r);
         for _ in 0..5 {
             hal.step(Some(&command(0.3)), 0.0);
         }
@@ -249,15 +236,7 @@ mod tests {
     fn estop_and_fall_hold_until_resumed_through_the_soft_start() {
         let r = robot();
         let stand = r.standing_pose();
-        let mut hal = HalTask::new(
-            &r,
-            HalConfig {
-                soft_start_ticks: 1,
-                ..HalConfig::default()
-            },
-            &stand,
-        );
-        hal.step(None, 0.0);
+        let mut hal = running(&r);
         hal.estop();
         for _ in 0..10 {
             hal.step(Some(&command(1.0)), 0.0);
