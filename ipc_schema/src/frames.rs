@@ -3,10 +3,12 @@
 //! multi-process stack (which sends them through shared memory) computes the same thing.
 
 use crate::limits::{C_MAX, M_MAX, N_MAX};
+use iceoryx2::prelude::ZeroCopySend;
 
 /// The clock's tick: index k, its due time, and the CPG counter p_k.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
+#[type_name("aicgait_Tick_v1")]
 pub struct Tick {
     pub k: u64,
     pub t_ns: u64,
@@ -17,7 +19,8 @@ pub struct Tick {
 
 /// What the servos report: per joint position (rad), velocity (rad/s) and effort (N·m).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("aicgait_ServoFeedback_v1")]
 pub struct ServoFeedback {
     pub tick: u64,
     pub n: u32,
@@ -55,7 +58,8 @@ pub enum HalState {
 /// The pose reader's output: body-frame velocities and rates, and the planar pose in the
 /// odometry frame.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
+#[type_name("aicgait_Odometry_v1")]
 pub struct Odometry {
     pub tick: u64,
     pub head: f64,
@@ -73,7 +77,8 @@ pub struct Odometry {
 
 /// The aic's command: the normalised v per joint, before the HAL maps and limits it.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("aicgait_MotorCommand_v1")]
 pub struct MotorCommand {
     pub tick: u64,
     pub n: u32,
@@ -94,7 +99,8 @@ impl Default for MotorCommand {
 
 /// One babbling sample (ū, y) of an increment, with the base gait it was babbled around.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("aicgait_PeriodSample_v1")]
 pub struct PeriodSample {
     pub tick: u64,
     pub increment: u32,
@@ -129,7 +135,8 @@ impl Default for PeriodSample {
 
 /// One fitted model, as the learner hands it to the aic (393 KB: box it).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("aicgait_ModelFrame_v1")]
 pub struct ModelFrame {
     pub increment: u32,
     pub n: u32,
@@ -171,3 +178,17 @@ const _: () = assert!(
     std::mem::size_of::<ModelFrame>()
         == 24 + 8 * (N_MAX * C_MAX + M_MAX * C_MAX + M_MAX * C_MAX * N_MAX * C_MAX)
 );
+
+/// Sent by the HAL and the pose reader when the state that becomes γ_{k+1} is published: in
+/// lockstep the clock starts tick k + 1 only when both have reported.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
+#[type_name("aicgait_TickDone_v1")]
+pub struct TickDone {
+    pub k: u64,
+    /// [`crate::Process`] index of the sender.
+    pub source: u32,
+    pub _pad: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<TickDone>() == 16);

@@ -1,9 +1,11 @@
 //! What every aicgait process agrees on before any byte crosses shared memory: the schema
 //! version, the size limits that fix every frame's layout, and the service names.
 //!
-//! No logic lives here. The frames themselves (`#[repr(C)]`, `ZeroCopySend`) join this crate
-//! with the multi-process stack; the limits are here already because a preset or world model
-//! whose sizes exceed them could never be carried by a frame, and is refused when it is loaded.
+//! No logic lives here. Every frame is `#[repr(C)]`, `Copy`, `ZeroCopySend`, with a type name
+//! that ends in `_v{SCHEMA_VERSION}` (iceoryx2 refuses to connect ports whose type names differ)
+//! and a compile-time size assertion that rules out implicit padding. The limits bound the live
+//! sizes: a preset or world model that exceeds them could never be carried by a frame, and is
+//! refused when it is loaded.
 //!
 //! ```
 //! use ipc_schema::{limits, SCHEMA_VERSION};
@@ -12,9 +14,54 @@
 //! assert!(SCHEMA_VERSION >= 1);
 //! ```
 
-#![forbid(unsafe_code)]
+// The ZeroCopySend derive emits `unsafe impl`; this crate writes no unsafe of its own.
+#![deny(unsafe_code)]
 
 pub mod frames;
+pub mod sim_frames;
+pub mod supervision;
+
+/// The stack's processes, in the order their indices appear in frames.
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Process {
+    Cpg = 0,
+    Hal = 1,
+    Pose = 2,
+    Aic = 3,
+    Learner = 4,
+    Sim = 5,
+}
+
+impl Process {
+    pub const ALL: [Process; 6] = [
+        Process::Cpg,
+        Process::Hal,
+        Process::Pose,
+        Process::Aic,
+        Process::Learner,
+        Process::Sim,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Process::Cpg => "cpg",
+            Process::Hal => "hal",
+            Process::Pose => "pose",
+            Process::Aic => "aic",
+            Process::Learner => "learner",
+            Process::Sim => "sim",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Process::ALL.into_iter().find(|p| p.name() == name)
+    }
+
+    pub fn from_index(i: u32) -> Option<Self> {
+        Process::ALL.get(i as usize).copied()
+    }
+}
 
 /// Bumped whenever a frame's layout or meaning changes; carried in every type name, so a
 /// process built against another version fails to connect instead of misreading bytes.
@@ -45,4 +92,11 @@ pub mod service {
     pub const WORLD_MODEL: &str = "aicgait/world_model";
     pub const GOAL: &str = "aicgait/goal";
     pub const FAULTS: &str = "aicgait/faults";
+    pub const JOINT_TARGETS: &str = "aicgait/sim/joint_targets";
+    pub const SIM_JOINTS: &str = "aicgait/sim/joints";
+    pub const CAMERA: &str = "aicgait/sim/camera";
+    pub const HEARTBEAT: &str = "aicgait/heartbeat";
+    pub const CONTROL: &str = "aicgait/control";
+    /// Event service `aicgait/wake/<process>`: everything sent to a process also wakes it.
+    pub const WAKE_PREFIX: &str = "aicgait/wake/";
 }

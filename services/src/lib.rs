@@ -1,5 +1,6 @@
-//! The imperative shell around [`gait`]: everything that touches files. Later, the per-process
-//! tasks and their shells live here too (docs/DESIGN.md §1).
+//! The imperative shell around [`gait`]: the per-process tasks ([`tasks`]), the in-process
+//! harness, the multi-process stack over iceoryx2 ([`stack`]), and everything that touches files
+//! (docs/DESIGN.md §1).
 //!
 //! ```
 //! let preset = services::presets::load("phantomx-sim").unwrap();
@@ -11,4 +12,5 @@ pub mod experiment;
 pub mod files;
 pub mod harness;
 pub mod presets;
+pub mod stack;
 pub mod tasks;

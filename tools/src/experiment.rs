@@ -90,7 +90,7 @@ pub enum ExperimentCommand {
     },
 }
 
-fn parse_xy(s: &str) -> Result<(f64, f64), String> {
+pub fn parse_xy(s: &str) -> Result<(f64, f64), String> {
     let (x, y) = s
         .split_once(',')
         .ok_or_else(|| format!("`{s}`: expected X,Y in metres"))?;

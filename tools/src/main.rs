@@ -6,6 +6,7 @@ mod inspect;
 mod numfmt;
 mod offline;
 mod simcmd;
+mod stackcmd;
 mod table1;
 
 use clap::{Parser, Subcommand};
@@ -74,6 +75,70 @@ enum Command {
         #[command(subcommand)]
         command: bench::BenchCommand,
     },
+    /// Start and supervise the multi-process stack in its own iceoryx2 domain (Ctrl-C stops it).
+    Up(Box<stackcmd::UpArgs>),
+    /// Stop the stack of a domain and remove its shared memory.
+    Down {
+        #[arg(long, default_value = stackcmd::DEFAULT_DOMAIN)]
+        domain: String,
+    },
+    /// Per process: pid, alive, restarts, last tick, misses, latency, rejected frames; the HAL's
+    /// state; the stage, models and goal.
+    Status {
+        #[arg(long, default_value = stackcmd::DEFAULT_DOMAIN)]
+        domain: String,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Set the goal (m, in the robot's frame at start).
+    Goal {
+        #[arg(value_parser = experiment::parse_xy, value_name = "X,Y", allow_hyphen_values = true)]
+        goal: (f64, f64),
+        #[arg(long, default_value = stackcmd::DEFAULT_DOMAIN)]
+        domain: String,
+    },
+    /// Drive by hand: the reference the AIC tracks (m/s, m/s, rad/s).
+    Drive {
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        head: f64,
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        side: f64,
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        yaw: f64,
+        #[arg(long, default_value = stackcmd::DEFAULT_DOMAIN)]
+        domain: String,
+    },
+    /// Emergency stop: the HAL holds the standing pose at once, across restarts, until `resume`.
+    Estop {
+        #[arg(long, default_value = stackcmd::DEFAULT_DOMAIN)]
+        domain: String,
+    },
+    /// Leave e-stop through the soft start.
+    Resume {
+        #[arg(long, default_value = stackcmd::DEFAULT_DOMAIN)]
+        domain: String,
+    },
+    /// SIGKILL one process (a drill: the supervisor restarts it).
+    Kill {
+        #[arg(value_name = "SERVICE")]
+        service: String,
+        #[arg(long, default_value = stackcmd::DEFAULT_DOMAIN)]
+        domain: String,
+    },
+    /// Stop one process cleanly (SIGTERM); the supervisor starts it again.
+    Restart {
+        #[arg(value_name = "SERVICE")]
+        service: String,
+        #[arg(long, default_value = stackcmd::DEFAULT_DOMAIN)]
+        domain: String,
+    },
+    /// Run one process of the stack (what `up` starts; not for direct use).
+    #[command(hide = true)]
+    Service {
+        name: String,
+        #[arg(long)]
+        state_dir: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -133,6 +198,21 @@ fn main() -> ExitCode {
         Command::Experiment { command } => experiment::run(command),
         Command::Sim { command } => simcmd::run(command),
         Command::Bench { command } => bench::run(command),
+        Command::Up(a) => stackcmd::up(*a),
+        Command::Down { domain } => stackcmd::down(&domain),
+        Command::Status { domain, json } => stackcmd::status(&domain, json),
+        Command::Goal { goal, domain } => stackcmd::goal(&domain, goal),
+        Command::Drive {
+            head,
+            side,
+            yaw,
+            domain,
+        } => stackcmd::drive(&domain, gait::reference::Drive { head, side, yaw }),
+        Command::Estop { domain } => stackcmd::estop(&domain),
+        Command::Resume { domain } => stackcmd::resume(&domain),
+        Command::Kill { service, domain } => stackcmd::kill(&domain, &service, libc::SIGKILL),
+        Command::Restart { service, domain } => stackcmd::kill(&domain, &service, libc::SIGTERM),
+        Command::Service { name, state_dir } => stackcmd::service(&name, &state_dir),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

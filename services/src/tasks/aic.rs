@@ -49,6 +49,15 @@ impl AicTask {
         self.goal = goal;
     }
 
+    pub fn goal(&self) -> (f64, f64) {
+        self.goal
+    }
+
+    /// turngo, anygo, or the operator's own reference (`gaitctl drive`).
+    pub fn set_strategy(&mut self, strategy: Strategy) {
+        self.strategy = strategy;
+    }
+
     /// The robot's pose as the aic last saw it (odometry frame).
     pub fn pose(&self) -> Pose2 {
         self.pose

@@ -1,0 +1,96 @@
+//! Frames between the simulator and the processes that stand in for hardware: the HAL sends
+//! joint targets (what it would write to the servos), the simulator answers with what the servos
+//! and the T265 would report.
+
+use crate::limits::N_MAX;
+use iceoryx2::prelude::ZeroCopySend;
+
+/// The HAL's joint targets (rad), and what the simulator is to do with them.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("aicgait_JointTargets_v1")]
+pub struct JointTargets {
+    /// The tick whose command these targets carry.
+    pub tick: u64,
+    /// Numbers the HAL's requests; the simulator's answer carries it back.
+    pub seq: u64,
+    pub n: u32,
+    /// A [`TargetsKind`].
+    pub kind: u32,
+    pub targets: [f64; N_MAX],
+}
+
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TargetsKind {
+    /// Apply, step Δt, answer with the joints and the camera sample of `tick + 1`.
+    Step = 0,
+    /// A soft-start step: apply, step, answer with the joints only.
+    SoftStart = 1,
+    /// The soft start is over: start the pose stream and answer with the state of `tick`,
+    /// without stepping.
+    Start = 2,
+}
+
+impl Default for JointTargets {
+    fn default() -> Self {
+        JointTargets {
+            tick: 0,
+            seq: 0,
+            n: 0,
+            kind: 0,
+            targets: [0.0; N_MAX],
+        }
+    }
+}
+
+/// The simulated servos after the step that applied tick `tick - 1`'s targets, and the body's
+/// tilt (rad from upright, the HAL's fall detection).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("aicgait_SimJoints_v1")]
+pub struct SimJoints {
+    pub tick: u64,
+    /// The [`JointTargets::seq`] this answers (0: the state at the simulator's start).
+    pub seq: u64,
+    pub n: u32,
+    pub _pad: u32,
+    pub tilt: f64,
+    pub position: [f64; N_MAX],
+    pub velocity: [f64; N_MAX],
+    pub effort: [f64; N_MAX],
+}
+
+impl Default for SimJoints {
+    fn default() -> Self {
+        SimJoints {
+            tick: 0,
+            seq: 0,
+            n: 0,
+            _pad: 0,
+            tilt: 0.0,
+            position: [0.0; N_MAX],
+            velocity: [0.0; N_MAX],
+            effort: [0.0; N_MAX],
+        }
+    }
+}
+
+/// One T265 sample in the camera's own conventions (`hal::t265::PoseSample`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
+#[type_name("aicgait_CameraSample_v1")]
+pub struct CameraSample {
+    pub tick: u64,
+    pub translation: [f64; 3],
+    /// Quaternion (x, y, z, w).
+    pub rotation: [f64; 4],
+    pub velocity: [f64; 3],
+    pub angular_velocity: [f64; 3],
+    pub tracker_confidence: u32,
+    pub _pad: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<JointTargets>() == 24 + 8 * N_MAX);
+const _: () = assert!(std::mem::size_of::<SimJoints>() == 32 + 3 * 8 * N_MAX);
+const _: () = assert!(std::mem::size_of::<CameraSample>() == 8 + 13 * 8 + 8);

@@ -1,0 +1,101 @@
+//! Frames that run the stack rather than the robot: heartbeats (what `gaitctl status` shows),
+//! operator commands, and the aic's summary of where the bootstrap is.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Every process publishes one of these about once a second, and at once when its state
+/// changes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
+#[type_name("aicgait_Heartbeat_v1")]
+pub struct Heartbeat {
+    /// [`crate::Process`] index.
+    pub process: u32,
+    pub pid: u32,
+    /// The last tick this process handled.
+    pub last_tick: u64,
+    /// Ticks handled since the process started.
+    pub ticks: u64,
+    /// Realtime: ticks the clock skipped or the process answered late.
+    pub deadline_misses: u64,
+    /// Frames refused (NaN, wrong size, stale).
+    pub rejected: u64,
+    /// From receiving the tick to publishing the result, over the last 1000 ticks, ns.
+    pub latency_ns_p50: u64,
+    pub latency_ns_p99: u64,
+    /// Process specific: the HAL's [`crate::frames::HalState`]; 0 elsewhere.
+    pub state: u32,
+    /// The [`crate::Process`] index this process is waiting for, or [`NO_PEER`].
+    pub waiting_for: u32,
+    /// Monotonic time of publishing, ns (CLOCK_MONOTONIC).
+    pub t_ns: u64,
+    /// The HAL: the tick of the last command it applied.
+    pub last_command_tick: u64,
+    /// The HAL: the tick at which it last entered its safe hold (u64::MAX: never).
+    pub hold_tick: u64,
+}
+
+/// [`Heartbeat::waiting_for`] when a process waits for nobody.
+pub const NO_PEER: u32 = u32::MAX;
+
+/// An operator's command (`gaitctl goal`, `drive`, `estop`, `resume`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
+#[type_name("aicgait_Control_v1")]
+pub struct Control {
+    /// Increases with every command of one sender; a receiver acts on each (seq, sender) once.
+    pub seq: u64,
+    /// A [`ControlKind`].
+    pub kind: u32,
+    pub sender: u32,
+    /// Goal: x, y (m, odometry frame). Drive: head (m/s), side (m/s), yaw (rad/s).
+    pub args: [f64; 3],
+}
+
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControlKind {
+    Goal = 1,
+    Drive = 2,
+    EStop = 3,
+    Resume = 4,
+}
+
+impl ControlKind {
+    pub fn from_u32(k: u32) -> Option<Self> {
+        Some(match k {
+            1 => ControlKind::Goal,
+            2 => ControlKind::Drive,
+            3 => ControlKind::EStop,
+            4 => ControlKind::Resume,
+            _ => return None,
+        })
+    }
+}
+
+/// The aic's view of the run, published with its heartbeat.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
+#[type_name("aicgait_AicStatus_v1")]
+pub struct AicStatus {
+    pub tick: u64,
+    /// 0 babble, 1 track, 2 deploy.
+    pub stage: u32,
+    pub increment: u32,
+    /// Samples (babble) or periods (track) so far in the stage.
+    pub stage_count: u32,
+    pub models: u32,
+    pub goal: [f64; 2],
+    /// x, y (m), heading (rad) in the odometry frame.
+    pub pose: [f64; 3],
+    /// 1 while the aic waits for the model that ends babbling.
+    pub awaiting_model: u32,
+    /// CRC-32 of the world model's file form (0 with no model).
+    pub world_model_crc: u32,
+    /// FNV-1a over every command sent since tick 0 (or since the checkpoint it started from).
+    pub command_digest: u64,
+}
+
+const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 16);
+const _: () = assert!(std::mem::size_of::<Control>() == 16 + 24);
+const _: () = assert!(std::mem::size_of::<AicStatus>() == 8 + 16 + 16 + 24 + 8 + 8);

@@ -1,0 +1,379 @@
+//! The shell's view of iceoryx2: one node per process, typed streams whose quality of service is
+//! fixed in one place ([`Stream`]), and one wake-up event per process.
+//!
+//! Every frame stream is a publish-subscribe service; sending on it also notifies the event
+//! service `aicgait/wake/<process>` of each process that reads it, so a process waits on a
+//! single [`Wake`] whatever it is waiting for (shared/notes/iceoryx2.md: pub-sub plus an event
+//! service of its own to wake the reader).
+//!
+//! ```no_run
+//! use ipc_schema::{Process, frames::Tick};
+//! use services::stack::{bus::Bus, domain::Domain};
+//! let domain = Domain::new("demo").unwrap();
+//! let bus = Bus::open(&domain, Process::Cpg).unwrap();
+//! let ticks = bus.outbox::<Tick>(&[Process::Aic]).unwrap();
+//! ticks.send(&Tick::default()).unwrap();
+//! ```
+
+use super::domain::Domain;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use ipc_schema::frames::{
+    ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick, TickDone,
+};
+use ipc_schema::sim_frames::{CameraSample, JointTargets, SimJoints};
+use ipc_schema::supervision::{AicStatus, Control, Heartbeat};
+use ipc_schema::{Process, SCHEMA_VERSION, service};
+use std::fmt::Debug;
+use std::time::Duration;
+
+/// A frame type and the service that carries it, with its quality of service. Every process
+/// opens a service with these same settings, so opening never fails on a mismatch of ours.
+pub trait Stream: Debug + Copy + ZeroCopySend + 'static {
+    const SERVICE: &'static str;
+    /// Frames a subscriber that connects late receives at once.
+    const HISTORY: usize = 1;
+    /// Frames a subscriber holds before the oldest is overwritten.
+    const BUFFER: usize = 4;
+    const PUBLISHERS: usize = 2;
+    const SUBSCRIBERS: usize = 4;
+}
+
+macro_rules! stream {
+    ($t:ty, $name:expr $(, $k:ident = $v:expr)*) => {
+        impl Stream for $t {
+            const SERVICE: &'static str = $name;
+            $(const $k: usize = $v;)*
+        }
+    };
+}
+
+stream!(Tick, service::TICK);
+stream!(TickDone, service::TICK_DONE);
+stream!(ServoFeedback, service::SERVO_FEEDBACK);
+stream!(Odometry, service::ODOMETRY);
+stream!(MotorCommand, service::MOTOR_COMMAND);
+stream!(AicStatus, service::AIC_STATE, SUBSCRIBERS = 8);
+// The increment's samples stay in the service's history, so a restarted learner recovers them.
+stream!(PeriodSample, service::PERIOD_SAMPLE, HISTORY = 512, BUFFER = 512);
+stream!(ModelFrame, service::WORLD_MODEL, HISTORY = 1, BUFFER = 2);
+stream!(JointTargets, service::JOINT_TARGETS);
+stream!(SimJoints, service::SIM_JOINTS);
+stream!(CameraSample, service::CAMERA);
+stream!(
+    Heartbeat,
+    service::HEARTBEAT,
+    HISTORY = 1,
+    BUFFER = 64,
+    PUBLISHERS = 8,
+    SUBSCRIBERS = 8
+);
+// Operators' commands wake their readers at once; what must survive a restart is kept in the
+// state directory by `gaitctl` (see `client`).
+stream!(
+    Control,
+    service::CONTROL,
+    HISTORY = 0,
+    BUFFER = 16,
+    PUBLISHERS = 8,
+    SUBSCRIBERS = 8
+);
+
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    #[error("cannot create the iceoryx2 node of `{process}` in domain `{domain}`: {reason}")]
+    Node {
+        process: &'static str,
+        domain: String,
+        reason: String,
+    },
+    #[error(
+        "service `{service}` speaks schema version {theirs} (type `{their_type}`), this build speaks version {ours}: rebuild and restart every process of the stack together"
+    )]
+    SchemaMismatch {
+        service: &'static str,
+        ours: u32,
+        theirs: String,
+        their_type: String,
+    },
+    #[error("cannot open service `{service}`: {reason}")]
+    Open { service: String, reason: String },
+    #[error("cannot create a port on `{service}`: {reason}")]
+    Port { service: String, reason: String },
+    #[error("cannot send on `{service}`: {reason}")]
+    Send { service: &'static str, reason: String },
+    #[error("cannot receive on `{service}`: {reason}")]
+    Receive { service: &'static str, reason: String },
+}
+
+pub struct Bus {
+    node: Node<ipc::Service>,
+    domain: Domain,
+}
+
+fn service_name(name: &str) -> Result<ServiceName, BusError> {
+    ServiceName::new(name).map_err(|e| BusError::Open {
+        service: name.into(),
+        reason: format!("{e:?}"),
+    })
+}
+
+impl Bus {
+    /// The node of `process` in `domain`. Creating it removes the records of dead nodes of the
+    /// domain, so a restarted process reconnects where its predecessor was SIGKILLed.
+    pub fn open(domain: &Domain, process: Process) -> Result<Bus, BusError> {
+        Self::open_named(domain, process.name())
+    }
+
+    /// A node for a tool (`gaitctl status`, a test) rather than a process of the stack.
+    pub fn open_named(domain: &Domain, name: &'static str) -> Result<Bus, BusError> {
+        let fail = |reason: String| BusError::Node {
+            process: name,
+            domain: domain.name().into(),
+            reason,
+        };
+        let node_name = NodeName::new(name).map_err(|e| fail(format!("{e:?}")))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&domain.iceoryx2_config())
+            // ctrlc owns SIGINT/SIGTERM (shared/notes/iceoryx2.md, "Signals").
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| fail(format!("{e:?}")))?;
+        Ok(Bus {
+            node,
+            domain: domain.clone(),
+        })
+    }
+
+    pub fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    fn service<T: Stream>(
+        &self,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, BusError>
+    {
+        let name = service_name(T::SERVICE)?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(T::HISTORY)
+            .subscriber_max_buffer_size(T::BUFFER)
+            .max_publishers(T::PUBLISHERS)
+            .max_subscribers(T::SUBSCRIBERS)
+            .max_nodes(32)
+            .open_or_create()
+            .map_err(|e| match e {
+                PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::IncompatibleTypes,
+                ) => self.schema_mismatch::<T>(&name),
+                e => BusError::Open {
+                    service: T::SERVICE.into(),
+                    reason: format!("{e:?}"),
+                },
+            })
+    }
+
+    /// Names the version the existing service was created with.
+    fn schema_mismatch<T: Stream>(&self, name: &ServiceName) -> BusError {
+        let their_type = <ipc::Service as iceoryx2::service::Service>::details(
+            name,
+            self.node.config(),
+            MessagingPattern::PublishSubscribe,
+        )
+        .ok()
+        .flatten()
+        .map(|d| {
+            d.static_details
+                .publish_subscribe()
+                .message_type_details()
+                .payload
+                .type_name()
+                .to_string()
+        })
+        .unwrap_or_else(|| "unknown".into());
+        let theirs = their_type
+            .rsplit_once("_v")
+            .map_or("unknown".to_string(), |(_, v)| v.to_string());
+        BusError::SchemaMismatch {
+            service: T::SERVICE,
+            ours: SCHEMA_VERSION,
+            theirs,
+            their_type,
+        }
+    }
+
+    fn notifier(&self, to: &str) -> Result<Notifier<ipc::Service>, BusError> {
+        let wake = format!("{}{to}", service::WAKE_PREFIX);
+        let port = |reason: String| BusError::Port {
+            service: wake.clone(),
+            reason,
+        };
+        self.node
+            .service_builder(&service_name(&wake)?)
+            .event()
+            .max_notifiers(32)
+            .max_listeners(4)
+            .max_nodes(32)
+            .open_or_create()
+            .map_err(|e| port(format!("{e:?}")))?
+            .notifier_builder()
+            .create()
+            .map_err(|e| port(format!("{e:?}")))
+    }
+
+    /// A publisher of `T` that also wakes the processes `wakes`.
+    pub fn outbox<T: Stream>(&self, wakes: &[Process]) -> Result<Outbox<T>, BusError> {
+        self.outbox_waking(&wakes.iter().map(|p| p.name()).collect::<Vec<_>>())
+    }
+
+    /// As [`Bus::outbox`], waking listeners by name (a tool's own [`Wake`]).
+    pub fn outbox_waking<T: Stream>(&self, wakes: &[&str]) -> Result<Outbox<T>, BusError> {
+        let publisher = self
+            .service::<T>()?
+            .publisher_builder()
+            .create()
+            .map_err(|e| BusError::Port {
+                service: T::SERVICE.into(),
+                reason: format!("{e:?}"),
+            })?;
+        let notifiers = wakes
+            .iter()
+            .map(|w| self.notifier(w))
+            .collect::<Result<_, _>>()?;
+        Ok(Outbox {
+            publisher,
+            notifiers,
+        })
+    }
+
+    pub fn inbox<T: Stream>(&self) -> Result<Inbox<T>, BusError> {
+        let subscriber = self
+            .service::<T>()?
+            .subscriber_builder()
+            .buffer_size(T::BUFFER)
+            .create()
+            .map_err(|e| BusError::Port {
+                service: T::SERVICE.into(),
+                reason: format!("{e:?}"),
+            })?;
+        Ok(Inbox { subscriber })
+    }
+
+    /// The wake-up event of `name` (a process name, or a tool's own).
+    pub fn wake(&self, name: &str) -> Result<Wake, BusError> {
+        let wake = format!("{}{name}", service::WAKE_PREFIX);
+        let port = |reason: String| BusError::Port {
+            service: wake.clone(),
+            reason,
+        };
+        let listener = self
+            .node
+            .service_builder(&service_name(&wake)?)
+            .event()
+            .max_notifiers(32)
+            .max_listeners(4)
+            .max_nodes(32)
+            .open_or_create()
+            .map_err(|e| port(format!("{e:?}")))?
+            .listener_builder()
+            .create()
+            .map_err(|e| port(format!("{e:?}")))?;
+        Ok(Wake { listener })
+    }
+}
+
+pub struct Outbox<T: Stream> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifiers: Vec<Notifier<ipc::Service>>,
+}
+
+impl<T: Stream> Outbox<T> {
+    /// Publishes a copy of `frame` and wakes its readers. A reader that is not there (dead,
+    /// restarting) is not an error: the frame waits in the service for its successor.
+    pub fn send(&self, frame: &T) -> Result<(), BusError> {
+        let fail = |reason: String| BusError::Send {
+            service: T::SERVICE,
+            reason,
+        };
+        self.publisher
+            .send_copy(*frame)
+            .map_err(|e| fail(format!("{e:?}")))?;
+        for n in &self.notifiers {
+            let _ = n.notify();
+        }
+        Ok(())
+    }
+}
+
+impl<T: Stream> Outbox<T> {
+    /// Connects subscribers that appeared since the last send and hands them the history. A
+    /// publisher does this only when it sends; one that is idle while peers (re)start must call
+    /// it, or a late reader never sees the frame it waits for.
+    pub fn refresh(&self) {
+        let _ = self.publisher.update_connections();
+    }
+}
+
+pub struct Inbox<T: Stream> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+}
+
+impl<T: Stream> Inbox<T> {
+    /// The oldest frame not yet received, copied out.
+    pub fn try_recv(&self) -> Result<Option<T>, BusError> {
+        match self.subscriber.receive() {
+            Ok(Some(s)) => Ok(Some(*s)),
+            Ok(None) => Ok(None),
+            Err(e) => Err(BusError::Receive {
+                service: T::SERVICE,
+                reason: format!("{e:?}"),
+            }),
+        }
+    }
+
+    /// Copies the oldest frame not yet received into `out` (for frames too large to move on the
+    /// stack); false if there was none.
+    pub fn recv_into(&self, out: &mut T) -> Result<bool, BusError> {
+        match self.subscriber.receive() {
+            Ok(Some(s)) => {
+                *out = *s;
+                Ok(true)
+            }
+            Ok(None) => Ok(false),
+            Err(e) => Err(BusError::Receive {
+                service: T::SERVICE,
+                reason: format!("{e:?}"),
+            }),
+        }
+    }
+
+    /// The newest frame, dropping older ones.
+    pub fn latest(&self) -> Result<Option<T>, BusError> {
+        let mut last = None;
+        while let Some(f) = self.try_recv()? {
+            last = Some(f);
+        }
+        Ok(last)
+    }
+}
+
+pub struct Wake {
+    listener: Listener<ipc::Service>,
+}
+
+impl Wake {
+    /// Waits until some sender wakes this process, or `timeout`. Spurious returns are fine:
+    /// callers look at their inboxes after every return.
+    pub fn wait(&self, timeout: Duration) {
+        let _ = self.listener.timed_wait(|_| {}, timeout);
+    }
+}

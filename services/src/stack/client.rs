@@ -1,0 +1,270 @@
+//! How tools talk to a running stack: find it by domain, send operators' commands, read its
+//! status. What must outlive a restart (e-stop, the operator's goal and drive) is written into
+//! the state directory first, then the processes are told at once through `aicgait/control`.
+
+use super::bus::{Bus, BusError, Inbox};
+use super::domain::Domain;
+use super::supervisor::{Registration, STATE_FILE, SupervisorState, is_alive, registration_path};
+use gait::reference::Drive;
+use ipc_schema::Process;
+use ipc_schema::frames::HalState;
+use ipc_schema::supervision::{AicStatus, Control, ControlKind, Heartbeat, NO_PEER};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    #[error("no stack is up in domain `{0}` (start one with `gaitctl up --sim`)")]
+    NotUp(String),
+    #[error("unknown process `{0}`: expected one of cpg, hal, pose, aic, learner, sim")]
+    UnknownProcess(String),
+    #[error("`{0}` is not running")]
+    NotRunning(String),
+    #[error("cannot write {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    #[error("{0}")]
+    Timeout(String),
+}
+
+pub fn estop_flag(state_dir: &Path) -> PathBuf {
+    state_dir.join("estop")
+}
+
+/// The operator's goal and drive (`operator.json`), read by the aic when it starts.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct Operator {
+    pub goal: Option<(f64, f64)>,
+    pub drive: Option<Drive>,
+}
+
+impl Operator {
+    fn path(state_dir: &Path) -> PathBuf {
+        state_dir.join("operator.json")
+    }
+
+    pub fn load(state_dir: &Path) -> Operator {
+        std::fs::read(Self::path(state_dir))
+            .ok()
+            .and_then(|t| serde_json::from_slice(&t).ok())
+            .unwrap_or_default()
+    }
+
+    fn save(&self, state_dir: &Path) -> Result<(), ClientError> {
+        let path = Self::path(state_dir);
+        crate::atomic::write(&path, &serde_json::to_vec_pretty(self).expect("serialises"))
+            .map_err(|source| ClientError::Io { path, source })
+    }
+}
+
+/// A running stack, found by its domain.
+pub struct Stack {
+    pub domain: Domain,
+    pub registration: Registration,
+}
+
+impl Stack {
+    pub fn find(domain: &Domain) -> Result<Stack, ClientError> {
+        let reg: Registration = std::fs::read(registration_path(domain))
+            .ok()
+            .and_then(|t| serde_json::from_slice(&t).ok())
+            .filter(|r: &Registration| is_alive(r.supervisor_pid))
+            .ok_or_else(|| ClientError::NotUp(domain.name().into()))?;
+        Ok(Stack {
+            domain: domain.clone(),
+            registration: reg,
+        })
+    }
+
+    pub fn state_dir(&self) -> &Path {
+        &self.registration.state_dir
+    }
+
+    pub fn supervisor_state(&self) -> SupervisorState {
+        std::fs::read(self.state_dir().join(STATE_FILE))
+            .ok()
+            .and_then(|t| serde_json::from_slice(&t).ok())
+            .unwrap_or_default()
+    }
+
+    fn pid_of(&self, name: &str) -> Result<u32, ClientError> {
+        Process::from_name(name).ok_or_else(|| ClientError::UnknownProcess(name.into()))?;
+        self.supervisor_state()
+            .processes
+            .iter()
+            .find(|p| p.name == name && p.alive && is_alive(p.pid))
+            .map(|p| p.pid)
+            .ok_or_else(|| ClientError::NotRunning(name.into()))
+    }
+
+    /// SIGKILL (a drill: the supervisor restarts it) or SIGTERM (`restart`).
+    pub fn signal(&self, name: &str, signal: i32) -> Result<u32, ClientError> {
+        let pid = self.pid_of(name)?;
+        // SAFETY: sending a signal to a process of our stack.
+        unsafe { libc::kill(pid as i32, signal) };
+        Ok(pid)
+    }
+
+    fn control(&self, kind: ControlKind, args: [f64; 3]) -> Result<(), ClientError> {
+        let bus = Bus::open_named(&self.domain, "gaitctl")?;
+        let out = bus.outbox::<Control>(&[Process::Hal, Process::Aic])?;
+        let seq = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        out.send(&Control {
+            seq,
+            kind: kind as u32,
+            sender: std::process::id(),
+            args,
+        })?;
+        Ok(())
+    }
+
+    /// E-stop: the flag first (a HAL that restarts stays stopped), then the HAL at once; waits
+    /// until the HAL reports it.
+    pub fn estop(&self) -> Result<(), ClientError> {
+        let path = estop_flag(self.state_dir());
+        crate::atomic::write(&path, b"estop\n").map_err(|source| ClientError::Io { path, source })?;
+        self.until_hal(ControlKind::EStop, |s| s == HalState::EStop as u32)
+    }
+
+    /// Leaves e-stop through the soft start.
+    pub fn resume(&self) -> Result<(), ClientError> {
+        let _ = std::fs::remove_file(estop_flag(self.state_dir()));
+        self.until_hal(ControlKind::Resume, |s| s != HalState::EStop as u32)
+    }
+
+    /// Sends `kind` until the HAL's heartbeat shows `done` (a frame sent while the HAL
+    /// restarts is lost; the flag on disk is not).
+    fn until_hal(&self, kind: ControlKind, done: impl Fn(u32) -> bool) -> Result<(), ClientError> {
+        let bus = Bus::open_named(&self.domain, "gaitctl")?;
+        let beats = bus.inbox::<Heartbeat>()?;
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(5) {
+            self.control(kind, [0.0; 3])?;
+            let sent = Instant::now();
+            while sent.elapsed() < Duration::from_millis(300) {
+                while let Some(h) = beats.try_recv()? {
+                    if h.process == Process::Hal as u32 && done(h.state) {
+                        return Ok(());
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+        Err(ClientError::Timeout(
+            "the HAL did not confirm within 5 s (is it running? see `gaitctl status`)".into(),
+        ))
+    }
+
+    pub fn set_goal(&self, goal: (f64, f64)) -> Result<(), ClientError> {
+        let mut op = Operator::load(self.state_dir());
+        op.goal = Some(goal);
+        op.drive = None;
+        op.save(self.state_dir())?;
+        self.control(ControlKind::Goal, [goal.0, goal.1, 0.0])
+    }
+
+    pub fn drive(&self, d: Drive) -> Result<(), ClientError> {
+        let mut op = Operator::load(self.state_dir());
+        op.drive = Some(d);
+        op.save(self.state_dir())?;
+        self.control(ControlKind::Drive, [d.head, d.side, d.yaw])
+    }
+
+    /// Heartbeats and the aic's status, collected for up to `wait`.
+    pub fn status(&self, wait: Duration) -> Result<Status, ClientError> {
+        let bus = Bus::open_named(&self.domain, "gaitctl")?;
+        let beats: Inbox<Heartbeat> = bus.inbox()?;
+        let aic: Inbox<AicStatus> = bus.inbox()?;
+        let sup = self.supervisor_state();
+        let expected = sup.processes.iter().filter(|p| p.alive).count();
+        let mut seen: Vec<Heartbeat> = Vec::new();
+        let mut aic_status = None;
+        let t0 = Instant::now();
+        while t0.elapsed() < wait {
+            while let Some(h) = beats.try_recv()? {
+                // Only the live instance counts: a dead one's last heartbeat may linger.
+                let current = sup.processes.iter().any(|p| {
+                    p.pid == h.pid
+                        && Process::from_name(&p.name).map(|q| q as u32) == Some(h.process)
+                });
+                if current {
+                    seen.retain(|s| s.process != h.process);
+                    seen.push(h);
+                }
+            }
+            if let Some(a) = aic.latest()? {
+                aic_status = Some(a);
+            }
+            if seen.len() >= expected && aic_status.is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let processes = sup
+            .processes
+            .iter()
+            .map(|p| {
+                let hb = seen
+                    .iter()
+                    .find(|h| Process::from_index(h.process).map(Process::name) == Some(&p.name))
+                    .copied();
+                ProcessStatus {
+                    name: p.name.clone(),
+                    pid: p.pid,
+                    alive: p.alive && is_alive(p.pid),
+                    restarts: p.restarts,
+                    last_exit: p.last_exit.clone(),
+                    heartbeat: hb,
+                }
+            })
+            .collect();
+        Ok(Status {
+            domain: self.domain.name().into(),
+            processes,
+            aic: aic_status,
+            estop_flag: estop_flag(self.state_dir()).exists(),
+        })
+    }
+}
+
+pub struct ProcessStatus {
+    pub name: String,
+    pub pid: u32,
+    pub alive: bool,
+    pub restarts: u32,
+    pub last_exit: Option<String>,
+    pub heartbeat: Option<Heartbeat>,
+}
+
+pub struct Status {
+    pub domain: String,
+    pub processes: Vec<ProcessStatus>,
+    pub aic: Option<AicStatus>,
+    pub estop_flag: bool,
+}
+
+impl Status {
+    pub fn hal_state(&self) -> Option<HalState> {
+        let h = self.processes.iter().find(|p| p.name == "hal")?.heartbeat?;
+        Some(match h.state {
+            0 => HalState::SoftStart,
+            1 => HalState::Running,
+            2 => HalState::SafeHold,
+            3 => HalState::EStop,
+            _ => HalState::Fall,
+        })
+    }
+
+    /// Whom each process waits for, by name.
+    pub fn waiting_for(h: &Heartbeat) -> Option<&'static str> {
+        (h.waiting_for != NO_PEER)
+            .then(|| Process::from_index(h.waiting_for).map_or("?", Process::name))
+    }
+}

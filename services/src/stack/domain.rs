@@ -1,0 +1,117 @@
+//! A domain keeps one stack apart from every other on the machine: its own iceoryx2 prefix and
+//! root path (shared/notes/iceoryx2.md, "Isolation"), so parallel tests and experiments never
+//! see each other's services or nodes.
+
+use iceoryx2::config::Config;
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+use std::path::PathBuf;
+
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Domain {
+    name: String,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("domain name `{0}`: expected 1 to 32 of a-z, 0-9, '-' and '_'")]
+pub struct DomainNameError(pub String);
+
+impl Domain {
+    pub fn new(name: &str) -> Result<Self, DomainNameError> {
+        let ok = !name.is_empty()
+            && name.len() <= 32
+            && name
+                .bytes()
+                .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_');
+        if ok {
+            Ok(Domain { name: name.into() })
+        } else {
+            Err(DomainNameError(name.into()))
+        }
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Prefix of every shared-memory file of this domain in /dev/shm.
+    pub fn prefix(&self) -> String {
+        format!("aicgait_{}_", self.name)
+    }
+
+    /// iceoryx2's root path for this domain (node and service records).
+    pub fn root(&self) -> PathBuf {
+        PathBuf::from(format!("/tmp/aicgait-iox2/{}/", self.name))
+    }
+
+    pub fn iceoryx2_config(&self) -> Config {
+        let mut cfg = Config::default();
+        cfg.global.prefix =
+            FileName::new(self.prefix().as_bytes()).expect("domain names make valid file names");
+        cfg.global.set_root_path(
+            &Path::new(self.root().to_string_lossy().as_bytes()).expect("a valid root path"),
+        );
+        cfg
+    }
+
+    /// The files this domain left in /dev/shm and its root path.
+    pub fn leftovers(&self) -> Vec<PathBuf> {
+        let mut out = Vec::new();
+        let prefix = self.prefix();
+        if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+            for e in dir.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    out.push(e.path());
+                }
+            }
+        }
+        if self.root().exists() {
+            out.push(self.root());
+        }
+        out
+    }
+
+    /// Removes everything of this domain from /dev/shm and its root path. Only call it when no
+    /// process of the domain is alive.
+    pub fn remove_all(&self) -> std::io::Result<()> {
+        for p in self.leftovers() {
+            if p.is_dir() {
+                std::fs::remove_dir_all(&p)?;
+            } else {
+                std::fs::remove_file(&p)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The names of the live nodes of this domain.
+    pub fn alive_nodes(&self) -> Vec<String> {
+        let cfg = self.iceoryx2_config();
+        let mut names = Vec::new();
+        let _ = Node::<ipc::Service>::list(&cfg, |state| {
+            if let NodeState::Alive(view) = state
+                && let Some(details) = view.details().as_ref()
+            {
+                names.push(details.name().to_string());
+            }
+            CallbackProgression::Continue
+        });
+        names
+    }
+
+    /// Removes the records of dead nodes of this domain (a SIGKILLed process leaves its ports
+    /// behind until someone does).
+    pub fn cleanup_dead_nodes(&self) -> usize {
+        let cfg = self.iceoryx2_config();
+        let mut dead = Vec::new();
+        let _ = Node::<ipc::Service>::list(&cfg, |state| {
+            if let NodeState::Dead(view) = state {
+                dead.push(view);
+            }
+            CallbackProgression::Continue
+        });
+        dead.into_iter()
+            .filter(|view| view.clone().try_remove_stale_resources().is_ok())
+            .count()
+    }
+}

@@ -1,0 +1,306 @@
+//! `gaitctl up`: starts every process of a stack as `gaitctl service <name>`, each in a process
+//! group of its own (so a terminal's Ctrl-C reaches only the supervisor, which then stops them
+//! in order), restarts a process that dies within a second, and on SIGINT/SIGTERM (or when the
+//! clock reaches `until_tick`) stops them all and removes the domain's shared memory.
+//!
+//! Restart policy: at once, then with a 0.5 s pause once a process has died 5 times within
+//! 10 s; it gives up (and stops the stack) only after 30 restarts of one process within a
+//! minute.
+
+use super::config::StackConfig;
+use super::domain::Domain;
+use ipc_schema::Process;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Where `gaitctl` finds a running stack by its domain name.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Registration {
+    pub domain: String,
+    pub state_dir: PathBuf,
+    pub supervisor_pid: u32,
+}
+
+pub fn registration_path(domain: &Domain) -> PathBuf {
+    PathBuf::from(format!("/tmp/aicgait-iox2/{}.stack.json", domain.name()))
+}
+
+/// The supervisor's view, rewritten in the state directory (`supervisor.json`) on every change.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct SupervisorState {
+    pub processes: Vec<ProcessState>,
+    pub stopping: bool,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct ProcessState {
+    pub name: String,
+    pub pid: u32,
+    pub alive: bool,
+    pub restarts: u32,
+    /// How the last instance ended, e.g. "signal 9" or "exit 1".
+    pub last_exit: Option<String>,
+}
+
+pub const STATE_FILE: &str = "supervisor.json";
+
+#[derive(Debug, thiserror::Error)]
+pub enum UpError {
+    #[error("domain `{domain}` is already up (supervisor pid {pid}, state in {state_dir})")]
+    AlreadyUp {
+        domain: String,
+        pid: u32,
+        state_dir: PathBuf,
+    },
+    #[error("cannot prepare {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot start `{process}`: {source}")]
+    Spawn {
+        process: &'static str,
+        source: std::io::Error,
+    },
+    #[error("gave up on `{process}`: {restarts} restarts within a minute (see {log})")]
+    GaveUp {
+        process: &'static str,
+        restarts: usize,
+        log: PathBuf,
+    },
+}
+
+struct Slot {
+    process: Process,
+    child: Option<Child>,
+    deaths: VecDeque<Instant>,
+    restart_at: Option<Instant>,
+    state: ProcessState,
+}
+
+pub fn is_alive(pid: u32) -> bool {
+    // SAFETY: signal 0 only checks that the process exists.
+    unsafe { libc::kill(pid as i32, 0) == 0 }
+}
+
+/// Runs the stack until it is stopped. `exe` is the `gaitctl` binary.
+pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
+    let domain = Domain::new(&cfg.domain).map_err(|e| UpError::Io {
+        path: cfg.state_dir.clone(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string()),
+    })?;
+    let reg_path = registration_path(&domain);
+    if let Ok(text) = std::fs::read(&reg_path)
+        && let Ok(reg) = serde_json::from_slice::<Registration>(&text)
+        && is_alive(reg.supervisor_pid)
+    {
+        return Err(UpError::AlreadyUp {
+            domain: reg.domain,
+            pid: reg.supervisor_pid,
+            state_dir: reg.state_dir,
+        });
+    }
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| UpError::Io { path, source }
+    };
+    std::fs::create_dir_all(cfg.log_dir()).map_err(io(&cfg.log_dir()))?;
+    // What a previous stack of this domain left behind (a SIGKILLed supervisor).
+    let cleaned = domain.cleanup_dead_nodes();
+    if cleaned > 0 {
+        eprintln!("up: removed {cleaned} dead node(s) of domain `{}`", domain.name());
+    }
+    cfg.save().map_err(io(&StackConfig::path(&cfg.state_dir)))?;
+    std::fs::create_dir_all(reg_path.parent().expect("has a parent"))
+        .map_err(io(&reg_path))?;
+    let reg = Registration {
+        domain: cfg.domain.clone(),
+        state_dir: cfg.state_dir.clone(),
+        supervisor_pid: std::process::id(),
+    };
+    crate::atomic::write(&reg_path, &serde_json::to_vec_pretty(&reg).expect("serialises"))
+        .map_err(io(&reg_path))?;
+    super::runtime::install_stop_handler();
+
+    let mut slots: Vec<Slot> = Process::ALL
+        .into_iter()
+        .map(|p| Slot {
+            process: p,
+            child: None,
+            deaths: VecDeque::new(),
+            restart_at: Some(Instant::now()),
+            state: ProcessState {
+                name: p.name().into(),
+                pid: 0,
+                alive: false,
+                restarts: 0,
+                last_exit: None,
+            },
+        })
+        .collect();
+    let state_path = cfg.state_dir.join(STATE_FILE);
+    let mut written = None;
+    let mut outcome = Ok(());
+    'run: loop {
+        if super::runtime::stopping() {
+            break;
+        }
+        for slot in &mut slots {
+            if let Some(child) = &mut slot.child
+                && let Ok(Some(status)) = child.try_wait()
+            {
+                slot.child = None;
+                slot.state.alive = false;
+                slot.state.last_exit = Some(match (status.code(), status.signal()) {
+                    (Some(c), _) => format!("exit {c}"),
+                    (_, Some(s)) => format!("signal {s}"),
+                    _ => "unknown".into(),
+                });
+                let finished = slot.process == Process::Cpg
+                    && status.success()
+                    && cfg.until_tick.is_some();
+                if finished {
+                    eprintln!("up: the clock reached tick {}", cfg.until_tick.unwrap_or(0));
+                    break 'run;
+                }
+                let now = Instant::now();
+                slot.deaths.push_back(now);
+                while slot
+                    .deaths
+                    .front()
+                    .is_some_and(|t| now - *t > Duration::from_secs(60))
+                {
+                    slot.deaths.pop_front();
+                }
+                if slot.deaths.len() > 30 {
+                    outcome = Err(UpError::GaveUp {
+                        process: slot.process.name(),
+                        restarts: slot.deaths.len(),
+                        log: cfg.log_dir().join(format!("{}.log", slot.process.name())),
+                    });
+                    break 'run;
+                }
+                let recent = slot
+                    .deaths
+                    .iter()
+                    .filter(|t| now - **t < Duration::from_secs(10))
+                    .count();
+                let pause = if recent > 5 { 500 } else { 0 };
+                eprintln!(
+                    "up: `{}` ended ({}); restarting",
+                    slot.process.name(),
+                    slot.state.last_exit.as_deref().unwrap_or("?")
+                );
+                slot.restart_at = Some(now + Duration::from_millis(pause));
+            }
+            if slot.child.is_none()
+                && let Some(at) = slot.restart_at
+                && Instant::now() >= at
+            {
+                let child = spawn(cfg, exe, slot.process)?;
+                if slot.state.pid != 0 {
+                    slot.state.restarts += 1;
+                }
+                slot.state.pid = child.id();
+                slot.state.alive = true;
+                slot.child = Some(child);
+                slot.restart_at = None;
+            }
+        }
+        let state = SupervisorState {
+            processes: slots.iter().map(|s| s.state.clone()).collect(),
+            stopping: false,
+        };
+        if written.as_ref() != Some(&state) {
+            let _ = crate::atomic::write(
+                &state_path,
+                &serde_json::to_vec_pretty(&state).expect("serialises"),
+            );
+            written = Some(state);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    stop_all(&mut slots);
+    let state = SupervisorState {
+        processes: slots.iter().map(|s| s.state.clone()).collect(),
+        stopping: true,
+    };
+    let _ = crate::atomic::write(
+        &state_path,
+        &serde_json::to_vec_pretty(&state).expect("serialises"),
+    );
+    domain.cleanup_dead_nodes();
+    if let Err(e) = domain.remove_all() {
+        eprintln!("up: cannot remove the shared memory of domain `{}`: {e}", domain.name());
+    }
+    let _ = std::fs::remove_file(&reg_path);
+    outcome
+}
+
+fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
+    let log_path = cfg.log_dir().join(format!("{}.log", p.name()));
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log_path)
+        .map_err(|source| UpError::Io {
+            path: log_path.clone(),
+            source,
+        })?;
+    let err = log.try_clone().map_err(|source| UpError::Io {
+        path: log_path.clone(),
+        source,
+    })?;
+    Command::new(exe)
+        .args(["service", p.name(), "--state-dir"])
+        .arg(&cfg.state_dir)
+        .stdin(Stdio::null())
+        .stdout(log)
+        .stderr(err)
+        .process_group(0)
+        .spawn()
+        .map_err(|source| UpError::Spawn {
+            process: p.name(),
+            source,
+        })
+}
+
+/// The clock first (no new ticks), then the aic (it writes its checkpoint), then the rest;
+/// SIGTERM, and SIGKILL for what has not ended after 5 s.
+fn stop_all(slots: &mut [Slot]) {
+    let order = [
+        Process::Cpg,
+        Process::Aic,
+        Process::Learner,
+        Process::Pose,
+        Process::Hal,
+        Process::Sim,
+    ];
+    for p in order {
+        let Some(slot) = slots.iter_mut().find(|s| s.process == p) else {
+            continue;
+        };
+        let Some(mut child) = slot.child.take() else {
+            continue;
+        };
+        // SAFETY: signalling our own child.
+        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+        let t0 = Instant::now();
+        loop {
+            match child.try_wait() {
+                Ok(Some(_)) | Err(_) => break,
+                Ok(None) if t0.elapsed() > Duration::from_secs(5) => {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    break;
+                }
+                Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+            }
+        }
+        slot.state.alive = false;
+    }
+}

@@ -1,0 +1,263 @@
+//! The multi-process stack as a user runs it: `gaitctl up` in a domain of its own per test (so
+//! these tests run in parallel), then status, kill, estop and down against it. Everything runs in
+//! lockstep and is asserted in ticks, never in wall time.
+
+use services::harness::Harness;
+use services::stack::aic::{CommandDigest, FinalReport};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn gaitctl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("gaitctl runs")
+}
+
+/// A stack brought up by `gaitctl up` in its own domain and state directory; brought down
+/// (and checked for leftovers) when dropped.
+struct TestStack {
+    domain: String,
+    dir: PathBuf,
+    up: Child,
+}
+
+impl TestStack {
+    fn start(name: &str, extra: &[&str]) -> TestStack {
+        let domain = format!("t-{name}-{}", std::process::id());
+        let dir = std::env::temp_dir().join(format!("aicgait-stack-{domain}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut args = vec![
+            "up",
+            "--sim",
+            "--clock",
+            "lockstep",
+            "--domain",
+            &domain,
+            "--state-dir",
+            dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let up = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+            .args(&args)
+            .current_dir(root())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("gaitctl up starts");
+        TestStack { domain, dir, up }
+    }
+
+    fn cmd(&self, args: &[&str]) -> Output {
+        let mut a = args.to_vec();
+        a.extend_from_slice(&["--domain", &self.domain]);
+        gaitctl(&a)
+    }
+
+    fn try_status(&self) -> Option<serde_json::Value> {
+        let o = self.cmd(&["status", "--json"]);
+        o.status
+            .success()
+            .then(|| serde_json::from_slice(&o.stdout).expect("status prints JSON"))
+    }
+
+    fn status(&self) -> serde_json::Value {
+        self.try_status().expect("the stack is up")
+    }
+
+    /// Polls `status` until `pred` holds (the stack runs much faster than real time, so a few
+    /// seconds of wall time are thousands of ticks).
+    fn wait_for(&self, what: &str, pred: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
+        let t0 = Instant::now();
+        loop {
+            // Before the supervisor has registered, there is no stack to ask.
+            let s = self.try_status().unwrap_or_default();
+            if !s.is_null() && pred(&s) {
+                return s;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "timed out waiting for {what}; last status {s:#}\nlogs: {}",
+                self.logs()
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    fn logs(&self) -> String {
+        let mut out = String::new();
+        for p in ["cpg", "hal", "pose", "aic", "learner", "sim"] {
+            let text = std::fs::read_to_string(self.dir.join(format!("logs/{p}.log"))).unwrap_or_default();
+            out += &format!("\n== {p}\n{text}");
+        }
+        out
+    }
+
+    /// Waits for an `--until-tick` stack to finish on its own.
+    fn wait_finished(mut self) -> FinalReport {
+        let t0 = Instant::now();
+        loop {
+            if let Some(status) = self.up.try_wait().unwrap() {
+                assert!(status.success(), "gaitctl up failed: {}", self.logs());
+                break;
+            }
+            assert!(t0.elapsed() < Duration::from_secs(120), "stack did not finish: {}", self.logs());
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        self.assert_no_leftovers();
+        serde_json::from_slice(&std::fs::read(self.dir.join("aic-final.json")).unwrap()).unwrap()
+    }
+
+    fn assert_no_leftovers(&self) {
+        let d = services::stack::domain::Domain::new(&self.domain).unwrap();
+        assert_eq!(d.leftovers(), Vec::<PathBuf>::new(), "shared memory left behind");
+    }
+}
+
+impl Drop for TestStack {
+    fn drop(&mut self) {
+        if self.up.try_wait().ok().flatten().is_none() {
+            let _ = self.cmd(&["down"]);
+            let _ = self.up.wait();
+        }
+    }
+}
+
+const SHORT: [&str; 6] = [
+    "--increments",
+    "2",
+    "--babble-periods",
+    "10",
+    "--track-periods",
+    "5",
+];
+
+/// The in-process harness over the same bootstrap: the command stream's digest and the
+/// world model's CRC.
+fn harness_run(seed: u64, ticks: u64) -> (CommandDigest, u32) {
+    let mut preset = services::presets::load(services::presets::WALKING).unwrap();
+    preset.bootstrap.increments = 2;
+    preset.bootstrap.babble_periods = 10;
+    preset.bootstrap.track_periods = 5;
+    let robot = hal::robot::RobotFile::load(&root().join("robots/phantomx.toml")).unwrap();
+    let sim = sim::Sim::new(&robot, sim::Terrain::Flat);
+    let ctl = gait::Controller::new(&preset, gait::Ablation::default(), seed, gait::Start::Bootstrap);
+    let aic = services::tasks::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
+    let mut h = Harness::new(&robot, sim, aic, 0, seed);
+    let mut digest = CommandDigest::default();
+    for _ in 0..ticks {
+        h.tick().unwrap();
+        digest.add(h.last_command());
+    }
+    let c = h.aic.controller();
+    let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
+    let crc = services::files::world_model_checksum(&wm);
+    (digest, u32::from_str_radix(crc.trim_start_matches("crc32:"), 16).unwrap())
+}
+
+#[test]
+fn lockstep_stacks_in_parallel_domains_match_the_harness_bit_for_bit() {
+    // Two increments of 10 + 5 periods (two model hand-offs) and a little deploy.
+    let ticks = 30 * 125 + 250;
+    let until = ticks.to_string();
+    let mut args = SHORT.to_vec();
+    args.extend_from_slice(&["--until-tick", &until]);
+    let mut a_args = args.clone();
+    a_args.extend_from_slice(&["--seed", "1"]);
+    let mut b_args = args.clone();
+    b_args.extend_from_slice(&["--seed", "2"]);
+    // Side by side on one machine: neither may see the other's frames.
+    let a = TestStack::start("par-a", &a_args);
+    let b = TestStack::start("par-b", &b_args);
+    let (ra, rb) = (a.wait_finished(), b.wait_finished());
+    for (seed, r) in [(1, ra), (2, rb)] {
+        let (digest, crc) = harness_run(seed, ticks);
+        assert_eq!(r.commands, ticks, "seed {seed}");
+        assert_eq!(r.last_tick, Some(ticks - 1));
+        assert_eq!(r.models, 2);
+        assert_eq!(r.command_digest, format!("{:016x}", digest.0), "seed {seed}: command streams differ");
+        assert_eq!(r.world_model_crc, format!("{crc:08x}"), "seed {seed}: world models differ");
+    }
+}
+
+fn hal_state(s: &serde_json::Value) -> &str {
+    s["hal"]["state"].as_str().unwrap_or("")
+}
+
+fn process<'a>(s: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    s["processes"].as_array().unwrap().iter().find(|p| p["name"] == name).unwrap()
+}
+
+#[test]
+fn sigkill_of_the_aic_holds_within_3_hal_ticks_and_the_gait_resumes_with_the_same_model() {
+    let stack = TestStack::start(
+        "kill-aic",
+        &["--increments", "1", "--babble-periods", "10", "--track-periods", "100000"],
+    );
+    let before = stack.wait_for("a model and a running gait", |s| {
+        s["models"] == 1 && hal_state(s) == "Running"
+    });
+    let crc = before["world_model_crc"].clone();
+    let o = stack.cmd(&["kill", "aic"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let held = stack.wait_for("the safe hold", |s| s["hal"]["hold_tick"].is_u64());
+    let last = held["hal"]["last_command_tick"].as_u64().unwrap();
+    let hold = held["hal"]["hold_tick"].as_u64().unwrap();
+    assert_eq!(hold - last, 3, "held at the 3rd HAL tick without a command");
+    let after = stack.wait_for("the restarted aic driving again", |s| {
+        process(s, "aic")["restarts"] == 1
+            && hal_state(s) == "Running"
+            && s["hal"]["last_command_tick"].as_u64().unwrap() > hold
+    });
+    assert_eq!(after["models"], 1);
+    assert_eq!(after["world_model_crc"], crc, "the same world model after the restart");
+}
+
+#[test]
+fn estop_holds_across_restarts_and_resume_goes_through_the_soft_start() {
+    let stack = TestStack::start("estop", &["--babble-periods", "100000"]);
+    stack.wait_for("a running HAL", |s| hal_state(s) == "Running");
+    let o = stack.cmd(&["estop"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(hal_state(&stack.status()), "EStop");
+    for p in ["hal", "aic", "sim", "cpg", "pose", "learner"] {
+        let pid = process(&stack.status(), p)["pid"].clone();
+        assert!(stack.cmd(&["kill", p]).status.success());
+        let s = stack.wait_for(&format!("{p} restarted"), |s| {
+            let q = process(s, p);
+            q["pid"] != pid && q["alive"] == true && s["hal"]["state"].is_string()
+                && process(s, "hal")["alive"] == true
+        });
+        assert_eq!(hal_state(&s), "EStop", "e-stop survives the restart of {p}");
+    }
+    let o = stack.cmd(&["resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = stack.wait_for("soft start or running", |s| {
+        matches!(hal_state(s), "SoftStart" | "Running")
+    });
+    assert_ne!(hal_state(&s), "EStop");
+    stack.wait_for("running after the soft start", |s| hal_state(s) == "Running");
+}
+
+#[test]
+fn down_leaves_no_shared_memory_of_its_domain() {
+    let mut stack = TestStack::start("down", &["--babble-periods", "100000"]);
+    stack.wait_for("a running HAL", |s| hal_state(s) == "Running");
+    let d = services::stack::domain::Domain::new(&stack.domain).unwrap();
+    assert!(!d.leftovers().is_empty(), "a running stack has shared memory");
+    let o = stack.cmd(&["down"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stack.up.wait().unwrap().success());
+    stack.assert_no_leftovers();
+    // And nothing answers any more.
+    assert!(!stack.cmd(&["status"]).status.success());
+}
