@@ -82,7 +82,8 @@ pub struct Odometry {
 pub struct MotorCommand {
     pub tick: u64,
     pub n: u32,
-    pub _pad: u32,
+    /// The pid of the aic that sent it (0 in one process): the HAL notices its death by it.
+    pub sender: u32,
     pub v: [f64; N_MAX],
 }
 
@@ -91,7 +92,7 @@ impl Default for MotorCommand {
         MotorCommand {
             tick: 0,
             n: 0,
-            _pad: 0,
+            sender: 0,
             v: [0.0; N_MAX],
         }
     }

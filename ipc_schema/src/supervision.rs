@@ -33,6 +33,8 @@ pub struct Heartbeat {
     pub last_command_tick: u64,
     /// The HAL: the tick at which it last entered its safe hold (u64::MAX: never).
     pub hold_tick: u64,
+    /// The HAL: the tick of the last command before that hold.
+    pub hold_last_command_tick: u64,
 }
 
 /// [`Heartbeat::waiting_for`] when a process waits for nobody.
@@ -96,6 +98,6 @@ pub struct AicStatus {
     pub command_digest: u64,
 }
 
-const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 16);
+const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 24);
 const _: () = assert!(std::mem::size_of::<Control>() == 16 + 24);
 const _: () = assert!(std::mem::size_of::<AicStatus>() == 8 + 16 + 16 + 24 + 8 + 8);

@@ -90,7 +90,9 @@ pub fn up(a: UpArgs) -> Result<(), CliError> {
     // Processes resolve paths on their own: hand them absolute ones.
     let abs = |p: &PathBuf| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
     let preset = if std::path::Path::new(&preset_name).is_file() {
-        abs(&PathBuf::from(&preset_name)).to_string_lossy().into_owned()
+        abs(&PathBuf::from(&preset_name))
+            .to_string_lossy()
+            .into_owned()
     } else {
         preset_name
     };
@@ -231,6 +233,7 @@ pub fn status(name: &str, json: bool) -> Result<(), CliError> {
                 "estop_flag": st.estop_flag,
                 "last_command_tick": hb.map(|h| h.last_command_tick),
                 "hold_tick": hb.and_then(|h| (h.hold_tick != u64::MAX).then_some(h.hold_tick)),
+                "hold_last_command_tick": hb.and_then(|h| (h.hold_tick != u64::MAX).then_some(h.hold_last_command_tick)),
             },
             "processes": procs,
         });
@@ -243,13 +246,24 @@ pub fn status(name: &str, json: bool) -> Result<(), CliError> {
         a.map_or("-".into(), |a| a.tick.to_string()),
         stage.unwrap_or_else(|| "-".into()),
         a.map_or("-".into(), |a| a.models.to_string()),
-        a.map_or("-".into(), |a| format!("({:.2}, {:.2})", a.goal[0], a.goal[1])),
+        a.map_or("-".into(), |a| format!(
+            "({:.2}, {:.2})",
+            a.goal[0], a.goal[1]
+        )),
         hal.unwrap_or_else(|| "-".into()),
         if st.estop_flag { " (e-stop set)" } else { "" }
     );
     println!(
         "{:<8} {:>7} {:>5} {:>8} {:>10} {:>8} {:>9} {:>9} {:>8}  waiting for",
-        "process", "pid", "alive", "restarts", "last tick", "misses", "p50 µs", "p99 µs", "rejected"
+        "process",
+        "pid",
+        "alive",
+        "restarts",
+        "last tick",
+        "misses",
+        "p50 µs",
+        "p99 µs",
+        "rejected"
     );
     for p in &st.processes {
         let h = p.heartbeat;
@@ -285,7 +299,9 @@ pub fn drive(name: &str, d: Drive) -> Result<(), CliError> {
 }
 
 pub fn estop(name: &str) -> Result<(), CliError> {
-    stack(name)?.estop().map_err(|e| CliError::other(e.to_string()))
+    stack(name)?
+        .estop()
+        .map_err(|e| CliError::other(e.to_string()))
 }
 
 pub fn resume(name: &str) -> Result<(), CliError> {

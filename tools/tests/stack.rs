@@ -96,7 +96,8 @@ impl TestStack {
     fn logs(&self) -> String {
         let mut out = String::new();
         for p in ["cpg", "hal", "pose", "aic", "learner", "sim"] {
-            let text = std::fs::read_to_string(self.dir.join(format!("logs/{p}.log"))).unwrap_or_default();
+            let text =
+                std::fs::read_to_string(self.dir.join(format!("logs/{p}.log"))).unwrap_or_default();
             out += &format!("\n== {p}\n{text}");
         }
         out
@@ -110,7 +111,11 @@ impl TestStack {
                 assert!(status.success(), "gaitctl up failed: {}", self.logs());
                 break;
             }
-            assert!(t0.elapsed() < Duration::from_secs(120), "stack did not finish: {}", self.logs());
+            assert!(
+                t0.elapsed() < Duration::from_secs(120),
+                "stack did not finish: {}",
+                self.logs()
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
         self.assert_no_leftovers();
@@ -119,7 +124,11 @@ impl TestStack {
 
     fn assert_no_leftovers(&self) {
         let d = services::stack::domain::Domain::new(&self.domain).unwrap();
-        assert_eq!(d.leftovers(), Vec::<PathBuf>::new(), "shared memory left behind");
+        assert_eq!(
+            d.leftovers(),
+            Vec::<PathBuf>::new(),
+            "shared memory left behind"
+        );
     }
 }
 
@@ -150,8 +159,14 @@ fn harness_run(seed: u64, ticks: u64) -> (CommandDigest, u32) {
     preset.bootstrap.track_periods = 5;
     let robot = hal::robot::RobotFile::load(&root().join("robots/phantomx.toml")).unwrap();
     let sim = sim::Sim::new(&robot, sim::Terrain::Flat);
-    let ctl = gait::Controller::new(&preset, gait::Ablation::default(), seed, gait::Start::Bootstrap);
-    let aic = services::tasks::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
+    let ctl = gait::Controller::new(
+        &preset,
+        gait::Ablation::default(),
+        seed,
+        gait::Start::Bootstrap,
+    );
+    let aic =
+        services::tasks::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
     let mut h = Harness::new(&robot, sim, aic, 0, seed);
     let mut digest = CommandDigest::default();
     for _ in 0..ticks {
@@ -161,7 +176,10 @@ fn harness_run(seed: u64, ticks: u64) -> (CommandDigest, u32) {
     let c = h.aic.controller();
     let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
     let crc = services::files::world_model_checksum(&wm);
-    (digest, u32::from_str_radix(crc.trim_start_matches("crc32:"), 16).unwrap())
+    (
+        digest,
+        u32::from_str_radix(crc.trim_start_matches("crc32:"), 16).unwrap(),
+    )
 }
 
 #[test]
@@ -184,8 +202,16 @@ fn lockstep_stacks_in_parallel_domains_match_the_harness_bit_for_bit() {
         assert_eq!(r.commands, ticks, "seed {seed}");
         assert_eq!(r.last_tick, Some(ticks - 1));
         assert_eq!(r.models, 2);
-        assert_eq!(r.command_digest, format!("{:016x}", digest.0), "seed {seed}: command streams differ");
-        assert_eq!(r.world_model_crc, format!("{crc:08x}"), "seed {seed}: world models differ");
+        assert_eq!(
+            r.command_digest,
+            format!("{:016x}", digest.0),
+            "seed {seed}: command streams differ"
+        );
+        assert_eq!(
+            r.world_model_crc,
+            format!("{crc:08x}"),
+            "seed {seed}: world models differ"
+        );
     }
 }
 
@@ -194,14 +220,26 @@ fn hal_state(s: &serde_json::Value) -> &str {
 }
 
 fn process<'a>(s: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
-    s["processes"].as_array().unwrap().iter().find(|p| p["name"] == name).unwrap()
+    s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == name)
+        .unwrap()
 }
 
 #[test]
 fn sigkill_of_the_aic_holds_within_3_hal_ticks_and_the_gait_resumes_with_the_same_model() {
     let stack = TestStack::start(
         "kill-aic",
-        &["--increments", "1", "--babble-periods", "10", "--track-periods", "100000"],
+        &[
+            "--increments",
+            "1",
+            "--babble-periods",
+            "10",
+            "--track-periods",
+            "100000",
+        ],
     );
     let before = stack.wait_for("a model and a running gait", |s| {
         s["models"] == 1 && hal_state(s) == "Running"
@@ -210,7 +248,7 @@ fn sigkill_of_the_aic_holds_within_3_hal_ticks_and_the_gait_resumes_with_the_sam
     let o = stack.cmd(&["kill", "aic"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let held = stack.wait_for("the safe hold", |s| s["hal"]["hold_tick"].is_u64());
-    let last = held["hal"]["last_command_tick"].as_u64().unwrap();
+    let last = held["hal"]["hold_last_command_tick"].as_u64().unwrap();
     let hold = held["hal"]["hold_tick"].as_u64().unwrap();
     assert_eq!(hold - last, 3, "held at the 3rd HAL tick without a command");
     let after = stack.wait_for("the restarted aic driving again", |s| {
@@ -219,7 +257,10 @@ fn sigkill_of_the_aic_holds_within_3_hal_ticks_and_the_gait_resumes_with_the_sam
             && s["hal"]["last_command_tick"].as_u64().unwrap() > hold
     });
     assert_eq!(after["models"], 1);
-    assert_eq!(after["world_model_crc"], crc, "the same world model after the restart");
+    assert_eq!(
+        after["world_model_crc"], crc,
+        "the same world model after the restart"
+    );
 }
 
 #[test]
@@ -234,7 +275,9 @@ fn estop_holds_across_restarts_and_resume_goes_through_the_soft_start() {
         assert!(stack.cmd(&["kill", p]).status.success());
         let s = stack.wait_for(&format!("{p} restarted"), |s| {
             let q = process(s, p);
-            q["pid"] != pid && q["alive"] == true && s["hal"]["state"].is_string()
+            q["pid"] != pid
+                && q["alive"] == true
+                && s["hal"]["state"].is_string()
                 && process(s, "hal")["alive"] == true
         });
         assert_eq!(hal_state(&s), "EStop", "e-stop survives the restart of {p}");
@@ -245,7 +288,9 @@ fn estop_holds_across_restarts_and_resume_goes_through_the_soft_start() {
         matches!(hal_state(s), "SoftStart" | "Running")
     });
     assert_ne!(hal_state(&s), "EStop");
-    stack.wait_for("running after the soft start", |s| hal_state(s) == "Running");
+    stack.wait_for("running after the soft start", |s| {
+        hal_state(s) == "Running"
+    });
 }
 
 #[test]
@@ -253,7 +298,10 @@ fn down_leaves_no_shared_memory_of_its_domain() {
     let mut stack = TestStack::start("down", &["--babble-periods", "100000"]);
     stack.wait_for("a running HAL", |s| hal_state(s) == "Running");
     let d = services::stack::domain::Domain::new(&stack.domain).unwrap();
-    assert!(!d.leftovers().is_empty(), "a running stack has shared memory");
+    assert!(
+        !d.leftovers().is_empty(),
+        "a running stack has shared memory"
+    );
     let o = stack.cmd(&["down"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(stack.up.wait().unwrap().success());

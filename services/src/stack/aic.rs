@@ -73,7 +73,8 @@ pub fn first_tick(cfg: &StackConfig) -> Result<u64, ServiceError> {
     match path {
         None => Ok(0),
         Some(p) => {
-            let (cp, _) = files::read_checkpoint(&p).map_err(|e| ServiceError::Setup(e.to_string()))?;
+            let (cp, _) =
+                files::read_checkpoint(&p).map_err(|e| ServiceError::Setup(e.to_string()))?;
             Ok(cp.state.last_tick.map_or(0, |k| k + 1))
         }
     }
@@ -81,20 +82,27 @@ pub fn first_tick(cfg: &StackConfig) -> Result<u64, ServiceError> {
 
 fn controller(cfg: &StackConfig, preset: &gait::Preset) -> Result<Controller, ServiceError> {
     let own = cfg.checkpoint_path();
-    let restore = |path: &Path, ablation: Option<gait::Ablation>| -> Result<Controller, ServiceError> {
-        let (cp, models) =
-            files::read_checkpoint(path).map_err(|e| ServiceError::Setup(e.to_string()))?;
-        if cp.preset != preset.name {
-            return Err(ServiceError::Setup(format!(
-                "{}: written with preset `{}`, the stack runs `{}`",
-                path.display(),
-                cp.preset,
-                preset.name
-            )));
-        }
-        Controller::restore(preset, ablation.unwrap_or(cp.ablation), cp.seed, models, cp.state)
+    let restore =
+        |path: &Path, ablation: Option<gait::Ablation>| -> Result<Controller, ServiceError> {
+            let (cp, models) =
+                files::read_checkpoint(path).map_err(|e| ServiceError::Setup(e.to_string()))?;
+            if cp.preset != preset.name {
+                return Err(ServiceError::Setup(format!(
+                    "{}: written with preset `{}`, the stack runs `{}`",
+                    path.display(),
+                    cp.preset,
+                    preset.name
+                )));
+            }
+            Controller::restore(
+                preset,
+                ablation.unwrap_or(cp.ablation),
+                cp.seed,
+                models,
+                cp.state,
+            )
             .map_err(|e| ServiceError::Setup(format!("{}: {e}", path.display())))
-    };
+        };
     if own.exists() {
         eprintln!("aic: continuing from {}", own.display());
         return restore(&own, None);
@@ -102,7 +110,12 @@ fn controller(cfg: &StackConfig, preset: &gait::Preset) -> Result<Controller, Se
     if let Some(p) = &cfg.checkpoint {
         return restore(p, Some(cfg.ablation));
     }
-    Ok(Controller::new(preset, cfg.ablation, cfg.seed, Start::Bootstrap))
+    Ok(Controller::new(
+        preset,
+        cfg.ablation,
+        cfg.seed,
+        Start::Bootstrap,
+    ))
 }
 
 fn world_model_crc(ctl: &Controller) -> u32 {
@@ -123,9 +136,18 @@ fn valid_feedback(f: &ServoFeedback, n: usize, k: u64) -> bool {
 
 fn valid_odometry(o: &Odometry, k: u64) -> bool {
     o.tick <= k
-        && [o.head, o.side, o.roll_rate, o.pitch_rate, o.yaw_rate, o.x, o.y, o.heading]
-            .iter()
-            .all(|x| x.is_finite())
+        && [
+            o.head,
+            o.side,
+            o.roll_rate,
+            o.pitch_rate,
+            o.yaw_rate,
+            o.x,
+            o.y,
+            o.heading,
+        ]
+        .iter()
+        .all(|x| x.is_finite())
 }
 
 pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
@@ -276,7 +298,8 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
             }
             health.waiting_for(None);
         }
-        let command = *task.act(&tick);
+        let mut command = *task.act(&tick);
+        command.sender = std::process::id();
         commands_out.send(&command)?;
         digest.add(&command);
         commands += 1;
@@ -314,8 +337,11 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         models,
     };
     let path = cfg.state_dir.join("aic-final.json");
-    crate::atomic::write(&path, &serde_json::to_vec_pretty(&report).expect("serialises"))
-        .map_err(|e| ServiceError::Run(format!("cannot write {}: {e}", path.display())))?;
+    crate::atomic::write(
+        &path,
+        &serde_json::to_vec_pretty(&report).expect("serialises"),
+    )
+    .map_err(|e| ServiceError::Run(format!("cannot write {}: {e}", path.display())))?;
     health.publish();
     Ok(())
 }

@@ -62,7 +62,12 @@ stream!(Odometry, service::ODOMETRY);
 stream!(MotorCommand, service::MOTOR_COMMAND);
 stream!(AicStatus, service::AIC_STATE, SUBSCRIBERS = 8);
 // The increment's samples stay in the service's history, so a restarted learner recovers them.
-stream!(PeriodSample, service::PERIOD_SAMPLE, HISTORY = 512, BUFFER = 512);
+stream!(
+    PeriodSample,
+    service::PERIOD_SAMPLE,
+    HISTORY = 512,
+    BUFFER = 512
+);
 stream!(ModelFrame, service::WORLD_MODEL, HISTORY = 1, BUFFER = 2);
 stream!(JointTargets, service::JOINT_TARGETS);
 stream!(SimJoints, service::SIM_JOINTS);
@@ -108,9 +113,15 @@ pub enum BusError {
     #[error("cannot create a port on `{service}`: {reason}")]
     Port { service: String, reason: String },
     #[error("cannot send on `{service}`: {reason}")]
-    Send { service: &'static str, reason: String },
+    Send {
+        service: &'static str,
+        reason: String,
+    },
     #[error("cannot receive on `{service}`: {reason}")]
-    Receive { service: &'static str, reason: String },
+    Receive {
+        service: &'static str,
+        reason: String,
+    },
 }
 
 pub struct Bus {
@@ -159,8 +170,10 @@ impl Bus {
 
     fn service<T: Stream>(
         &self,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, BusError>
-    {
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+        BusError,
+    > {
         let name = service_name(T::SERVICE)?;
         self.node
             .service_builder(&name)

@@ -129,7 +129,8 @@ impl Stack {
     /// until the HAL reports it.
     pub fn estop(&self) -> Result<(), ClientError> {
         let path = estop_flag(self.state_dir());
-        crate::atomic::write(&path, b"estop\n").map_err(|source| ClientError::Io { path, source })?;
+        crate::atomic::write(&path, b"estop\n")
+            .map_err(|source| ClientError::Io { path, source })?;
         self.until_hal(ControlKind::EStop, |s| s == HalState::EStop as u32)
     }
 

@@ -3,7 +3,6 @@
 //! see each other's services or nodes.
 
 use iceoryx2::config::Config;
-use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use std::path::PathBuf;
 
@@ -82,21 +81,6 @@ impl Domain {
             }
         }
         Ok(())
-    }
-
-    /// The names of the live nodes of this domain.
-    pub fn alive_nodes(&self) -> Vec<String> {
-        let cfg = self.iceoryx2_config();
-        let mut names = Vec::new();
-        let _ = Node::<ipc::Service>::list(&cfg, |state| {
-            if let NodeState::Alive(view) = state
-                && let Some(details) = view.details().as_ref()
-            {
-                names.push(details.name().to_string());
-            }
-            CallbackProgression::Continue
-        });
-        names
     }
 
     /// Removes the records of dead nodes of this domain (a SIGKILLed process leaves its ports

@@ -133,7 +133,14 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let mut targets = servos.positions();
     while hal.state() == HalState::SoftStart {
         targets.copy_from_slice(hal.step(None, servos.last.tilt));
-        if !servos.exchange(TargetsKind::SoftStart, 0, &targets, &wake, &mut health, patience)? {
+        if !servos.exchange(
+            TargetsKind::SoftStart,
+            0,
+            &targets,
+            &wake,
+            &mut health,
+            patience,
+        )? {
             return Ok(());
         }
     }
@@ -143,7 +150,14 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         None => super::aic::first_tick(cfg)?,
     };
     // (The simulator does not step on `Start`: the targets only fill the frame.)
-    if !servos.exchange(TargetsKind::Start, k, &targets, &wake, &mut health, patience)? {
+    if !servos.exchange(
+        TargetsKind::Start,
+        k,
+        &targets,
+        &wake,
+        &mut health,
+        patience,
+    )? {
         return Ok(());
     }
     let publish = |servos: &Servos, hal: &HalTask, next: u64| -> Result<(), ServiceError> {
@@ -159,6 +173,8 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let mut pending_tick: Option<Tick> = None;
     let mut handled: Option<u64> = k.checked_sub(1);
     let mut last_state = hal.state();
+    let mut ever_commanded = false;
+    let mut aic_pid: Option<u32> = None;
     while !stopping() {
         // Operators first: e-stop acts at once.
         while let Some(c) = control.try_recv()? {
@@ -185,18 +201,28 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         };
         let t0 = monotonic_ns();
         k = tick.k;
-        // This tick's command: until it arrives, a newer tick arrives (realtime), or the aic is
-        // found dead.
+        // This tick's command: until it arrives, a newer tick arrives (realtime), or the aic
+        // that sent the last one is found dead (its pid is in every command). Before the first
+        // command the HAL waits for the aic to come up; after its death it waits for nobody, so
+        // it keeps ticking and holds after 3 ticks, until a command (even a stale one) shows
+        // that an aic is back. While an aic lives the HAL waits for it, however long: lockstep
+        // stays deterministic even while the aic waits for a model.
         let mut command = None;
         let waiting = Instant::now();
         let mut checked = Instant::now();
         loop {
             while let Some(c) = commands.try_recv()? {
                 let valid = c.n as usize == n && c.v[..n].iter().all(|v| v.is_finite());
-                if !valid || c.tick < k {
+                if !valid {
                     health.rejected();
-                } else if c.tick == k {
+                    continue;
+                }
+                aic_pid = (c.sender != 0).then_some(c.sender);
+                ever_commanded = true;
+                if c.tick == k {
                     command = Some(c);
+                } else if c.tick < k {
+                    health.rejected(); // late: the HAL has moved on
                 }
             }
             if command.is_some() || stopping() {
@@ -206,9 +232,15 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
                 pending_tick = Some(t);
                 break;
             }
+            if ever_commanded && aic_pid.is_none() {
+                break;
+            }
             if checked.elapsed() >= Duration::from_millis(20) {
                 checked = Instant::now();
-                if !domain.alive_nodes().iter().any(|n| n == Process::Aic.name()) {
+                // A restarted aic needs this tick's feedback from the history.
+                feedback_out.refresh();
+                if aic_pid.is_some_and(|pid| !super::supervisor::is_alive(pid)) {
+                    aic_pid = None;
                     break;
                 }
                 if waiting.elapsed() > patience {
@@ -224,7 +256,9 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         }
         targets.copy_from_slice(hal.step(command.as_ref(), servos.last.tilt));
         if hal.state() == HalState::SafeHold && last_state != HalState::SafeHold {
-            health.heartbeat_mut().hold_tick = k;
+            let hb = health.heartbeat_mut();
+            hb.hold_tick = k;
+            hb.hold_last_command_tick = hb.last_command_tick;
             eprintln!("hal: no command for 3 ticks, holding the standing pose (tick {k})");
         }
         last_state = hal.state();

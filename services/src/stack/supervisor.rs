@@ -82,9 +82,21 @@ struct Slot {
     state: ProcessState,
 }
 
+/// The process exists and has not ended (a zombie, ended but not yet reaped by its parent,
+/// counts as ended).
 pub fn is_alive(pid: u32) -> bool {
     // SAFETY: signal 0 only checks that the process exists.
-    unsafe { libc::kill(pid as i32, 0) == 0 }
+    if unsafe { libc::kill(pid as i32, 0) } != 0 {
+        return false;
+    }
+    // /proc/<pid>/stat: "pid (comm) S ..."; the state follows the last ')'.
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|s| {
+            s.rsplit_once(')')
+                .map(|(_, rest)| rest.trim_start().starts_with('Z'))
+        })
+        .is_none_or(|zombie| !zombie)
 }
 
 /// Runs the stack until it is stopped. `exe` is the `gaitctl` binary.
@@ -112,18 +124,23 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
     // What a previous stack of this domain left behind (a SIGKILLed supervisor).
     let cleaned = domain.cleanup_dead_nodes();
     if cleaned > 0 {
-        eprintln!("up: removed {cleaned} dead node(s) of domain `{}`", domain.name());
+        eprintln!(
+            "up: removed {cleaned} dead node(s) of domain `{}`",
+            domain.name()
+        );
     }
     cfg.save().map_err(io(&StackConfig::path(&cfg.state_dir)))?;
-    std::fs::create_dir_all(reg_path.parent().expect("has a parent"))
-        .map_err(io(&reg_path))?;
+    std::fs::create_dir_all(reg_path.parent().expect("has a parent")).map_err(io(&reg_path))?;
     let reg = Registration {
         domain: cfg.domain.clone(),
         state_dir: cfg.state_dir.clone(),
         supervisor_pid: std::process::id(),
     };
-    crate::atomic::write(&reg_path, &serde_json::to_vec_pretty(&reg).expect("serialises"))
-        .map_err(io(&reg_path))?;
+    crate::atomic::write(
+        &reg_path,
+        &serde_json::to_vec_pretty(&reg).expect("serialises"),
+    )
+    .map_err(io(&reg_path))?;
     super::runtime::install_stop_handler();
 
     let mut slots: Vec<Slot> = Process::ALL
@@ -160,9 +177,8 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
                     (_, Some(s)) => format!("signal {s}"),
                     _ => "unknown".into(),
                 });
-                let finished = slot.process == Process::Cpg
-                    && status.success()
-                    && cfg.until_tick.is_some();
+                let finished =
+                    slot.process == Process::Cpg && status.success() && cfg.until_tick.is_some();
                 if finished {
                     eprintln!("up: the clock reached tick {}", cfg.until_tick.unwrap_or(0));
                     break 'run;
@@ -235,7 +251,10 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
     );
     domain.cleanup_dead_nodes();
     if let Err(e) = domain.remove_all() {
-        eprintln!("up: cannot remove the shared memory of domain `{}`: {e}", domain.name());
+        eprintln!(
+            "up: cannot remove the shared memory of domain `{}`: {e}",
+            domain.name()
+        );
     }
     let _ = std::fs::remove_file(&reg_path);
     outcome
