@@ -100,3 +100,47 @@ pub mod service {
     /// Event service `aicgait/wake/<process>`: everything sent to a process also wakes it.
     pub const WAKE_PREFIX: &str = "aicgait/wake/";
 }
+
+#[cfg(test)]
+#[allow(unsafe_code)]
+mod tests {
+    use super::*;
+    use iceoryx2::prelude::ZeroCopySend;
+
+    fn name<T: ZeroCopySend>() -> &'static str {
+        // SAFETY: reading the type name has no preconditions here; the trait marks it unsafe
+        // because a wrong name would let iceoryx2 connect incompatible types.
+        unsafe { <T as ZeroCopySend>::type_name() }
+    }
+
+    #[test]
+    fn every_frame_names_the_schema_version() {
+        let suffix = format!("_v{SCHEMA_VERSION}");
+        let names = [
+            name::<frames::Tick>(),
+            name::<frames::TickDone>(),
+            name::<frames::ServoFeedback>(),
+            name::<frames::Odometry>(),
+            name::<frames::MotorCommand>(),
+            name::<frames::PeriodSample>(),
+            name::<frames::ModelFrame>(),
+            name::<sim_frames::JointTargets>(),
+            name::<sim_frames::SimJoints>(),
+            name::<sim_frames::CameraSample>(),
+            name::<supervision::Heartbeat>(),
+            name::<supervision::Control>(),
+            name::<supervision::AicStatus>(),
+        ];
+        for n in names {
+            assert!(n.starts_with("aicgait_") && n.ends_with(&suffix), "{n}");
+        }
+    }
+
+    #[test]
+    fn process_names_round_trip() {
+        for p in Process::ALL {
+            assert_eq!(Process::from_name(p.name()), Some(p));
+            assert_eq!(Process::from_index(p as u32), Some(p));
+        }
+    }
+}

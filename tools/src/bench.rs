@@ -1,4 +1,5 @@
-//! `gaitctl bench gait`: the controller's per-tick cost, warm, as latency percentiles.
+//! `gaitctl bench gait`: the controller's per-tick cost (the stack's benchmarks are in
+//! `benchstack`), warm, as latency percentiles.
 //!
 //! Each tick is timed on its own (the clock read costs tens of ns and is included), and split
 //! into plain ticks and segment-change ticks (the AIC update of every model). The models are
@@ -24,6 +25,28 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 200_000)]
         ticks: u64,
     },
+    /// Sensor frame to motor command and back across processes: iceoryx2 against a Unix
+    /// domain socket, p50/p99, in one run.
+    Ipc {
+        #[arg(long, default_value_t = 20_000)]
+        round_trips: usize,
+        /// Alternating rounds of each transport.
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
+    },
+    /// The answering end of `bench ipc` (started by it).
+    #[command(hide = true)]
+    IpcEcho {
+        #[arg(long)]
+        domain: String,
+        #[arg(long)]
+        socket: std::path::PathBuf,
+    },
+    /// Real-time factor of the whole lockstep stack against the in-process harness.
+    Lockstep {
+        #[arg(long, default_value_t = 30_000)]
+        ticks: u64,
+    },
 }
 
 /// A dense, deterministic model of the given sizes (smooth bounded values; no RNG needed).
@@ -42,11 +65,21 @@ fn dense(n: usize, m: usize, c: usize, salt: f64) -> ForwardModel {
 }
 
 pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
-    let BenchCommand::Gait {
-        preset,
-        models,
-        ticks,
-    } = cmd;
+    let (preset, models, ticks) = match cmd {
+        BenchCommand::Gait {
+            preset,
+            models,
+            ticks,
+        } => (preset, models, ticks),
+        BenchCommand::Ipc {
+            round_trips,
+            rounds,
+        } => return crate::benchstack::ipc(round_trips, rounds),
+        BenchCommand::IpcEcho { domain, socket } => {
+            return crate::benchstack::ipc_echo(&domain, &socket);
+        }
+        BenchCommand::Lockstep { ticks } => return crate::benchstack::lockstep(ticks),
+    };
     println!(
         "gaitctl bench gait: {models} models, {ticks} ticks each, warm; latency of one tick in µs"
     );

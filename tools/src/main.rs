@@ -1,6 +1,7 @@
 //! gaitctl: the command line of aicgait. Every subcommand explains itself with `--help`.
 
 mod bench;
+mod benchstack;
 mod experiment;
 mod inspect;
 mod numfmt;

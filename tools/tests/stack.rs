@@ -309,3 +309,58 @@ fn down_leaves_no_shared_memory_of_its_domain() {
     // And nothing answers any more.
     assert!(!stack.cmd(&["status"]).status.success());
 }
+
+#[test]
+fn a_crashing_process_is_restarted_every_time_and_a_stalled_peer_is_named() {
+    let stack = TestStack::start("restarts", &["--babble-periods", "100000"]);
+    stack.wait_for("a running HAL", |s| hal_state(s) == "Running");
+    // 12 crashes within well under a minute: the supervisor must not give up.
+    // How long each restart took, from the supervisor's own record (supervisor.json).
+    let learner = || -> (u64, u64) {
+        let text = std::fs::read(stack.dir.join("supervisor.json")).unwrap_or_default();
+        let v: serde_json::Value = serde_json::from_slice(&text).unwrap_or_default();
+        v["processes"]
+            .as_array()
+            .and_then(|ps| ps.iter().find(|p| p["name"] == "learner"))
+            .map_or((0, 0), |p| {
+                (p["pid"].as_u64().unwrap(), p["restarts"].as_u64().unwrap())
+            })
+    };
+    let mut took = Vec::new();
+    for i in 1..=12u64 {
+        let (pid, _) = learner();
+        let t0 = Instant::now();
+        assert!(stack.cmd(&["kill", "learner"]).status.success());
+        while !(learner().1 == i && learner().0 != pid) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(30),
+                "restart {i} never came"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        took.push(t0.elapsed());
+    }
+    took.sort();
+    // Statistically, not per sample: the median restart, kill command included.
+    assert!(
+        took[6] < Duration::from_secs(1),
+        "median restart {:?}",
+        took[6]
+    );
+    let s = stack.wait_for("the learner alive", |s| {
+        process(s, "learner")["alive"] == true
+    });
+    assert_eq!(process(&s, "learner")["restarts"], 12);
+    // A stalled simulator: the HAL says it waits for it.
+    let sim_pid = process(&stack.status(), "sim")["pid"].as_u64().unwrap() as i32;
+    // SAFETY: stopping and continuing a process of our own test stack.
+    unsafe { libc::kill(sim_pid, libc::SIGSTOP) };
+    let s = stack.wait_for("the HAL to name the simulator", |s| {
+        process(s, "hal")["waiting_for"] == "sim"
+    });
+    unsafe { libc::kill(sim_pid, libc::SIGCONT) };
+    assert_eq!(process(&s, "sim")["restarts"], 0);
+    stack.wait_for("the HAL waiting for nobody", |s| {
+        process(s, "hal")["waiting_for"].is_null()
+    });
+}

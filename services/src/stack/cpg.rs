@@ -98,7 +98,11 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
             }
             let t0 = realtime_origin(cfg)?;
             let mut next = (monotonic_ns() - t0) / DT_NS;
-            while !stopping() {
+            let mut lateness = Lateness::default();
+            let result = loop {
+                if stopping() {
+                    break Ok(());
+                }
                 take_done(&mut ready)?;
                 let due_at = t0 + next * DT_NS;
                 sleep_until(due_at);
@@ -111,14 +115,21 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
                 let k = due.max(next);
                 if cfg.until_tick.is_some_and(|end| k >= end) {
                     health.publish();
-                    return Ok(());
+                    break Ok(());
                 }
                 ticks.send(&tick_of(k, skipped.min(u64::from(u32::MAX)) as u32))?;
-                health.handled(k, monotonic_ns() - (t0 + k * DT_NS));
+                let late = monotonic_ns() - (t0 + k * DT_NS);
+                lateness.add(late, skipped);
+                health.handled(k, late);
                 health.publish_due();
                 next = k + 1;
-            }
-            Ok(())
+            };
+            let path = cfg.state_dir.join("clock-report.json");
+            let _ = crate::atomic::write(
+                &path,
+                &serde_json::to_vec_pretty(&lateness.report()).expect("serialises"),
+            );
+            result
         }
     }
 }
@@ -157,5 +168,66 @@ fn sleep_until(t_ns: u64) {
             &ts,
             std::ptr::null_mut(),
         );
+    }
+}
+
+/// Every realtime tick's lateness (publish time minus due time), in 1 µs buckets up to 50 ms.
+struct Lateness {
+    buckets: Vec<u64>,
+    max_ns: u64,
+    ticks: u64,
+    skipped: u64,
+}
+
+impl Default for Lateness {
+    fn default() -> Self {
+        Lateness {
+            buckets: vec![0; 50_001],
+            max_ns: 0,
+            ticks: 0,
+            skipped: 0,
+        }
+    }
+}
+
+/// `clock-report.json`, written by a realtime clock when it stops.
+#[derive(serde::Serialize)]
+pub struct LatenessReport {
+    pub ticks: u64,
+    pub skipped: u64,
+    pub lateness_us_p50: u64,
+    pub lateness_us_p99: u64,
+    pub lateness_us_max: f64,
+}
+
+impl Lateness {
+    fn add(&mut self, late_ns: u64, skipped: u64) {
+        let us = (late_ns / 1000).min(self.buckets.len() as u64 - 1) as usize;
+        self.buckets[us] += 1;
+        self.max_ns = self.max_ns.max(late_ns);
+        self.ticks += 1;
+        self.skipped += skipped;
+    }
+
+    fn quantile(&self, q: f64) -> u64 {
+        let target = (self.ticks as f64 * q).ceil() as u64;
+        let mut seen = 0;
+        for (us, n) in self.buckets.iter().enumerate() {
+            seen += n;
+            if seen >= target.max(1) {
+                return us as u64;
+            }
+        }
+        self.buckets.len() as u64 - 1
+    }
+
+    fn report(&self) -> LatenessReport {
+        LatenessReport {
+            ticks: self.ticks,
+            skipped: self.skipped,
+            lateness_us_p50: self.quantile(0.5),
+            lateness_us_p99: self.quantile(0.99),
+            lateness_us_max: self.max_ns as f64 / 1e3,
+        }
     }
 }

@@ -1,0 +1,225 @@
+//! `gaitctl bench ipc` and `gaitctl bench lockstep`: what crossing processes costs.
+//!
+//! - ipc: a sensor frame (`ServoFeedback`, 592 B) to another process, which answers with a motor
+//!   command (`MotorCommand`, 208 B): the round trip through iceoryx2 (publish + event wake),
+//!   then the same bytes through a Unix domain socket, alternating in rounds within one run.
+//! - lockstep: the same short bootstrap in the in-process harness and in the whole
+//!   multi-process stack, as real-time factors.
+
+use crate::CliError;
+use ipc_schema::frames::{MotorCommand, ServoFeedback};
+use services::stack::bus::Bus;
+use services::stack::domain::Domain;
+use std::io::{Read, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const FEEDBACK: usize = std::mem::size_of::<ServoFeedback>();
+const COMMAND: usize = std::mem::size_of::<MotorCommand>();
+const ECHO: &str = "bench-echo";
+const MAIN: &str = "bench-main";
+
+fn pct(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() as f64 * q) as usize).min(v.len() - 1)]
+}
+
+pub fn ipc(round_trips: usize, rounds: usize) -> Result<(), CliError> {
+    let fail = |e: String| CliError::other(e);
+    let name = format!("bench-ipc-{}", std::process::id());
+    let domain = Domain::new(&name).map_err(|e| fail(e.to_string()))?;
+    let sock = std::env::temp_dir().join(format!("{name}.sock"));
+    let _ = std::fs::remove_file(&sock);
+    let listener = UnixListener::bind(&sock).map_err(|e| fail(e.to_string()))?;
+    let bus = Bus::open_named(&domain, "bench").map_err(|e| fail(e.to_string()))?;
+    let out = bus
+        .outbox_waking::<ServoFeedback>(&[ECHO])
+        .map_err(|e| fail(e.to_string()))?;
+    let back = bus
+        .inbox::<MotorCommand>()
+        .map_err(|e| fail(e.to_string()))?;
+    let wake = bus.wake(MAIN).map_err(|e| fail(e.to_string()))?;
+    let exe = std::env::current_exe().map_err(|e| fail(e.to_string()))?;
+    let mut child = Command::new(exe)
+        .args(["bench", "ipc-echo", "--domain", &name, "--socket"])
+        .arg(&sock)
+        .stdout(Stdio::null())
+        .spawn()
+        .map_err(|e| fail(e.to_string()))?;
+    let (mut stream, _) = listener.accept().map_err(|e| fail(e.to_string()))?;
+    let mut fb = ServoFeedback::default();
+    let (mut shm, mut uds) = (Vec::new(), Vec::new());
+    let (tx, mut rx) = (vec![7u8; FEEDBACK], vec![0u8; COMMAND]);
+    // Let the echo connect its ports.
+    let t0 = Instant::now();
+    'connect: while t0.elapsed() < Duration::from_secs(10) {
+        fb.tick = u64::MAX - 1;
+        out.send(&fb).map_err(|e| fail(e.to_string()))?;
+        let sent = Instant::now();
+        while sent.elapsed() < Duration::from_millis(50) {
+            if back.try_recv().map_err(|e| fail(e.to_string()))?.is_some() {
+                break 'connect;
+            }
+            wake.wait(Duration::from_millis(5));
+        }
+    }
+    for round in 0..rounds {
+        for i in 0..round_trips {
+            fb.tick = (round * round_trips + i) as u64;
+            let t = Instant::now();
+            out.send(&fb).map_err(|e| fail(e.to_string()))?;
+            loop {
+                if let Some(c) = back.try_recv().map_err(|e| fail(e.to_string()))?
+                    && c.tick == fb.tick
+                {
+                    break;
+                }
+                wake.wait(Duration::from_millis(100));
+            }
+            shm.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        for _ in 0..round_trips {
+            let t = Instant::now();
+            stream.write_all(&tx).map_err(|e| fail(e.to_string()))?;
+            stream
+                .read_exact(&mut rx)
+                .map_err(|e| fail(e.to_string()))?;
+            uds.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    fb.tick = u64::MAX;
+    let _ = out.send(&fb);
+    drop(stream);
+    let _ = child.wait();
+    let _ = std::fs::remove_file(&sock);
+    drop((out, back, wake, bus));
+    let _ = domain.remove_all();
+    let (s50, s99) = (pct(&mut shm, 0.5), pct(&mut shm, 0.99));
+    let (u50, u99) = (pct(&mut uds, 0.5), pct(&mut uds, 0.99));
+    println!(
+        "gaitctl bench ipc: {} round trips each ({rounds} alternating rounds), sensor frame {FEEDBACK} B out, motor command {COMMAND} B back, µs",
+        round_trips * rounds
+    );
+    println!("{:<28} {:>9} {:>9}", "transport", "p50", "p99");
+    println!(
+        "{:<28} {:>9.1} {:>9.1}",
+        "iceoryx2 (pub-sub + event)", s50, s99
+    );
+    println!("{:<28} {:>9.1} {:>9.1}", "Unix domain socket", u50, u99);
+    println!(
+        "{:<28} {:>9.2} {:>9.2}",
+        "ratio iceoryx2 / socket",
+        s50 / u50,
+        s99 / u99
+    );
+    Ok(())
+}
+
+/// The other end of `ipc`: answers every frame, both ways, until the last.
+pub fn ipc_echo(domain: &str, socket: &std::path::Path) -> Result<(), CliError> {
+    let fail = |e: String| CliError::other(e);
+    let domain = Domain::new(domain).map_err(|e| fail(e.to_string()))?;
+    let bus = Bus::open_named(&domain, "bench-echo").map_err(|e| fail(e.to_string()))?;
+    let inbox = bus
+        .inbox::<ServoFeedback>()
+        .map_err(|e| fail(e.to_string()))?;
+    let out = bus
+        .outbox_waking::<MotorCommand>(&[MAIN])
+        .map_err(|e| fail(e.to_string()))?;
+    let wake = bus.wake(ECHO).map_err(|e| fail(e.to_string()))?;
+    let mut stream = UnixStream::connect(socket).map_err(|e| fail(e.to_string()))?;
+    let uds = std::thread::spawn(move || {
+        let (mut rx, tx) = (vec![0u8; FEEDBACK], vec![9u8; COMMAND]);
+        while stream.read_exact(&mut rx).is_ok() {
+            if stream.write_all(&tx).is_err() {
+                break;
+            }
+        }
+    });
+    let mut cmd = MotorCommand::default();
+    loop {
+        match inbox.try_recv().map_err(|e| fail(e.to_string()))? {
+            Some(f) if f.tick == u64::MAX => break,
+            Some(f) => {
+                cmd.tick = f.tick;
+                out.send(&cmd).map_err(|e| fail(e.to_string()))?;
+            }
+            None => wake.wait(Duration::from_millis(100)),
+        }
+    }
+    let _ = uds.join();
+    Ok(())
+}
+
+pub fn lockstep(ticks: u64) -> Result<(), CliError> {
+    let fail = |e: String| CliError::other(e);
+    let robot_path = std::path::Path::new("robots/phantomx.toml");
+    let robot =
+        hal::robot::RobotFile::load(robot_path).map_err(|e| CliError::input(e.to_string()))?;
+    let preset =
+        services::presets::load(services::presets::WALKING).map_err(|e| fail(e.to_string()))?;
+    let t = Instant::now();
+    let sim = sim::Sim::new(&robot, sim::Terrain::Flat);
+    let ctl = gait::Controller::new(
+        &preset,
+        gait::Ablation::default(),
+        1,
+        gait::Start::Bootstrap,
+    );
+    let aic =
+        services::tasks::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
+    let mut h = services::harness::Harness::new(&robot, sim, aic, 0, 1);
+    for _ in 0..ticks {
+        h.tick().map_err(fail)?;
+    }
+    let harness_s = t.elapsed().as_secs_f64();
+    let name = format!("bench-lockstep-{}", std::process::id());
+    let dir = std::env::temp_dir().join(&name);
+    let exe = std::env::current_exe().map_err(|e| fail(e.to_string()))?;
+    let t = Instant::now();
+    let status = Command::new(exe)
+        .args([
+            "up",
+            "--sim",
+            "--clock",
+            "lockstep",
+            "--domain",
+            &name,
+            "--until-tick",
+        ])
+        .arg(ticks.to_string())
+        .arg("--state-dir")
+        .arg(&dir)
+        .stderr(Stdio::null())
+        .status()
+        .map_err(|e| fail(e.to_string()))?;
+    let stack_s = t.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&dir);
+    if !status.success() {
+        return Err(fail(format!("the lockstep stack failed ({status})")));
+    }
+    let sim_s = ticks as f64 * sim::DT;
+    println!(
+        "gaitctl bench lockstep: {ticks} ticks of the default bootstrap, seed 1 ({sim_s:.0} s simulated)"
+    );
+    println!("{:<40} {:>9} {:>14}", "", "wall s", "real-time ×");
+    println!(
+        "{:<40} {:>9.2} {:>14.1}",
+        "in-process harness",
+        harness_s,
+        sim_s / harness_s
+    );
+    println!(
+        "{:<40} {:>9.2} {:>14.1}",
+        "multi-process stack (incl. start, stop)",
+        stack_s,
+        sim_s / stack_s
+    );
+    println!(
+        "{:<40} {:>9.2}",
+        "ratio stack / harness (wall)",
+        stack_s / harness_s
+    );
+    Ok(())
+}
