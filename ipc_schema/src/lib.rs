@@ -88,6 +88,7 @@ pub mod service {
     pub const ODOMETRY: &str = "aicgait/odometry";
     pub const MOTOR_COMMAND: &str = "aicgait/motor_command";
     pub const AIC_STATE: &str = "aicgait/aic_state";
+    pub const LEARNER_STATE: &str = "aicgait/learner_state";
     pub const PERIOD_SAMPLE: &str = "aicgait/period_sample";
     pub const WORLD_MODEL: &str = "aicgait/world_model";
     pub const GOAL: &str = "aicgait/goal";
@@ -130,6 +131,7 @@ mod tests {
             name::<supervision::Heartbeat>(),
             name::<supervision::Control>(),
             name::<supervision::AicStatus>(),
+            name::<supervision::LearnerStatus>(),
         ];
         for n in names {
             assert!(n.starts_with("aicgait_") && n.ends_with(&suffix), "{n}");

@@ -16,7 +16,7 @@ pub struct Heartbeat {
     pub last_tick: u64,
     /// Ticks handled since the process started.
     pub ticks: u64,
-    /// Realtime: ticks the clock skipped or the process answered late.
+    /// The clock: ticks it skipped (realtime overruns). The HAL: ticks it had no command for.
     pub deadline_misses: u64,
     /// Frames refused (NaN, wrong size, stale).
     pub rejected: u64,
@@ -101,3 +101,41 @@ pub struct AicStatus {
 const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 24);
 const _: () = assert!(std::mem::size_of::<Control>() == 16 + 24);
 const _: () = assert!(std::mem::size_of::<AicStatus>() == 8 + 16 + 16 + 24 + 8 + 8);
+
+/// The learner's view (`gaitctl learner status`), published with its heartbeat and at once on
+/// any change.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
+#[type_name("aicgait_LearnerStatus_v1")]
+pub struct LearnerStatus {
+    /// The increment it collects (or last fitted).
+    pub increment: u32,
+    /// Samples of that increment it holds.
+    pub collected: u32,
+    /// Records in the journal.
+    pub journaled: u64,
+    /// Samples held but not journaled yet (the disk refused them).
+    pub backlog: u32,
+    /// Models in the world model file.
+    pub models: u32,
+    /// The last fit's duration, µs (0: none yet).
+    pub last_fit_us: u64,
+    /// Bytes cut off the journal's end when it was opened (a torn or damaged tail).
+    pub dropped_bytes: u64,
+    /// 1 if the world-model file was refused at start (damaged) and rebuilt from the journal.
+    pub world_model_refused: u32,
+    /// A [`JournalState`].
+    pub journal_state: u32,
+}
+
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JournalState {
+    Ok = 0,
+    /// The disk is full: samples wait in memory and are journaled when space returns.
+    NoSpace = 1,
+    /// Another write error (see the learner's log).
+    Failing = 2,
+}
+
+const _: () = assert!(std::mem::size_of::<LearnerStatus>() == 6 * 8);

@@ -11,6 +11,7 @@ pub mod atomic;
 pub mod experiment;
 pub mod files;
 pub mod harness;
+pub mod journal;
 pub mod presets;
 pub mod stack;
 pub mod tasks;

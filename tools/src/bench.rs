@@ -33,6 +33,9 @@ pub enum BenchCommand {
         /// Alternating rounds of each transport.
         #[arg(long, default_value_t = 3)]
         rounds: usize,
+        /// Both ends poll iceoryx2 instead of waiting for its event (burns both cores).
+        #[arg(long)]
+        spin: bool,
     },
     /// The answering end of `bench ipc` (started by it).
     #[command(hide = true)]
@@ -41,6 +44,8 @@ pub enum BenchCommand {
         domain: String,
         #[arg(long)]
         socket: std::path::PathBuf,
+        #[arg(long)]
+        spin: bool,
     },
     /// Real-time factor of the whole lockstep stack against the in-process harness.
     Lockstep {
@@ -74,10 +79,13 @@ pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
         BenchCommand::Ipc {
             round_trips,
             rounds,
-        } => return crate::benchstack::ipc(round_trips, rounds),
-        BenchCommand::IpcEcho { domain, socket } => {
-            return crate::benchstack::ipc_echo(&domain, &socket);
-        }
+            spin,
+        } => return crate::benchstack::ipc(round_trips, rounds, spin),
+        BenchCommand::IpcEcho {
+            domain,
+            socket,
+            spin,
+        } => return crate::benchstack::ipc_echo(&domain, &socket, spin),
         BenchCommand::Lockstep { ticks } => return crate::benchstack::lockstep(ticks),
     };
     println!(

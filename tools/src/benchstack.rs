@@ -25,7 +25,7 @@ fn pct(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() as f64 * q) as usize).min(v.len() - 1)]
 }
 
-pub fn ipc(round_trips: usize, rounds: usize) -> Result<(), CliError> {
+pub fn ipc(round_trips: usize, rounds: usize, spin: bool) -> Result<(), CliError> {
     let fail = |e: String| CliError::other(e);
     let name = format!("bench-ipc-{}", std::process::id());
     let domain = Domain::new(&name).map_err(|e| fail(e.to_string()))?;
@@ -44,6 +44,7 @@ pub fn ipc(round_trips: usize, rounds: usize) -> Result<(), CliError> {
     let mut child = Command::new(exe)
         .args(["bench", "ipc-echo", "--domain", &name, "--socket"])
         .arg(&sock)
+        .args(spin.then_some("--spin"))
         .stdout(Stdio::null())
         .spawn()
         .map_err(|e| fail(e.to_string()))?;
@@ -75,7 +76,11 @@ pub fn ipc(round_trips: usize, rounds: usize) -> Result<(), CliError> {
                 {
                     break;
                 }
-                wake.wait(Duration::from_millis(100));
+                if spin {
+                    std::hint::spin_loop();
+                } else {
+                    wake.wait(Duration::from_millis(100));
+                }
             }
             shm.push(t.elapsed().as_secs_f64() * 1e6);
         }
@@ -102,10 +107,12 @@ pub fn ipc(round_trips: usize, rounds: usize) -> Result<(), CliError> {
         round_trips * rounds
     );
     println!("{:<28} {:>9} {:>9}", "transport", "p50", "p99");
-    println!(
-        "{:<28} {:>9.1} {:>9.1}",
-        "iceoryx2 (pub-sub + event)", s50, s99
-    );
+    let mode = if spin {
+        "iceoryx2 (pub-sub, polling)"
+    } else {
+        "iceoryx2 (pub-sub + event)"
+    };
+    println!("{:<28} {:>9.1} {:>9.1}", mode, s50, s99);
     println!("{:<28} {:>9.1} {:>9.1}", "Unix domain socket", u50, u99);
     println!(
         "{:<28} {:>9.2} {:>9.2}",
@@ -117,7 +124,7 @@ pub fn ipc(round_trips: usize, rounds: usize) -> Result<(), CliError> {
 }
 
 /// The other end of `ipc`: answers every frame, both ways, until the last.
-pub fn ipc_echo(domain: &str, socket: &std::path::Path) -> Result<(), CliError> {
+pub fn ipc_echo(domain: &str, socket: &std::path::Path, spin: bool) -> Result<(), CliError> {
     let fail = |e: String| CliError::other(e);
     let domain = Domain::new(domain).map_err(|e| fail(e.to_string()))?;
     let bus = Bus::open_named(&domain, "bench-echo").map_err(|e| fail(e.to_string()))?;
@@ -145,6 +152,7 @@ pub fn ipc_echo(domain: &str, socket: &std::path::Path) -> Result<(), CliError> 
                 cmd.tick = f.tick;
                 out.send(&cmd).map_err(|e| fail(e.to_string()))?;
             }
+            None if spin => std::hint::spin_loop(),
             None => wake.wait(Duration::from_millis(100)),
         }
     }

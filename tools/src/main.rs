@@ -133,12 +133,28 @@ enum Command {
         #[arg(long, default_value = stackcmd::DEFAULT_DOMAIN)]
         domain: String,
     },
+    /// The bootstrap learner of a running stack.
+    Learner {
+        #[command(subcommand)]
+        command: LearnerCommand,
+    },
     /// Run one process of the stack (what `up` starts; not for direct use).
     #[command(hide = true)]
     Service {
         name: String,
         #[arg(long)]
         state_dir: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum LearnerCommand {
+    /// Increment, stage, samples collected and journaled, last fit time, the world model's models.
+    Status {
+        #[arg(long, default_value = stackcmd::DEFAULT_DOMAIN)]
+        domain: String,
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -213,6 +229,9 @@ fn main() -> ExitCode {
         Command::Resume { domain } => stackcmd::resume(&domain),
         Command::Kill { service, domain } => stackcmd::kill(&domain, &service, libc::SIGKILL),
         Command::Restart { service, domain } => stackcmd::kill(&domain, &service, libc::SIGTERM),
+        Command::Learner {
+            command: LearnerCommand::Status { domain, json },
+        } => stackcmd::learner_status(&domain, json),
         Command::Service { name, state_dir } => stackcmd::service(&name, &state_dir),
     };
     match result {

@@ -317,3 +317,104 @@ pub fn kill(name: &str, process: &str, signal: i32) -> Result<(), CliError> {
     eprintln!("sent signal {signal} to `{process}` (pid {pid})");
     Ok(())
 }
+
+pub fn learner_status(name: &str, json: bool) -> Result<(), CliError> {
+    let s = stack(name)?;
+    let (l, a) = s
+        .learner_status(Duration::from_millis(1500))
+        .map_err(|e| CliError::other(e.to_string()))?;
+    let sup = s.supervisor_state();
+    let proc_ = sup.processes.iter().find(|p| p.name == "learner");
+    let wm_path = services::stack::learner::world_model_path(s.state_dir());
+    let wm = services::files::read_world_model(&wm_path);
+    let samples: Vec<usize> = match &wm {
+        Ok((w, _)) => w
+            .provenance
+            .as_ref()
+            .map(|p| p.samples_per_model.clone())
+            .unwrap_or_default(),
+        Err(_) => Vec::new(),
+    };
+    let journal = match l.map(|l| l.journal_state) {
+        Some(0) => "ok",
+        Some(1) => "disk full: samples wait in memory",
+        Some(_) => "failing (see the learner's log)",
+        None => "-",
+    };
+    let stage = a.map(|a| match a.stage {
+        0 => format!("babble {}", a.increment),
+        1 => format!("track {}", a.increment),
+        _ => "deploy".to_string(),
+    });
+    if json {
+        let out = serde_json::json!({
+            "alive": proc_.map(|p| p.alive),
+            "pid": proc_.map(|p| p.pid),
+            "restarts": proc_.map(|p| p.restarts),
+            "increment": l.map(|l| l.increment),
+            "stage": stage,
+            "collected": l.map(|l| l.collected),
+            "journaled": l.map(|l| l.journaled),
+            "backlog": l.map(|l| l.backlog),
+            "journal": journal,
+            "last_fit_ms": l.map(|l| l.last_fit_us as f64 / 1e3),
+            "dropped_bytes": l.map(|l| l.dropped_bytes),
+            "world_model_refused": l.map(|l| l.world_model_refused == 1),
+            "world_model": wm_path,
+            "models": wm.as_ref().map(|(w, _)| w.models.len()).ok(),
+            "samples_per_model": samples,
+            "world_model_error": wm.as_ref().err().map(|e| e.to_string()),
+        });
+        println!("{out}");
+        return Ok(());
+    }
+    match proc_ {
+        Some(p) => println!(
+            "learner: {}, pid {}, restarts {}",
+            if p.alive { "alive" } else { "not running" },
+            p.pid,
+            p.restarts
+        ),
+        None => println!("learner: not started"),
+    }
+    let Some(l) = l else {
+        println!("no status from the learner yet");
+        return Ok(());
+    };
+    println!(
+        "increment {} (stage {}): {} samples collected; journal: {} records, backlog {}, {journal}",
+        l.increment,
+        stage.unwrap_or_else(|| "-".into()),
+        l.collected,
+        l.journaled,
+        l.backlog
+    );
+    if l.last_fit_us > 0 {
+        println!("last fit: {:.1} ms", l.last_fit_us as f64 / 1e3);
+    }
+    match &wm {
+        Ok((w, _)) => {
+            println!(
+                "world model {}: {} model(s)",
+                wm_path.display(),
+                w.models.len()
+            );
+            for (i, n) in samples.iter().enumerate() {
+                println!("  model {}: fitted on {n} babbling periods", i + 1);
+            }
+        }
+        Err(e) => println!("world model: {e}"),
+    }
+    if l.dropped_bytes > 0 {
+        println!(
+            "at start: cut {} bytes (a torn or damaged tail) off the journal's end",
+            l.dropped_bytes
+        );
+    }
+    if l.world_model_refused == 1 {
+        println!(
+            "at start: the world-model file was damaged: refused, kept as world_model.json.refused, rebuilt from the journal"
+        );
+    }
+    Ok(())
+}

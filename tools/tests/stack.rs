@@ -351,6 +351,27 @@ fn a_crashing_process_is_restarted_every_time_and_a_stalled_peer_is_named() {
         process(s, "learner")["alive"] == true
     });
     assert_eq!(process(&s, "learner")["restarts"], 12);
+    // `gaitctl learner status`: every sample collected is journaled, none lost to the kills.
+    let t0 = Instant::now();
+    let l = loop {
+        let o = stack.cmd(&["learner", "status", "--json"]);
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_default();
+        if v["collected"].as_u64().is_some_and(|c| c > 0) {
+            break v;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "learner status: {v}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    assert_eq!(l["restarts"], 12);
+    assert_eq!(l["journal"], "ok");
+    assert_eq!(l["stage"], "babble 1");
+    assert_eq!(l["journaled"], l["collected"], "{l}");
+    let text = std::fs::read_to_string(stack.dir.join("journal.jsonl")).unwrap();
+    // (The stack runs on: the file may have grown since.)
+    assert!(text.lines().count() as u64 >= l["journaled"].as_u64().unwrap());
     // A stalled simulator: the HAL says it waits for it.
     let sim_pid = process(&stack.status(), "sim")["pid"].as_u64().unwrap() as i32;
     // SAFETY: stopping and continuing a process of our own test stack.
@@ -363,4 +384,130 @@ fn a_crashing_process_is_restarted_every_time_and_a_stalled_peer_is_named() {
     stack.wait_for("the HAL waiting for nobody", |s| {
         process(s, "hal")["waiting_for"].is_null()
     });
+}
+
+/// 3 increments of 40 babbling + 5 tracking periods, then a little deploy.
+const THREE: [&str; 6] = [
+    "--increments",
+    "3",
+    "--babble-periods",
+    "40",
+    "--track-periods",
+    "5",
+];
+
+fn file(dir: &Path, name: &str) -> Vec<u8> {
+    std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+#[test]
+fn killing_the_learner_10_times_changes_nothing_in_the_world_model_or_the_checkpoint() {
+    let ticks = (3 * 45 * 125 + 250).to_string();
+    let mut args = THREE.to_vec();
+    args.extend_from_slice(&["--until-tick", &ticks]);
+    let reference = TestStack::start("learner-ref", &args);
+    let killed = TestStack::start("learner-kill", &args);
+    // Kill at pseudo-random moments (a fixed LCG: the same schedule every run) until 10 kills,
+    // wherever they land: babbling, a fit (the aic then waits for the model), in between.
+    let mut x: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut kills = 0;
+    let mut during_wait = 0;
+    let aic_state = {
+        let d = services::stack::domain::Domain::new(&killed.domain).unwrap();
+        move || -> bool {
+            let Ok(bus) = services::stack::bus::Bus::open_named(&d, "test") else {
+                return false;
+            };
+            let Ok(inbox) = bus.inbox::<ipc_schema::supervision::AicStatus>() else {
+                return false;
+            };
+            std::thread::sleep(Duration::from_millis(30));
+            inbox
+                .latest()
+                .ok()
+                .flatten()
+                .is_some_and(|s| s.awaiting_model == 1)
+        }
+    };
+    let t0 = Instant::now();
+    while kills < 10 && t0.elapsed() < Duration::from_secs(60) {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        std::thread::sleep(Duration::from_millis(50 + (x >> 33) % 400));
+        if killed.cmd(&["kill", "learner"]).status.success() {
+            kills += 1;
+            during_wait += usize::from(aic_state());
+        }
+    }
+    assert_eq!(
+        kills,
+        10,
+        "the run ended before 10 kills: {}",
+        killed.logs()
+    );
+    let (dr, dk) = (reference.dir.clone(), killed.dir.clone());
+    let (r, k) = (reference.wait_finished(), killed.wait_finished());
+    assert_eq!(r, k);
+    assert_eq!(k.models, 3);
+    assert_eq!(file(&dr, "world_model.json"), file(&dk, "world_model.json"));
+    assert_eq!(file(&dr, "checkpoint.json"), file(&dk, "checkpoint.json"));
+    eprintln!("{kills} kills, {during_wait} while the aic waited for a model");
+}
+
+#[test]
+fn a_torn_journal_and_a_damaged_world_model_are_reported_and_nothing_else_is_lost() {
+    // Stop in the middle of the second increment's babbling.
+    let until = (45 * 125 + 20 * 125).to_string();
+    let mut args = THREE.to_vec();
+    args.extend_from_slice(&["--until-tick", &until]);
+    let first = TestStack::start("damage", &args);
+    let dir = first.dir.clone();
+    first.wait_finished();
+    let journal = file(&dir, "journal.jsonl");
+    let good_wm = file(&dir, "world_model.json");
+    let lines: Vec<&[u8]> = journal.split_inclusive(|&b| b == b'\n').collect();
+    assert!(
+        lines.len() > 41,
+        "increment 1 and some of increment 2 journaled"
+    );
+    // A torn write: the last record half written. And one flipped digit in the world model.
+    let torn = journal.len() - lines.last().unwrap().len() / 2;
+    std::fs::write(dir.join("journal.jsonl"), &journal[..torn]).unwrap();
+    let mut wm = good_wm.clone();
+    let weights = wm.windows(9).position(|w| w == b"\"weights\"").unwrap();
+    let at = (weights..wm.len())
+        .find(|&i| (b'1'..=b'9').contains(&wm[i]))
+        .unwrap();
+    wm[at] = if wm[at] == b'9' { b'8' } else { wm[at] + 1 };
+    std::fs::write(dir.join("world_model.json"), &wm).unwrap();
+    // The same state directory, up again.
+    let again = TestStack {
+        domain: format!("t-damage2-{}", std::process::id()),
+        dir: dir.clone(),
+        up: Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+            .args(["up", "--sim", "--clock", "lockstep", "--domain"])
+            .arg(format!("t-damage2-{}", std::process::id()))
+            .arg("--state-dir")
+            .arg(&dir)
+            .args(THREE)
+            // A few periods more, not enough to end the second babbling stage.
+            .args(["--until-tick", &(45 * 125 + 24 * 125).to_string()])
+            .current_dir(root())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    };
+    again.wait_finished();
+    // Everything before the torn record is still there, byte for byte.
+    let kept = file(&dir, "journal.jsonl");
+    let whole = journal.len() - lines.last().unwrap().len();
+    assert_eq!(&kept[..whole], &journal[..whole]);
+    // The damaged file is kept aside; the rebuilt world model is the original, byte for byte.
+    assert_eq!(file(&dir, "world_model.json.refused"), wm);
+    assert_eq!(file(&dir, "world_model.json"), good_wm);
+    let log = std::fs::read_to_string(dir.join("logs/learner.log")).unwrap();
+    assert!(log.contains("incomplete (torn write)"), "{log}");
+    assert!(log.contains("refused"), "{log}");
 }

@@ -20,7 +20,7 @@ use ipc_schema::Process;
 use ipc_schema::frames::{ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick};
 use ipc_schema::supervision::{AicStatus, Control, ControlKind};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -61,54 +61,84 @@ impl CommandDigest {
     }
 }
 
+/// The aic's own checkpoint: `checkpoint.json`, or the previous one (`checkpoint.prev.json`)
+/// when it is damaged or missing. With `refuse`, a damaged file is renamed
+/// `checkpoint.json.refused` (kept, never deleted) and said so.
+fn own_checkpoint(
+    cfg: &StackConfig,
+    refuse: bool,
+) -> Option<(Checkpoint, Vec<gait::ForwardModel>, PathBuf)> {
+    let own = cfg.checkpoint_path();
+    let prev = previous(&own);
+    for path in [own.clone(), prev] {
+        if !path.exists() {
+            continue;
+        }
+        match files::read_checkpoint(&path) {
+            Ok((cp, models)) => return Some((cp, models, path)),
+            Err(e) if refuse => {
+                let kept = path.with_extension("json.refused");
+                let _ = std::fs::rename(&path, &kept);
+                eprintln!("aic: refused {e}; kept it as {}", kept.display());
+            }
+            Err(_) => {}
+        }
+    }
+    None
+}
+
+/// Where the checkpoint before the current one is kept.
+pub fn previous(path: &Path) -> PathBuf {
+    path.with_extension("prev.json")
+}
+
 /// The tick a stack starts at: after the aic's own checkpoint (a restart), after the deployed
 /// checkpoint's last tick, or 0.
 pub fn first_tick(cfg: &StackConfig) -> Result<u64, ServiceError> {
-    let own = cfg.checkpoint_path();
-    let path = if own.exists() {
-        Some(own)
-    } else {
-        cfg.checkpoint.clone()
-    };
-    match path {
+    if let Some((cp, _, _)) = own_checkpoint(cfg, false) {
+        return Ok(cp.state.last_tick.map_or(0, |k| k + 1));
+    }
+    match &cfg.checkpoint {
         None => Ok(0),
         Some(p) => {
             let (cp, _) =
-                files::read_checkpoint(&p).map_err(|e| ServiceError::Setup(e.to_string()))?;
+                files::read_checkpoint(p).map_err(|e| ServiceError::Setup(e.to_string()))?;
             Ok(cp.state.last_tick.map_or(0, |k| k + 1))
         }
     }
 }
 
 fn controller(cfg: &StackConfig, preset: &gait::Preset) -> Result<Controller, ServiceError> {
-    let own = cfg.checkpoint_path();
-    let restore =
-        |path: &Path, ablation: Option<gait::Ablation>| -> Result<Controller, ServiceError> {
-            let (cp, models) =
-                files::read_checkpoint(path).map_err(|e| ServiceError::Setup(e.to_string()))?;
-            if cp.preset != preset.name {
-                return Err(ServiceError::Setup(format!(
-                    "{}: written with preset `{}`, the stack runs `{}`",
-                    path.display(),
-                    cp.preset,
-                    preset.name
-                )));
-            }
-            Controller::restore(
-                preset,
-                ablation.unwrap_or(cp.ablation),
-                cp.seed,
-                models,
-                cp.state,
-            )
-            .map_err(|e| ServiceError::Setup(format!("{}: {e}", path.display())))
-        };
-    if own.exists() {
-        eprintln!("aic: continuing from {}", own.display());
-        return restore(&own, None);
+    let restore = |path: &Path,
+                   cp: Checkpoint,
+                   models: Vec<gait::ForwardModel>,
+                   ablation: Option<gait::Ablation>|
+     -> Result<Controller, ServiceError> {
+        if cp.preset != preset.name {
+            return Err(ServiceError::Setup(format!(
+                "{}: written with preset `{}`, the stack runs `{}`",
+                path.display(),
+                cp.preset,
+                preset.name
+            )));
+        }
+        Controller::restore(
+            preset,
+            ablation.unwrap_or(cp.ablation),
+            cp.seed,
+            models,
+            cp.state,
+        )
+        .map_err(|e| ServiceError::Setup(format!("{}: {e}", path.display())))
+    };
+    if let Some((cp, models, path)) = own_checkpoint(cfg, true) {
+        eprintln!("aic: continuing from {}", path.display());
+        return restore(&path, cp, models, None);
     }
     if let Some(p) = &cfg.checkpoint {
-        return restore(p, Some(cfg.ablation));
+        let (cp, models) =
+            files::read_checkpoint(p).map_err(|e| ServiceError::Setup(e.to_string()))?;
+        return restore(p, cp, models, Some(cfg.ablation));
     }
     Ok(Controller::new(
         preset,
@@ -190,6 +220,11 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let cp_path = cfg.checkpoint_path();
     let writer = std::thread::spawn(move || {
         for cp in cp_rx {
+            // The current one becomes the previous one: a damaged file always has a good
+            // predecessor beside it.
+            if cp_path.exists() {
+                let _ = std::fs::rename(&cp_path, previous(&cp_path));
+            }
             if let Err(e) = files::write_checkpoint(&cp_path, &cp) {
                 eprintln!("aic: {e}");
             }
@@ -289,6 +324,8 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
                 if asked.elapsed() > patience {
                     health.waiting_for(Some(Process::Learner));
                 }
+                // A learner that restarts now needs the increment's samples from the history.
+                samples_out.refresh();
                 publish_status(&status_out, &mut status, &task, k, crc, digest, true)?;
                 health.publish_due();
                 wake.wait(Duration::from_millis(20));

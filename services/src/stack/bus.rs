@@ -29,7 +29,7 @@ use ipc_schema::frames::{
     ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick, TickDone,
 };
 use ipc_schema::sim_frames::{CameraSample, JointTargets, SimJoints};
-use ipc_schema::supervision::{AicStatus, Control, Heartbeat};
+use ipc_schema::supervision::{AicStatus, Control, Heartbeat, LearnerStatus};
 use ipc_schema::{Process, SCHEMA_VERSION, service};
 use std::fmt::Debug;
 use std::time::Duration;
@@ -61,6 +61,7 @@ stream!(ServoFeedback, service::SERVO_FEEDBACK);
 stream!(Odometry, service::ODOMETRY);
 stream!(MotorCommand, service::MOTOR_COMMAND);
 stream!(AicStatus, service::AIC_STATE, SUBSCRIBERS = 8);
+stream!(LearnerStatus, service::LEARNER_STATE, SUBSCRIBERS = 8);
 // The increment's samples stay in the service's history, so a restarted learner recovers them.
 stream!(
     PeriodSample,

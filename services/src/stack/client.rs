@@ -8,7 +8,7 @@ use super::supervisor::{Registration, STATE_FILE, SupervisorState, is_alive, reg
 use gait::reference::Drive;
 use ipc_schema::Process;
 use ipc_schema::frames::HalState;
-use ipc_schema::supervision::{AicStatus, Control, ControlKind, Heartbeat, NO_PEER};
+use ipc_schema::supervision::{AicStatus, Control, ControlKind, Heartbeat, LearnerStatus, NO_PEER};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -176,6 +176,24 @@ impl Stack {
         op.drive = Some(d);
         op.save(self.state_dir())?;
         self.control(ControlKind::Drive, [d.head, d.side, d.yaw])
+    }
+
+    /// The learner's own status and the aic's (for the stage), waiting up to `wait` for them.
+    pub fn learner_status(
+        &self,
+        wait: Duration,
+    ) -> Result<(Option<LearnerStatus>, Option<AicStatus>), ClientError> {
+        let bus = Bus::open_named(&self.domain, "gaitctl")?;
+        let learner: Inbox<LearnerStatus> = bus.inbox()?;
+        let aic: Inbox<AicStatus> = bus.inbox()?;
+        let (mut l, mut a) = (None, None);
+        let t0 = Instant::now();
+        while t0.elapsed() < wait && (l.is_none() || a.is_none()) {
+            l = learner.latest()?.or(l);
+            a = aic.latest()?.or(a);
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        Ok((l, a))
     }
 
     /// Heartbeats and the aic's status, collected for up to `wait`.

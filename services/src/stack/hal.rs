@@ -253,6 +253,9 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         if command.is_some() {
             health.heartbeat_mut().last_command_tick = k;
             health.waiting_for(None);
+        } else if hal.state() != HalState::SoftStart {
+            // The HAL's deadline misses: ticks the aic's command did not arrive for.
+            health.missed(1);
         }
         targets.copy_from_slice(hal.step(command.as_ref(), servos.last.tilt));
         if hal.state() == HalState::SafeHold && last_state != HalState::SafeHold {

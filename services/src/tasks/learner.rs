@@ -26,6 +26,8 @@ pub struct LearnerTask {
     frame: Box<ModelFrame>,
     /// Every increment's data, kept for analysis (a few hundred kB per increment).
     history: Vec<(Vec<f64>, Dataset)>,
+    /// Every model fitted so far, in increment order.
+    models: Vec<gait::ForwardModel>,
 }
 
 impl LearnerTask {
@@ -39,6 +41,7 @@ impl LearnerTask {
             base_gait: vec![0.0; n * c],
             frame: ModelFrame::boxed_zero(),
             history: Vec::new(),
+            models: Vec::new(),
         }
     }
 
@@ -86,7 +89,18 @@ impl LearnerTask {
         };
         self.history
             .push((self.base_gait.clone(), self.data.clone()));
+        self.models.push(model);
         Ok(Some((&self.frame, report)))
+    }
+
+    /// Every model fitted so far, in increment order.
+    pub fn models(&self) -> &[gait::ForwardModel] {
+        &self.models
+    }
+
+    /// The last model fitted, in frame form.
+    pub fn last_frame(&self) -> Option<&ModelFrame> {
+        (!self.models.is_empty()).then_some(&*self.frame)
     }
 
     /// (base gait, samples) of every increment fitted so far.

@@ -1,0 +1,127 @@
+//! The realtime stack (one test in this binary, so it runs alone): the learner is SIGKILLed and
+//! restarted 5 times within a minute while the robot babbles, and the 10 ms loop does not notice.
+//! Asserted in counts the processes keep (ticks, skipped ticks, ticks without a command), each
+//! compared with a minute without kills on the same stack: this machine stalls at times.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn gaitctl(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
+fn status(domain: &str) -> Option<serde_json::Value> {
+    let o = gaitctl(&["status", "--json", "--domain", domain]);
+    o.status
+        .success()
+        .then(|| serde_json::from_slice(&o.stdout).unwrap())
+}
+
+fn counts(s: &serde_json::Value) -> (u64, u64, u64) {
+    let p = |n: &str| {
+        s["processes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == n)
+            .unwrap()
+            .clone()
+    };
+    (
+        p("cpg")["last_tick"].as_u64().unwrap_or(0),
+        p("cpg")["deadline_misses"].as_u64().unwrap_or(0),
+        p("hal")["deadline_misses"].as_u64().unwrap_or(0),
+    )
+}
+
+#[test]
+fn killing_the_learner_5_times_in_a_minute_does_not_disturb_the_10_ms_loop() {
+    let domain = format!("t-rt-{}", std::process::id());
+    let dir = std::env::temp_dir().join(format!("aicgait-stack-{domain}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut up = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+        .args([
+            "up",
+            "--sim",
+            "--clock",
+            "realtime",
+            "--domain",
+            &domain,
+            "--state-dir",
+        ])
+        .arg(&dir)
+        .current_dir(root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let start = loop {
+        if let Some(s) = status(&domain)
+            && s["hal"]["state"] == "Running"
+            && s["tick"].as_u64().is_some_and(|t| t > 200)
+        {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the stack did not come up"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    // A quiet minute.
+    std::thread::sleep(Duration::from_secs(60));
+    let quiet = status(&domain).unwrap();
+    // A minute with 5 kills.
+    for _ in 0..5 {
+        std::thread::sleep(Duration::from_secs(11));
+        assert!(
+            gaitctl(&["kill", "learner", "--domain", &domain])
+                .status
+                .success()
+        );
+    }
+    std::thread::sleep(Duration::from_secs(5));
+    let killed = status(&domain).unwrap();
+    let _ = gaitctl(&["down", "--domain", &domain]);
+    let _ = up.wait();
+    let (k0, c0, h0) = counts(&start);
+    let (k1, c1, h1) = counts(&quiet);
+    let (k2, c2, h2) = counts(&killed);
+    let learner = killed["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "learner")
+        .unwrap();
+    assert_eq!(learner["restarts"], 5);
+    // Ticks never stopped: about 100 per second, skipped ones counted by the clock.
+    assert!(k1 - k0 > 5_000 && k2 - k1 > 5_000, "ticks {k0} {k1} {k2}");
+    let quiet_misses = c1 - c0;
+    let kill_misses = c2 - c1;
+    assert!(
+        kill_misses <= quiet_misses + 2,
+        "clock misses: {kill_misses} with kills, {quiet_misses} without"
+    );
+    // The command stream: ticks the HAL had no command for.
+    let (quiet_gaps, kill_gaps) = (h1 - h0, h2 - h1);
+    assert!(
+        kill_gaps <= quiet_gaps + 2,
+        "ticks without a command: {kill_gaps} with kills, {quiet_gaps} without"
+    );
+    eprintln!(
+        "quiet minute: {quiet_misses} skipped, {quiet_gaps} without command; with kills: {kill_misses}, {kill_gaps}"
+    );
+}
