@@ -126,6 +126,9 @@ pub struct LearnerStatus {
     pub world_model_refused: u32,
     /// A [`JournalState`].
     pub journal_state: u32,
+    /// The tick of the last sample it took (lockstep flow control: the aic keeps the learner
+    /// within 256 samples, so no sample ever falls out of the service's buffer).
+    pub last_sample_tick: u64,
 }
 
 #[repr(u32)]
@@ -138,4 +141,4 @@ pub enum JournalState {
     Failing = 2,
 }
 
-const _: () = assert!(std::mem::size_of::<LearnerStatus>() == 6 * 8);
+const _: () = assert!(std::mem::size_of::<LearnerStatus>() == 7 * 8);

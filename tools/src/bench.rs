@@ -47,6 +47,15 @@ pub enum BenchCommand {
         #[arg(long)]
         spin: bool,
     },
+    /// One model fit from a babbling stage's samples, per preset (the learner's work).
+    Fit {
+        #[arg(long, num_args = 1.., default_values_t = ["phantomx-sim".to_string(), "daisy".to_string()])]
+        preset: Vec<String>,
+        #[arg(long, default_value_t = 300)]
+        samples: usize,
+        #[arg(long, default_value_t = 20)]
+        repeats: usize,
+    },
     /// Real-time factor of the whole lockstep stack against the in-process harness.
     Lockstep {
         #[arg(long, default_value_t = 30_000)]
@@ -87,6 +96,11 @@ pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
             spin,
         } => return crate::benchstack::ipc_echo(&domain, &socket, spin),
         BenchCommand::Lockstep { ticks } => return crate::benchstack::lockstep(ticks),
+        BenchCommand::Fit {
+            preset,
+            samples,
+            repeats,
+        } => return crate::benchstack::fit(&preset, samples, repeats),
     };
     println!(
         "gaitctl bench gait: {models} models, {ticks} ticks each, warm; latency of one tick in µs"

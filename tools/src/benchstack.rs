@@ -231,3 +231,56 @@ pub fn lockstep(ticks: u64) -> Result<(), CliError> {
     );
     Ok(())
 }
+
+/// One model fit (eq. 1's ridge regression, all M·C outputs at once) from `samples` babbling
+/// periods at each preset's sizes; the samples are a fixed smooth function plus babbling-like
+/// spread, so the figure depends only on the sizes.
+pub fn fit(presets: &[String], samples: usize, repeats: usize) -> Result<(), CliError> {
+    use gait::regression::{Dataset, fit};
+    println!("gaitctl bench fit: {samples} samples, {repeats} fits per preset, ms");
+    println!(
+        "{:<14} {:>5} {:>5} {:>8} {:>8} {:>8}",
+        "preset", "N·C", "M·C", "p50", "min", "max"
+    );
+    for name in presets {
+        let p = services::presets::load(name).map_err(|e| CliError::input(e.to_string()))?;
+        let (n, m, c) = (p.sizes.n, p.sizes.m, p.hyper.c);
+        let (nc, mc) = (n * c, m * c);
+        let mut data = Dataset::with_capacity(nc, mc, samples);
+        let base = vec![0.0; nc];
+        for j in 0..samples {
+            let u: Vec<f64> = (0..nc)
+                .map(|i| 0.2 * ((j * 7919 + i * 104_729) as f64 * 1e-3).sin())
+                .collect();
+            let y: Vec<f64> = (0..mc)
+                .map(|r| {
+                    u.iter()
+                        .enumerate()
+                        .map(|(i, x)| x * ((r + i) as f64).cos())
+                        .sum::<f64>()
+                        * 0.01
+                })
+                .collect();
+            data.push(&u, &y);
+        }
+        let mut times = Vec::new();
+        for _ in 0..repeats {
+            let t = Instant::now();
+            fit((n, m, c), &base, &data, p.bootstrap.ridge)
+                .map_err(|e| CliError::other(e.to_string()))?;
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let min = times.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = times.iter().copied().fold(0.0, f64::max);
+        println!(
+            "{:<14} {:>5} {:>5} {:>8.1} {:>8.1} {:>8.1}",
+            name,
+            nc,
+            mc,
+            pct(&mut times, 0.5),
+            min,
+            max
+        );
+    }
+    Ok(())
+}

@@ -196,6 +196,7 @@ impl CliError {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    services::stack::quiet_iceoryx2();
     let result = match cli.command {
         Command::Offline {
             world_model,

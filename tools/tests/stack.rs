@@ -376,14 +376,18 @@ fn a_crashing_process_is_restarted_every_time_and_a_stalled_peer_is_named() {
     let sim_pid = process(&stack.status(), "sim")["pid"].as_u64().unwrap() as i32;
     // SAFETY: stopping and continuing a process of our own test stack.
     unsafe { libc::kill(sim_pid, libc::SIGSTOP) };
-    let s = stack.wait_for("the HAL to name the simulator", |s| {
-        process(s, "hal")["waiting_for"] == "sim"
-    });
+    // Whoever was talking to it when it stopped (the HAL or the pose reader) names it.
+    let names_sim = |s: &serde_json::Value| {
+        s["processes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p["waiting_for"] == "sim")
+    };
+    let s = stack.wait_for("a process to name the simulator", names_sim);
     unsafe { libc::kill(sim_pid, libc::SIGCONT) };
     assert_eq!(process(&s, "sim")["restarts"], 0);
-    stack.wait_for("the HAL waiting for nobody", |s| {
-        process(s, "hal")["waiting_for"].is_null()
-    });
+    stack.wait_for("nobody waiting for the simulator", |s| !names_sim(s));
 }
 
 /// 3 increments of 40 babbling + 5 tracking periods, then a little deploy.

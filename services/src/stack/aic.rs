@@ -18,8 +18,9 @@ use gait::world_model::{Checkpoint, WorldModel};
 use gait::{Controller, Stage, Start};
 use ipc_schema::Process;
 use ipc_schema::frames::{ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick};
-use ipc_schema::supervision::{AicStatus, Control, ControlKind};
+use ipc_schema::supervision::{AicStatus, Control, ControlKind, LearnerStatus};
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -245,6 +246,11 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let mut status = AicStatus::default();
     let mut last_status = Instant::now() - Duration::from_secs(1);
     let mut waiting_since = Instant::now();
+    // Lockstep flow control toward the learner (see where samples are sent).
+    const LAG: usize = 256;
+    let learner_in = bus.inbox::<LearnerStatus>()?;
+    let mut learner_tick: Option<u64> = None;
+    let mut sent_ticks: VecDeque<u64> = VecDeque::with_capacity(LAG);
 
     // γ needs the servos: the HAL's first frame comes before the first tick.
     let started = Instant::now();
@@ -312,6 +318,32 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         }
         let observed = task.observe(&tick, &odometry, &feedback);
         if observed.sample {
+            if cfg.clock == ClockMode::Lockstep {
+                // Flow control: however starved the learner is, it stays within LAG samples,
+                // so none falls out of its buffer (lockstep waits, as for the model).
+                let asked = Instant::now();
+                while sent_ticks.len() >= LAG
+                    && learner_tick.is_none_or(|t| t < sent_ticks[0])
+                    && !stopping()
+                {
+                    if let Some(l) = learner_in.latest()? {
+                        learner_tick = Some(l.last_sample_tick);
+                    }
+                    if learner_tick.is_some_and(|t| t >= sent_ticks[0]) {
+                        break;
+                    }
+                    if asked.elapsed() > patience {
+                        health.waiting_for(Some(Process::Learner));
+                    }
+                    samples_out.refresh();
+                    health.publish_due();
+                    wake.wait(Duration::from_millis(5));
+                }
+                if sent_ticks.len() >= LAG {
+                    sent_ticks.pop_front();
+                }
+                sent_ticks.push_back(k);
+            }
             samples_out.send(task.period_sample())?;
         }
         if observed.babble_complete && cfg.clock == ClockMode::Lockstep {

@@ -98,6 +98,7 @@ impl Learner {
             .map_err(|e| ServiceError::Run(format!("learner: {e}")))?
             .map(|(_, report)| report);
         self.last = Some(((s.increment, s.index), s.last == 1));
+        self.status.last_sample_tick = s.tick;
         self.status.increment = s.increment;
         self.status.collected = if s.last == 1 { 0 } else { s.index + 1 };
         if let Some(r) = &fitted {
@@ -119,12 +120,16 @@ impl Learner {
 }
 
 pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
+    // Best-effort work: on a 2-core robot computer the 10 ms loop comes first, including while
+    // a restarted learner replays its journal.
+    // SAFETY: nice() only changes this process's scheduling priority.
+    unsafe { libc::nice(10) };
     let preset = cfg.preset()?;
     let sizes = (preset.sizes.n, preset.sizes.m, preset.hyper.c);
     let bus = Bus::open(&bus_domain(cfg)?, Process::Learner)?;
     let samples = bus.inbox::<PeriodSample>()?;
     let models_out = bus.outbox::<ModelFrame>(&[Process::Aic])?;
-    let status_out = bus.outbox::<LearnerStatus>(&[])?;
+    let status_out = bus.outbox::<LearnerStatus>(&[Process::Aic])?;
     let wake = bus.wake(Process::Learner.name())?;
     let mut health = Health::new(&bus, Process::Learner)?;
     let mut learner = Learner {

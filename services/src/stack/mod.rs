@@ -28,6 +28,7 @@ use runtime::ServiceError;
 /// Runs one process of the stack until SIGINT/SIGTERM (or, for the clock, `until_tick`).
 pub fn run_service(process: Process, cfg: &StackConfig) -> Result<(), ServiceError> {
     runtime::install_stop_handler();
+    quiet_iceoryx2();
     match process {
         Process::Cpg => cpg::run(cfg),
         Process::Hal => hal::run(cfg),
@@ -36,4 +37,10 @@ pub fn run_service(process: Process, cfg: &StackConfig) -> Result<(), ServiceErr
         Process::Learner => learner::run(cfg),
         Process::Sim => sim::run(cfg),
     }
+}
+
+/// iceoryx2 warns on stderr about what this stack does on purpose (cleaning up after a killed
+/// process, no config file: each domain's config is built in code). Errors still show.
+pub fn quiet_iceoryx2() {
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
 }

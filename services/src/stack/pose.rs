@@ -24,8 +24,14 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let mut health = Health::new(&bus, Process::Pose)?;
     let mut task = PoseTask::new(robot.t265.mount);
     let mut last: Option<u64> = None;
+    let patience = Duration::from_millis(cfg.patience_ms);
+    let mut since = std::time::Instant::now();
     while !stopping() {
         let Some(c) = camera.try_recv()? else {
+            // A stalled simulator: say so (the clock, in turn, waits for us).
+            if last.is_some() && since.elapsed() > patience {
+                health.waiting_for(Some(Process::Sim));
+            }
             odometry_out.refresh();
             done_out.refresh();
             health.publish_due();
@@ -36,6 +42,8 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         if last.is_some_and(|l| c.tick <= l) {
             continue;
         }
+        since = std::time::Instant::now();
+        health.waiting_for(None);
         let t0 = monotonic_ns();
         let sample = PoseSample {
             translation: c.translation,
