@@ -220,7 +220,11 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let (cp_tx, cp_rx) = mpsc::channel::<Checkpoint>();
     let cp_path = cfg.checkpoint_path();
     let writer = std::thread::spawn(move || {
-        for cp in cp_rx {
+        while let Ok(mut cp) = cp_rx.recv() {
+            // Only the newest matters: skip any the disk was too slow for.
+            while let Ok(newer) = cp_rx.try_recv() {
+                cp = newer;
+            }
             // The current one becomes the previous one: a damaged file always has a good
             // predecessor beside it.
             if cp_path.exists() {

@@ -289,7 +289,8 @@ fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
 }
 
 /// The clock first (no new ticks), then the aic (it writes its checkpoint), then the rest;
-/// SIGTERM, and SIGKILL for what has not ended after 5 s.
+/// SIGTERM, and SIGKILL for what has not ended after 5 s (20 s for the aic, whose last
+/// checkpoint may wait for a slow disk).
 fn stop_all(slots: &mut [Slot]) {
     let order = [
         Process::Cpg,
@@ -308,11 +309,12 @@ fn stop_all(slots: &mut [Slot]) {
         };
         // SAFETY: signalling our own child.
         unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+        let grace = if p == Process::Aic { 20 } else { 5 };
         let t0 = Instant::now();
         loop {
             match child.try_wait() {
                 Ok(Some(_)) | Err(_) => break,
-                Ok(None) if t0.elapsed() > Duration::from_secs(5) => {
+                Ok(None) if t0.elapsed() > Duration::from_secs(grace) => {
                     let _ = child.kill();
                     let _ = child.wait();
                     break;
