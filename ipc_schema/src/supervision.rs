@@ -35,6 +35,8 @@ pub struct Heartbeat {
     pub hold_tick: u64,
     /// The HAL: the tick of the last command before that hold.
     pub hold_last_command_tick: u64,
+    /// Ticks handled per second of wall time since the previous heartbeat.
+    pub tick_rate_hz: f64,
 }
 
 /// [`Heartbeat::waiting_for`] when a process waits for nobody.
@@ -98,7 +100,7 @@ pub struct AicStatus {
     pub command_digest: u64,
 }
 
-const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 24);
+const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 32);
 const _: () = assert!(std::mem::size_of::<Control>() == 16 + 24);
 const _: () = assert!(std::mem::size_of::<AicStatus>() == 8 + 16 + 16 + 24 + 8 + 8);
 

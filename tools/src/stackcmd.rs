@@ -52,6 +52,9 @@ pub struct UpArgs {
     /// Stop the stack when the clock reaches this tick.
     #[arg(long)]
     pub until_tick: Option<u64>,
+    /// Keep the learner's babbling journal here (default: the state directory).
+    #[arg(long)]
+    pub journal_dir: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -126,6 +129,7 @@ pub fn up(a: UpArgs) -> Result<(), CliError> {
         until_tick: a.until_tick,
         terrain: sim::Terrain::Flat,
         patience_ms: 2000,
+        journal_dir: a.journal_dir.as_ref().map(abs),
     };
     // Refuse a bad preset, robot or checkpoint here, not in six logs.
     cfg.preset().map_err(|e| CliError::input(e.to_string()))?;
@@ -205,6 +209,7 @@ pub fn status(name: &str, json: bool) -> Result<(), CliError> {
                     "last_exit": p.last_exit,
                     "last_tick": h.map(|h| h.last_tick),
                     "ticks": h.map(|h| h.ticks),
+                    "tick_rate_hz": h.map(|h| (h.tick_rate_hz * 10.0).round() / 10.0),
                     "deadline_misses": h.map(|h| h.deadline_misses),
                     "latency_us_p50": h.map(|h| h.latency_ns_p50 as f64 / 1e3),
                     "latency_us_p99": h.map(|h| h.latency_ns_p99 as f64 / 1e3),
@@ -254,12 +259,13 @@ pub fn status(name: &str, json: bool) -> Result<(), CliError> {
         if st.estop_flag { " (e-stop set)" } else { "" }
     );
     println!(
-        "{:<8} {:>7} {:>5} {:>8} {:>10} {:>8} {:>9} {:>9} {:>8}  waiting for",
+        "{:<8} {:>7} {:>5} {:>8} {:>10} {:>8} {:>8} {:>9} {:>9} {:>8}  waiting for",
         "process",
         "pid",
         "alive",
         "restarts",
         "last tick",
+        "ticks/s",
         "misses",
         "p50 µs",
         "p99 µs",
@@ -269,12 +275,13 @@ pub fn status(name: &str, json: bool) -> Result<(), CliError> {
         let h = p.heartbeat;
         let f = |v: Option<String>| v.unwrap_or_else(|| "-".into());
         println!(
-            "{:<8} {:>7} {:>5} {:>8} {:>10} {:>8} {:>9} {:>9} {:>8}  {}",
+            "{:<8} {:>7} {:>5} {:>8} {:>10} {:>8} {:>8} {:>9} {:>9} {:>8}  {}",
             p.name,
             p.pid,
             if p.alive { "yes" } else { "no" },
             p.restarts,
             f(h.map(|h| h.last_tick.to_string())),
+            f(h.map(|h| format!("{:.0}", h.tick_rate_hz))),
             f(h.map(|h| h.deadline_misses.to_string())),
             f(h.map(|h| format!("{:.1}", h.latency_ns_p50 as f64 / 1e3))),
             f(h.map(|h| format!("{:.1}", h.latency_ns_p99 as f64 / 1e3))),

@@ -515,3 +515,91 @@ fn a_torn_journal_and_a_damaged_world_model_are_reported_and_nothing_else_is_los
     assert!(log.contains("incomplete (torn write)"), "{log}");
     assert!(log.contains("refused"), "{log}");
 }
+
+/// Unmounts the test's tmpfs however the test ends.
+struct Mount(PathBuf);
+
+impl Drop for Mount {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+        let _ = std::fs::remove_dir(&self.0);
+    }
+}
+
+fn learner_status(stack: &TestStack) -> serde_json::Value {
+    let o = stack.cmd(&["learner", "status", "--json"]);
+    serde_json::from_slice(&o.stdout).unwrap_or_default()
+}
+
+#[test]
+fn a_full_journal_disk_is_reported_the_gait_goes_on_and_journaling_resumes() {
+    // The journal on a 64 kB tmpfs: full after about a dozen samples.
+    let mnt = std::env::temp_dir().join(format!("aicgait-tmpfs-{}", std::process::id()));
+    std::fs::create_dir_all(&mnt).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=64k", "tmpfs"])
+        .arg(&mnt)
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        eprintln!(
+            "SKIPPED: mounting a tmpfs needs root (the journal's own test covers a full disk)"
+        );
+        return;
+    }
+    let _mount = Mount(mnt.clone());
+    let stack = TestStack::start(
+        "diskfull",
+        &[
+            "--babble-periods",
+            "100000",
+            "--journal-dir",
+            mnt.to_str().unwrap(),
+        ],
+    );
+    let t0 = Instant::now();
+    let full = loop {
+        let l = learner_status(&stack);
+        if l["journal"]
+            .as_str()
+            .is_some_and(|j| j.starts_with("disk full"))
+        {
+            break l;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "never full: {l}");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(full["backlog"].as_u64().unwrap() > 0, "{full}");
+    // The gait goes on: ticks advance, the HAL is driven.
+    let s1 = stack.status();
+    let s2 = stack.wait_for("more ticks", |s| {
+        s["tick"].as_u64().unwrap() > s1["tick"].as_u64().unwrap() + 500
+    });
+    assert_eq!(hal_state(&s2), "Running");
+    // Space returns.
+    let grown = Command::new("mount")
+        .args(["-o", "remount,size=16m"])
+        .arg(&mnt)
+        .status()
+        .unwrap();
+    assert!(grown.success());
+    let t0 = Instant::now();
+    let ok = loop {
+        let l = learner_status(&stack);
+        if l["journal"] == "ok" && l["backlog"] == 0 {
+            break l;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "never resumed: {l}");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(ok["journaled"].as_u64().unwrap() > full["journaled"].as_u64().unwrap());
+    // Nothing journaled was damaged, nothing is missing: records 0, 1, 2, … in order.
+    drop(stack);
+    let (_, recovered) = services::journal::Journal::open(&mnt.join("journal.jsonl")).unwrap();
+    assert_eq!(recovered.dropped_bytes, 0);
+    for (i, r) in recovered.records.iter().enumerate() {
+        assert_eq!((r.increment, r.index), (1, i as u32));
+    }
+    assert!(recovered.records.len() as u64 >= ok["journaled"].as_u64().unwrap());
+}

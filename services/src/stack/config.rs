@@ -39,6 +39,10 @@ pub struct StackConfig {
     pub terrain: sim::Terrain,
     /// Lockstep: how long a process waits for a live peer before it says so (ms).
     pub patience_ms: u64,
+    /// Where the learner keeps its babbling journal (default: the state directory), e.g. a
+    /// disk of its own.
+    #[serde(default)]
+    pub journal_dir: Option<PathBuf>,
 }
 
 pub const FILE: &str = "stack.json";

@@ -30,8 +30,11 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-pub fn journal_path(state_dir: &Path) -> PathBuf {
-    state_dir.join("journal.jsonl")
+pub fn journal_path(cfg: &StackConfig) -> PathBuf {
+    cfg.journal_dir
+        .as_deref()
+        .unwrap_or(&cfg.state_dir)
+        .join("journal.jsonl")
 }
 
 pub fn world_model_path(state_dir: &Path) -> PathBuf {
@@ -147,7 +150,7 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     };
 
     // 1. The journal: what this learner, or its predecessors, already took.
-    let jpath = journal_path(&cfg.state_dir);
+    let jpath = journal_path(cfg);
     let (mut journal, recovered) =
         Journal::open(&jpath).map_err(|e| ServiceError::Setup(e.to_string()))?;
     if let Some(why) = &recovered.dropped_reason {

@@ -54,6 +54,8 @@ pub struct Health {
     next: usize,
     last_sent: Option<Instant>,
     changed: bool,
+    /// (time, ticks) at the previous heartbeat, for the tick rate.
+    rate_from: Option<(u64, u64)>,
 }
 
 impl Health {
@@ -72,6 +74,7 @@ impl Health {
             next: 0,
             last_sent: None,
             changed: true,
+            rate_from: None,
         })
     }
 
@@ -133,7 +136,14 @@ impl Health {
             self.hb.latency_ns_p99 = *s.select_nth_unstable(p99).1;
             self.hb.latency_ns_p50 = *s[..=p99].select_nth_unstable(p50.min(p99)).1;
         }
-        self.hb.t_ns = monotonic_ns();
+        let now = monotonic_ns();
+        if let Some((t, ticks)) = self.rate_from
+            && now > t
+        {
+            self.hb.tick_rate_hz = (self.hb.ticks - ticks) as f64 * 1e9 / (now - t) as f64;
+        }
+        self.rate_from = Some((now, self.hb.ticks));
+        self.hb.t_ns = now;
         let _ = self.out.send(&self.hb);
         self.last_sent = Some(Instant::now());
         self.changed = false;
