@@ -410,6 +410,7 @@ pub fn learner_status(name: &str, json: bool) -> Result<(), CliError> {
                 println!("  model {}: fitted on {n} babbling periods", i + 1);
             }
         }
+        Err(_) if !wm_path.exists() => println!("world model: none yet (no increment fitted)"),
         Err(e) => println!("world model: {e}"),
     }
     if l.dropped_bytes > 0 {

@@ -5,7 +5,7 @@
 //! learner's model has arrived (so the clock waits too: deterministic); in realtime it goes on
 //! with the models it has and the new one joins at the first period boundary after it arrives.
 //! Its checkpoint (controller state and world model) is written by a thread of its own, off the
-//! 10 ms path, whenever a model joins, every 8 periods, and at the end.
+//! 10 ms path, whenever a model joins, every gait period, and at the end.
 
 use super::bus::Bus;
 use super::config::{ClockMode, StackConfig};
@@ -24,6 +24,10 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
+
+/// A checkpoint every gait period (1.25 s): a restarted aic repeats at most one period. The
+/// copy of the state is taken on the tick, the JSON and the disk are the writer thread's.
+const CHECKPOINT_PERIODS: u32 = 1;
 
 /// What the aic leaves in the state directory when it stops (`aic-final.json`).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -387,7 +391,7 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
             periods_since_checkpoint = 0;
         } else if observed.period_boundary {
             periods_since_checkpoint += 1;
-            if periods_since_checkpoint >= 8 {
+            if periods_since_checkpoint >= CHECKPOINT_PERIODS {
                 checkpoint(&task);
                 periods_since_checkpoint = 0;
             }

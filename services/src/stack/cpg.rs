@@ -111,6 +111,11 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
                 let skipped = due.saturating_sub(next);
                 if skipped > 0 {
                     health.missed(skipped);
+                    // One line per overrun: a host stall shows as one episode, however long.
+                    eprintln!(
+                        "cpg: tick {due}: {skipped} tick(s) skipped, {:.1} ms late",
+                        (now - (t0 + next * DT_NS)) as f64 / 1e6
+                    );
                 }
                 let k = due.max(next);
                 if cfg.until_tick.is_some_and(|end| k >= end) {
