@@ -225,23 +225,42 @@ impl Bus {
         }
     }
 
-    fn notifier(&self, to: &str) -> Result<Notifier<ipc::Service>, BusError> {
-        let wake = format!("{}{to}", service::WAKE_PREFIX);
-        let port = |reason: String| BusError::Port {
-            service: wake.clone(),
-            reason,
-        };
-        self.node
+    /// The event service `aicgait/wake/<name>`, with its settings fixed here once.
+    fn wake_service(
+        &self,
+        name: &str,
+    ) -> Result<
+        (
+            iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+            String,
+        ),
+        BusError,
+    > {
+        let wake = format!("{}{name}", service::WAKE_PREFIX);
+        let factory = self
+            .node
             .service_builder(&service_name(&wake)?)
             .event()
             .max_notifiers(32)
             .max_listeners(4)
             .max_nodes(32)
             .open_or_create()
-            .map_err(|e| port(format!("{e:?}")))?
+            .map_err(|e| BusError::Port {
+                service: wake.clone(),
+                reason: format!("{e:?}"),
+            })?;
+        Ok((factory, wake))
+    }
+
+    fn notifier(&self, to: &str) -> Result<Notifier<ipc::Service>, BusError> {
+        let (factory, wake) = self.wake_service(to)?;
+        factory
             .notifier_builder()
             .create()
-            .map_err(|e| port(format!("{e:?}")))
+            .map_err(|e| BusError::Port {
+                service: wake,
+                reason: format!("{e:?}"),
+            })
     }
 
     /// A publisher of `T` that also wakes the processes `wakes`.
@@ -284,23 +303,14 @@ impl Bus {
 
     /// The wake-up event of `name` (a process name, or a tool's own).
     pub fn wake(&self, name: &str) -> Result<Wake, BusError> {
-        let wake = format!("{}{name}", service::WAKE_PREFIX);
-        let port = |reason: String| BusError::Port {
-            service: wake.clone(),
-            reason,
-        };
-        let listener = self
-            .node
-            .service_builder(&service_name(&wake)?)
-            .event()
-            .max_notifiers(32)
-            .max_listeners(4)
-            .max_nodes(32)
-            .open_or_create()
-            .map_err(|e| port(format!("{e:?}")))?
+        let (factory, wake) = self.wake_service(name)?;
+        let listener = factory
             .listener_builder()
             .create()
-            .map_err(|e| port(format!("{e:?}")))?;
+            .map_err(|e| BusError::Port {
+                service: wake,
+                reason: format!("{e:?}"),
+            })?;
         Ok(Wake { listener })
     }
 }
