@@ -271,14 +271,18 @@ fn estop_holds_across_restarts_and_resume_goes_through_the_soft_start() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(hal_state(&stack.status()), "EStop");
     for p in ["hal", "aic", "sim", "cpg", "pose", "learner"] {
-        let pid = process(&stack.status(), p)["pid"].clone();
+        let before = stack.status();
+        let pid = process(&before, p)["pid"].clone();
+        let tick = before["tick"].as_u64().unwrap_or(0);
         assert!(stack.cmd(&["kill", p]).status.success());
+        // Restarted, and the stack ticks on (held) after it.
         let s = stack.wait_for(&format!("{p} restarted"), |s| {
             let q = process(s, p);
             q["pid"] != pid
                 && q["alive"] == true
                 && s["hal"]["state"].is_string()
                 && process(s, "hal")["alive"] == true
+                && s["tick"].as_u64().is_some_and(|t| t > tick + 100)
         });
         assert_eq!(hal_state(&s), "EStop", "e-stop survives the restart of {p}");
     }

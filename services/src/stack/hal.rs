@@ -45,6 +45,12 @@ impl Servos {
         let asked = Instant::now();
         loop {
             while let Some(f) = self.inbox.try_recv()? {
+                if f.seq == 0 && self.request.seq != 0 {
+                    // A simulator that (re)started: our request may have died with its
+                    // predecessor. Ask again.
+                    self.out.send(&self.request)?;
+                    continue;
+                }
                 if f.seq == self.request.seq {
                     self.last = f;
                     for (i, j) in self.joints.iter_mut().enumerate() {
@@ -68,6 +74,15 @@ impl Servos {
             }
             wake.wait(Duration::from_millis(20));
         }
+    }
+
+    /// Whether a simulator's power-up frame (seq 0) arrived since the last answer.
+    fn restarted(&mut self) -> Result<bool, ServiceError> {
+        let mut hello = false;
+        while let Some(f) = self.inbox.try_recv()? {
+            hello |= f.seq == 0;
+        }
+        Ok(hello)
     }
 
     fn positions(&self) -> Vec<f64> {
@@ -191,6 +206,21 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
             None => match newest_tick(&ticks, handled)? {
                 Some(t) => t,
                 None => {
+                    // A simulator restarted between ticks: have it publish the state (and the
+                    // camera sample) of the tick the clock waits for.
+                    if servos.restarted()? {
+                        let next = handled.map_or(k, |h| h + 1);
+                        if !servos.exchange(
+                            TargetsKind::Start,
+                            next,
+                            &targets,
+                            &wake,
+                            &mut health,
+                            patience,
+                        )? {
+                            break;
+                        }
+                    }
                     feedback_out.refresh();
                     done_out.refresh();
                     health.publish_due();
@@ -211,6 +241,21 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         let waiting = Instant::now();
         let mut checked = Instant::now();
         loop {
+            // E-stop acts at once, even while the aic is slow (waiting for a model, say).
+            while let Some(c) = control.try_recv()? {
+                match ControlKind::from_u32(c.kind) {
+                    Some(ControlKind::EStop) => hal.estop(),
+                    Some(ControlKind::Resume) => hal.resume(&servos.positions()),
+                    _ => {}
+                }
+            }
+            if hal.state() == HalState::EStop {
+                health.set_state(hal.state() as u32);
+                health.publish_due();
+                if waiting.elapsed() > Duration::from_millis(20) {
+                    break; // hold now; the aic's command, when it comes, is late
+                }
+            }
             while let Some(c) = commands.try_recv()? {
                 let valid = c.n as usize == n && c.v[..n].iter().all(|v| v.is_finite());
                 if !valid {

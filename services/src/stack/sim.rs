@@ -42,6 +42,7 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     // The state at power-up, for the HAL's soft start (kept in the service's history).
     answer(&world, 0, 0, &mut frame)?;
     let mut targets = vec![0.0; n];
+    let mut last_seq: Option<u64> = None;
     while !stopping() {
         let Some(req) = requests.try_recv()? else {
             joints_out.refresh();
@@ -50,6 +51,11 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
             wake.wait(Duration::from_millis(50));
             continue;
         };
+        // A request the HAL sent again (it saw this simulator start) is answered once.
+        if last_seq.is_some_and(|l| req.seq <= l) {
+            continue;
+        }
+        last_seq = Some(req.seq);
         let t0 = monotonic_ns();
         let valid = req.n as usize == n && req.targets[..n].iter().all(|t| t.is_finite());
         if !valid {
@@ -71,10 +77,11 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
             _ => {
                 world.step(&targets);
                 let next = req.tick + 1;
-                answer(&world, next, req.seq, &mut frame)?;
-                // A simulator restarted under a running HAL starts its pose stream here.
+                // The camera first: once the HAL has its answer, the pose reader has its sample
+                // too, even if this process dies between the two.
                 let cam = camera.get_or_insert_with(|| T265Emulator::new(&world, cfg.seed));
                 send_camera(&camera_out, next, &cam.sample(&world))?;
+                answer(&world, next, req.seq, &mut frame)?;
                 health.handled(req.tick, monotonic_ns() - t0);
             }
         }
