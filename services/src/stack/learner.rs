@@ -123,10 +123,7 @@ impl Learner {
 }
 
 pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
-    // Best-effort work: on a 2-core robot computer the 10 ms loop comes first, including while
-    // a restarted learner replays its journal.
-    // SAFETY: nice() only changes this process's scheduling priority.
-    unsafe { libc::nice(10) };
+    // Best-effort work: `gaitctl up` starts it at nice 10 (see the supervisor).
     let preset = cfg.preset()?;
     let sizes = (preset.sizes.n, preset.sizes.m, preset.hyper.c);
     let bus = Bus::open(&bus_domain(cfg)?, Process::Learner)?;

@@ -274,18 +274,29 @@ fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
         path: log_path.clone(),
         source,
     })?;
-    Command::new(exe)
-        .args(["service", p.name(), "--state-dir"])
+    // The 10 ms loop before best-effort work: the learner runs at nice 10 from its first
+    // instruction (its start and journal replay included), the loop's processes at -5 where
+    // the user may raise priority (root, or CAP_SYS_NICE; elsewhere they stay at 0).
+    let nice = if p == Process::Learner { 10 } else { -5 };
+    let mut cmd = Command::new(exe);
+    cmd.args(["service", p.name(), "--state-dir"])
         .arg(&cfg.state_dir)
         .stdin(Stdio::null())
         .stdout(log)
         .stderr(err)
-        .process_group(0)
-        .spawn()
-        .map_err(|source| UpError::Spawn {
-            process: p.name(),
-            source,
-        })
+        .process_group(0);
+    // SAFETY: setpriority is async-signal-safe; it only changes the child's own priority, and
+    // its failure (no permission) is ignored.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::setpriority(libc::PRIO_PROCESS, 0, nice);
+            Ok(())
+        });
+    }
+    cmd.spawn().map_err(|source| UpError::Spawn {
+        process: p.name(),
+        source,
+    })
 }
 
 /// The clock first (no new ticks), then the aic (it writes its checkpoint), then the rest;
