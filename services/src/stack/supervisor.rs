@@ -275,9 +275,15 @@ fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
         source,
     })?;
     // The 10 ms loop before best-effort work: the learner runs at nice 10 from its first
-    // instruction (its start and journal replay included), the loop's processes at -5 where
-    // the user may raise priority (root, or CAP_SYS_NICE; elsewhere they stay at 0).
-    let nice = if p == Process::Learner { 10 } else { -5 };
+    // instruction (its start and journal replay included), the loop's processes (realtime) at -5
+    // where the user may raise priority (root, or CAP_SYS_NICE; elsewhere they stay at 0).
+    // In lockstep there is no deadline to protect, and a loop that runs flat out at −5 would
+    // starve the supervisor and the operator's tools.
+    let nice = match (p, cfg.clock) {
+        (Process::Learner, _) => 10,
+        (_, super::config::ClockMode::Realtime) => -5,
+        (_, super::config::ClockMode::Lockstep) => 0,
+    };
     let mut cmd = Command::new(exe);
     cmd.args(["service", p.name(), "--state-dir"])
         .arg(&cfg.state_dir)
