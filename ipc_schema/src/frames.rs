@@ -44,7 +44,7 @@ impl Default for ServoFeedback {
     }
 }
 
-/// The HAL's state, as carried in [`ServoFeedback::hal_state`].
+/// The HAL's state, as carried in [`ServoFeedback::hal_state`] and the HAL's heartbeat.
 #[repr(u32)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum HalState {
@@ -53,6 +53,19 @@ pub enum HalState {
     SafeHold = 2,
     EStop = 3,
     Fall = 4,
+}
+
+impl HalState {
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => HalState::SoftStart,
+            1 => HalState::Running,
+            2 => HalState::SafeHold,
+            3 => HalState::EStop,
+            4 => HalState::Fall,
+            _ => return None,
+        })
+    }
 }
 
 /// The pose reader's output: body-frame velocities and rates, and the planar pose in the

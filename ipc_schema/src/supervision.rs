@@ -47,11 +47,9 @@ pub const NO_PEER: u32 = u32::MAX;
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
 #[type_name("aicgait_Control_v1")]
 pub struct Control {
-    /// Increases with every command of one sender; a receiver acts on each (seq, sender) once.
-    pub seq: u64,
     /// A [`ControlKind`].
     pub kind: u32,
-    pub sender: u32,
+    pub _pad: u32,
     /// Goal: x, y (m, odometry frame). Drive: head (m/s), side (m/s), yaw (rad/s).
     pub args: [f64; 3],
 }
@@ -101,7 +99,7 @@ pub struct AicStatus {
 }
 
 const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 32);
-const _: () = assert!(std::mem::size_of::<Control>() == 16 + 24);
+const _: () = assert!(std::mem::size_of::<Control>() == 8 + 24);
 const _: () = assert!(std::mem::size_of::<AicStatus>() == 8 + 16 + 16 + 24 + 8 + 8);
 
 /// The learner's view (`gaitctl learner status`), published with its heartbeat and at once on

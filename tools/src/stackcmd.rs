@@ -71,6 +71,20 @@ pub enum StrategyArg {
     Manual,
 }
 
+/// "babble 2", "track 1", "deploy", with the stage's progress if `count`.
+fn stage_text(a: &ipc_schema::supervision::AicStatus, count: bool) -> String {
+    let (name, unit) = match a.stage {
+        0 => ("babble", "samples"),
+        1 => ("track", "periods"),
+        _ => return "deploy".into(),
+    };
+    if count {
+        format!("{name} {} ({} {unit})", a.increment, a.stage_count)
+    } else {
+        format!("{name} {}", a.increment)
+    }
+}
+
 fn domain(name: &str) -> Result<Domain, CliError> {
     Domain::new(name).map_err(|e| CliError::input(e.to_string()))
 }
@@ -190,11 +204,7 @@ pub fn status(name: &str, json: bool) -> Result<(), CliError> {
         .map_err(|e| CliError::other(e.to_string()))?;
     let hal = st.hal_state().map(|h| format!("{h:?}"));
     let a = st.aic;
-    let stage = a.map(|a| match a.stage {
-        0 => format!("babble {} ({} samples)", a.increment, a.stage_count),
-        1 => format!("track {} ({} periods)", a.increment, a.stage_count),
-        _ => "deploy".to_string(),
-    });
+    let stage = a.map(|a| stage_text(&a, true));
     if json {
         let procs: Vec<_> = st
             .processes
@@ -342,17 +352,14 @@ pub fn learner_status(name: &str, json: bool) -> Result<(), CliError> {
             .unwrap_or_default(),
         Err(_) => Vec::new(),
     };
+    use ipc_schema::supervision::JournalState;
     let journal = match l.map(|l| l.journal_state) {
-        Some(0) => "ok",
-        Some(1) => "disk full: samples wait in memory",
+        Some(s) if s == JournalState::Ok as u32 => "ok",
+        Some(s) if s == JournalState::NoSpace as u32 => "disk full: samples wait in memory",
         Some(_) => "failing (see the learner's log)",
         None => "-",
     };
-    let stage = a.map(|a| match a.stage {
-        0 => format!("babble {}", a.increment),
-        1 => format!("track {}", a.increment),
-        _ => "deploy".to_string(),
-    });
+    let stage = a.map(|a| stage_text(&a, false));
     if json {
         let out = serde_json::json!({
             "alive": proc_.map(|p| p.alive),

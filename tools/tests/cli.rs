@@ -1,22 +1,10 @@
 //! gaitctl as a user runs it: the shipped example, and every kind of bad input the issue names.
 
+mod common;
+use common::{gaitctl, root};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn gaitctl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gaitctl"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("gaitctl runs")
-}
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
+use std::process::Output;
 
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("aicgait-cli-{name}-{}", std::process::id()));

@@ -4,24 +4,12 @@
 //! compared with a minute without kills on the same stack. This machine stalls at times, kills or
 //! not: a trial is such a pair of minutes, and the bar must hold in one of two trials.
 
-use std::path::{Path, PathBuf};
+mod common;
+use common::{gaitctl, root};
+
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn gaitctl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_gaitctl"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .unwrap()
-}
 
 fn status(domain: &str) -> Option<serde_json::Value> {
     let o = gaitctl(&["status", "--json", "--domain", domain]);

@@ -2,26 +2,14 @@
 //! these tests run in parallel), then status, kill, estop and down against it. Everything runs in
 //! lockstep and is asserted in ticks, never in wall time.
 
+mod common;
+use common::{gaitctl, root};
+
 use services::harness::Harness;
 use services::stack::aic::{CommandDigest, FinalReport};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn gaitctl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gaitctl"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("gaitctl runs")
-}
 
 /// A stack brought up by `gaitctl up` in its own domain and state directory; brought down
 /// (and checked for leftovers) when dropped.
@@ -33,9 +21,15 @@ struct TestStack {
 
 impl TestStack {
     fn start(name: &str, extra: &[&str]) -> TestStack {
-        let domain = format!("t-{name}-{}", std::process::id());
-        let dir = std::env::temp_dir().join(format!("aicgait-stack-{domain}"));
+        let dir =
+            std::env::temp_dir().join(format!("aicgait-stack-t-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
+        Self::start_in(name, &dir, extra)
+    }
+
+    /// Up in `dir` as it is (a stack continuing from what an earlier one left there).
+    fn start_in(name: &str, dir: &Path, extra: &[&str]) -> TestStack {
+        let domain = format!("t-{name}-{}", std::process::id());
         let mut args = vec![
             "up",
             "--sim",
@@ -47,14 +41,19 @@ impl TestStack {
             dir.to_str().unwrap(),
         ];
         args.extend_from_slice(extra);
+        // The supervisor's own lines are not read: no pipe that could fill up and block it.
         let up = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
             .args(&args)
             .current_dir(root())
             .stdout(Stdio::null())
-            .stderr(Stdio::piped())
+            .stderr(Stdio::null())
             .spawn()
             .expect("gaitctl up starts");
-        TestStack { domain, dir, up }
+        TestStack {
+            domain,
+            dir: dir.to_path_buf(),
+            up,
+        }
     }
 
     fn cmd(&self, args: &[&str]) -> Output {
@@ -490,23 +489,11 @@ fn a_torn_journal_and_a_damaged_world_model_are_reported_and_nothing_else_is_los
     wm[at] = if wm[at] == b'9' { b'8' } else { wm[at] + 1 };
     std::fs::write(dir.join("world_model.json"), &wm).unwrap();
     // The same state directory, up again.
-    let again = TestStack {
-        domain: format!("t-damage2-{}", std::process::id()),
-        dir: dir.clone(),
-        up: Command::new(env!("CARGO_BIN_EXE_gaitctl"))
-            .args(["up", "--sim", "--clock", "lockstep", "--domain"])
-            .arg(format!("t-damage2-{}", std::process::id()))
-            .arg("--state-dir")
-            .arg(&dir)
-            .args(THREE)
-            // A few periods more, not enough to end the second babbling stage.
-            .args(["--until-tick", &(45 * 125 + 24 * 125).to_string()])
-            .current_dir(root())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    };
+    // A few periods more, not enough to end the second babbling stage.
+    let until = (45 * 125 + 24 * 125).to_string();
+    let mut args = THREE.to_vec();
+    args.extend_from_slice(&["--until-tick", &until]);
+    let again = TestStack::start_in("damage2", &dir, &args);
     again.wait_finished();
     // Everything before the torn record is still there, byte for byte.
     let kept = file(&dir, "journal.jsonl");

@@ -9,7 +9,6 @@
 
 use super::bus::Bus;
 use super::config::{ClockMode, StackConfig};
-use super::cpg::bus_domain;
 use super::runtime::{Health, ServiceError, monotonic_ns, stopping};
 use crate::files;
 use crate::tasks::aic::AicTask;
@@ -25,9 +24,11 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-/// A checkpoint every gait period (1.25 s): a restarted aic repeats at most one period. The
-/// copy of the state is taken on the tick, the JSON and the disk are the writer thread's.
-const CHECKPOINT_PERIODS: u32 = 1;
+/// What the checkpoint writer is handed.
+enum Snapshot {
+    WorldModel(WorldModel),
+    State(gait::ControllerState),
+}
 
 /// What the aic leaves in the state directory when it stops (`aic-final.json`).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -153,12 +154,12 @@ fn controller(cfg: &StackConfig, preset: &gait::Preset) -> Result<Controller, Se
     ))
 }
 
-fn world_model_crc(ctl: &Controller) -> u32 {
-    if ctl.models().is_empty() {
+/// The CRC-32 of a world model's numbers (0 with no model), as `AicStatus` carries it.
+fn world_model_crc(wm: &WorldModel) -> u32 {
+    if wm.models.is_empty() {
         return 0;
     }
-    let wm = WorldModel::from_models(ctl.sizes(), ctl.models(), None);
-    let label = files::world_model_checksum(&wm);
+    let label = files::world_model_checksum(wm);
     u32::from_str_radix(label.trim_start_matches("crc32:"), 16).unwrap_or(0)
 }
 
@@ -190,7 +191,7 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let ctl = controller(cfg, &preset)?;
     let (n, _, _) = ctl.sizes();
     let mut task = AicTask::new(ctl, cfg.strategy, cfg.goal);
-    let bus = Bus::open(&bus_domain(cfg)?, Process::Aic)?;
+    let bus = Bus::open(&cfg.domain()?, Process::Aic)?;
     let ticks = bus.inbox::<Tick>()?;
     let feedback_in = bus.inbox::<ServoFeedback>()?;
     let odometry_in = bus.inbox::<Odometry>()?;
@@ -221,14 +222,25 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         task.set_strategy(Strategy::Manual(d));
     }
 
-    let (cp_tx, cp_rx) = mpsc::channel::<Checkpoint>();
+    // The checkpoint writer: off the 10 ms path. The tick hands it the controller's state every
+    // period, and the world model only when a model joins (the conversion of the models is the
+    // costly part).
+    let (cp_tx, cp_rx) = mpsc::channel::<Snapshot>();
     let cp_path = cfg.checkpoint_path();
+    let mut cp = files::checkpoint_of(task.controller(), None);
+    let mut crc = world_model_crc(&cp.world_model);
     let writer = std::thread::spawn(move || {
-        while let Ok(mut cp) = cp_rx.recv() {
-            // Only the newest matters: skip any the disk was too slow for.
-            while let Ok(newer) = cp_rx.try_recv() {
-                cp = newer;
+        while let Ok(first) = cp_rx.recv() {
+            // Only the newest state matters: skip any the disk was too slow for.
+            let mut state = None;
+            for s in std::iter::once(first).chain(cp_rx.try_iter()) {
+                match s {
+                    Snapshot::WorldModel(wm) => cp.world_model = wm,
+                    Snapshot::State(st) => state = Some(st),
+                }
             }
+            let Some(st) = state else { continue };
+            cp.state = st;
             // The current one becomes the previous one: a damaged file always has a good
             // predecessor beside it.
             if cp_path.exists() {
@@ -240,17 +252,15 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         }
     });
     let checkpoint = |task: &AicTask| {
-        let _ = cp_tx.send(files::checkpoint_of(task.controller(), None));
+        let _ = cp_tx.send(Snapshot::State(task.controller().state()));
     };
 
     let mut model = ModelFrame::boxed_zero();
     let mut odometry = Odometry::default();
     let mut digest = CommandDigest::default();
     let mut commands: u64 = 0;
-    let mut crc = world_model_crc(task.controller());
     let mut models = task.controller().models().len();
     let mut last = task.controller().state().last_tick;
-    let mut periods_since_checkpoint = 0u32;
     let mut status = AicStatus::default();
     let mut last_status = Instant::now() - Duration::from_secs(1);
     let mut waiting_since = Instant::now();
@@ -385,16 +395,15 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
         health.handled(k, monotonic_ns() - t0);
         if task.controller().models().len() != models {
             models = task.controller().models().len();
-            crc = world_model_crc(task.controller());
+            let c = task.controller();
+            let wm = WorldModel::from_models(c.sizes(), c.models(), None);
+            crc = world_model_crc(&wm);
+            let _ = cp_tx.send(Snapshot::WorldModel(wm));
             eprintln!("aic: model {models} joined at tick {k}");
             checkpoint(&task);
-            periods_since_checkpoint = 0;
         } else if observed.period_boundary {
-            periods_since_checkpoint += 1;
-            if periods_since_checkpoint >= CHECKPOINT_PERIODS {
-                checkpoint(&task);
-                periods_since_checkpoint = 0;
-            }
+            // Every gait period (1.25 s): a restarted aic repeats at most one period.
+            checkpoint(&task);
         }
         if last_status.elapsed() >= Duration::from_millis(100) || observed.period_boundary {
             publish_status(&status_out, &mut status, &task, k, crc, digest, false)?;

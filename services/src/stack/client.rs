@@ -2,7 +2,7 @@
 //! status. What must outlive a restart (e-stop, the operator's goal and drive) is written into
 //! the state directory first, then the processes are told at once through `aicgait/control`.
 
-use super::bus::{Bus, BusError, Inbox};
+use super::bus::{Bus, BusError, Inbox, Outbox};
 use super::domain::Domain;
 use super::supervisor::{Registration, STATE_FILE, SupervisorState, is_alive, registration_path};
 use gait::reference::Drive;
@@ -30,6 +30,20 @@ pub enum ClientError {
     Bus(#[from] BusError),
     #[error("{0}")]
     Timeout(String),
+}
+
+/// Tells the HAL and the aic at once (they read `aicgait/control` every tick).
+fn send_control(
+    out: &Outbox<Control>,
+    kind: ControlKind,
+    args: [f64; 3],
+) -> Result<(), ClientError> {
+    out.send(&Control {
+        kind: kind as u32,
+        _pad: 0,
+        args,
+    })?;
+    Ok(())
 }
 
 pub fn estop_flag(state_dir: &Path) -> PathBuf {
@@ -112,17 +126,7 @@ impl Stack {
 
     fn control(&self, kind: ControlKind, args: [f64; 3]) -> Result<(), ClientError> {
         let bus = Bus::open_named(&self.domain, "gaitctl")?;
-        let out = bus.outbox::<Control>(&[Process::Hal, Process::Aic])?;
-        let seq = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
-        out.send(&Control {
-            seq,
-            kind: kind as u32,
-            sender: std::process::id(),
-            args,
-        })?;
-        Ok(())
+        send_control(&bus.outbox(&[Process::Hal, Process::Aic])?, kind, args)
     }
 
     /// E-stop: the flag first (a HAL that restarts stays stopped), then the HAL at once; waits
@@ -145,9 +149,10 @@ impl Stack {
     fn until_hal(&self, kind: ControlKind, done: impl Fn(u32) -> bool) -> Result<(), ClientError> {
         let bus = Bus::open_named(&self.domain, "gaitctl")?;
         let beats = bus.inbox::<Heartbeat>()?;
+        let out = bus.outbox(&[Process::Hal, Process::Aic])?;
         let t0 = Instant::now();
         while t0.elapsed() < Duration::from_secs(5) {
-            self.control(kind, [0.0; 3])?;
+            send_control(&out, kind, [0.0; 3])?;
             let sent = Instant::now();
             while sent.elapsed() < Duration::from_millis(300) {
                 while let Some(h) = beats.try_recv()? {
@@ -272,13 +277,7 @@ pub struct Status {
 impl Status {
     pub fn hal_state(&self) -> Option<HalState> {
         let h = self.processes.iter().find(|p| p.name == "hal")?.heartbeat?;
-        Some(match h.state {
-            0 => HalState::SoftStart,
-            1 => HalState::Running,
-            2 => HalState::SafeHold,
-            3 => HalState::EStop,
-            _ => HalState::Fall,
-        })
+        HalState::from_u32(h.state)
     }
 
     /// Whom each process waits for, by name.

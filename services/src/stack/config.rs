@@ -103,6 +103,14 @@ impl StackConfig {
         Ok(p)
     }
 
+    /// The stack's iceoryx2 domain.
+    pub fn domain(&self) -> Result<super::domain::Domain, ConfigError> {
+        super::domain::Domain::new(&self.domain).map_err(|e| ConfigError::Parse {
+            path: Self::path(&self.state_dir),
+            message: e.to_string(),
+        })
+    }
+
     pub fn checkpoint_path(&self) -> PathBuf {
         self.state_dir.join("checkpoint.json")
     }

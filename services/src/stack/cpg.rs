@@ -15,7 +15,7 @@ const DT_NS: u64 = 10_000_000;
 pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let preset = cfg.preset()?;
     let period = u64::from(preset.period_ticks());
-    let bus = Bus::open(&bus_domain(cfg)?, Process::Cpg)?;
+    let bus = Bus::open(&cfg.domain()?, Process::Cpg)?;
     let ticks = bus.outbox::<Tick>(&[Process::Aic, Process::Hal])?;
     let done = bus.inbox::<TickDone>()?;
     let wake = bus.wake(Process::Cpg.name())?;
@@ -137,10 +137,6 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
             result
         }
     }
-}
-
-pub(crate) fn bus_domain(cfg: &StackConfig) -> Result<super::domain::Domain, ServiceError> {
-    super::domain::Domain::new(&cfg.domain).map_err(|e| ServiceError::Setup(e.to_string()))
 }
 
 /// The realtime clock's t0 (CLOCK_MONOTONIC ns), kept in the state directory so a restarted

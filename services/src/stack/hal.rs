@@ -6,7 +6,6 @@
 
 use super::bus::{Bus, Inbox, Outbox};
 use super::config::StackConfig;
-use super::cpg::bus_domain;
 use super::runtime::{Health, ServiceError, monotonic_ns, stopping};
 use crate::tasks::hal::{HalConfig, HalTask};
 use hal::robot::RobotFile;
@@ -92,7 +91,7 @@ impl Servos {
 
 pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let robot = RobotFile::load(&cfg.robot).map_err(|e| ServiceError::Setup(e.to_string()))?;
-    let domain = bus_domain(cfg)?;
+    let domain = cfg.domain()?;
     let bus = Bus::open(&domain, Process::Hal)?;
     let ticks = bus.inbox::<Tick>()?;
     let commands = bus.inbox::<MotorCommand>()?;

@@ -17,7 +17,6 @@
 
 use super::bus::Bus;
 use super::config::StackConfig;
-use super::cpg::bus_domain;
 use super::runtime::{Health, ServiceError, monotonic_ns, stopping};
 use crate::files;
 use crate::journal::{Journal, Record};
@@ -126,7 +125,7 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     // Best-effort work: `gaitctl up` starts it at nice 10 (see the supervisor).
     let preset = cfg.preset()?;
     let sizes = (preset.sizes.n, preset.sizes.m, preset.hyper.c);
-    let bus = Bus::open(&bus_domain(cfg)?, Process::Learner)?;
+    let bus = Bus::open(&cfg.domain()?, Process::Learner)?;
     let samples = bus.inbox::<PeriodSample>()?;
     let models_out = bus.outbox::<ModelFrame>(&[Process::Aic])?;
     let status_out = bus.outbox::<LearnerStatus>(&[Process::Aic])?;

@@ -4,7 +4,6 @@
 
 use super::bus::Bus;
 use super::config::StackConfig;
-use super::cpg::bus_domain;
 use super::runtime::{Health, ServiceError, monotonic_ns, stopping};
 use crate::tasks::pose::PoseTask;
 use hal::robot::RobotFile;
@@ -16,7 +15,7 @@ use std::time::Duration;
 
 pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let robot = RobotFile::load(&cfg.robot).map_err(|e| ServiceError::Setup(e.to_string()))?;
-    let bus = Bus::open(&bus_domain(cfg)?, Process::Pose)?;
+    let bus = Bus::open(&cfg.domain()?, Process::Pose)?;
     let camera = bus.inbox::<CameraSample>()?;
     let odometry_out = bus.outbox::<Odometry>(&[Process::Aic])?;
     let done_out = bus.outbox::<TickDone>(&[Process::Cpg])?;

@@ -4,7 +4,6 @@
 
 use super::bus::Bus;
 use super::config::StackConfig;
-use super::cpg::bus_domain;
 use super::runtime::{Health, ServiceError, monotonic_ns, stopping};
 use hal::robot::RobotFile;
 use ipc_schema::Process;
@@ -16,7 +15,7 @@ use std::time::Duration;
 pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     let robot = RobotFile::load(&cfg.robot).map_err(|e| ServiceError::Setup(e.to_string()))?;
     let mut world = Sim::new(&robot, cfg.terrain);
-    let bus = Bus::open(&bus_domain(cfg)?, Process::Sim)?;
+    let bus = Bus::open(&cfg.domain()?, Process::Sim)?;
     let requests = bus.inbox::<JointTargets>()?;
     let joints_out = bus.outbox::<SimJoints>(&[Process::Hal])?;
     let camera_out = bus.outbox::<CameraSample>(&[Process::Pose])?;

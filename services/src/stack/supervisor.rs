@@ -33,7 +33,6 @@ pub fn registration_path(domain: &Domain) -> PathBuf {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
 pub struct SupervisorState {
     pub processes: Vec<ProcessState>,
-    pub stopping: bool,
 }
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -227,28 +226,15 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
                 slot.restart_at = None;
             }
         }
-        let state = SupervisorState {
-            processes: slots.iter().map(|s| s.state.clone()).collect(),
-            stopping: false,
-        };
+        let state = state_of(&slots);
         if written.as_ref() != Some(&state) {
-            let _ = crate::atomic::write(
-                &state_path,
-                &serde_json::to_vec_pretty(&state).expect("serialises"),
-            );
+            write_state(&state_path, &state);
             written = Some(state);
         }
         std::thread::sleep(Duration::from_millis(20));
     }
     stop_all(&mut slots);
-    let state = SupervisorState {
-        processes: slots.iter().map(|s| s.state.clone()).collect(),
-        stopping: true,
-    };
-    let _ = crate::atomic::write(
-        &state_path,
-        &serde_json::to_vec_pretty(&state).expect("serialises"),
-    );
+    write_state(&state_path, &state_of(&slots));
     domain.cleanup_dead_nodes();
     if let Err(e) = domain.remove_all() {
         eprintln!(
@@ -258,6 +244,17 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
     }
     let _ = std::fs::remove_file(&reg_path);
     outcome
+}
+
+fn state_of(slots: &[Slot]) -> SupervisorState {
+    SupervisorState {
+        processes: slots.iter().map(|s| s.state.clone()).collect(),
+    }
+}
+
+/// Best effort: `status` reads it; the stack runs on without it.
+fn write_state(path: &Path, state: &SupervisorState) {
+    let _ = crate::atomic::write(path, &serde_json::to_vec_pretty(state).expect("serialises"));
 }
 
 fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {

@@ -1,0 +1,20 @@
+//! What the integration tests of `gaitctl` share: the repository root and the binary, run from it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+/// `gaitctl ARGS` from the repository root, as a user runs it.
+pub fn gaitctl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("gaitctl runs")
+}
