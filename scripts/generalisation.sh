@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # The generalisation checks of issue 4, 3 seeds each, with the default (walking) preset. Needs the
-# straight-ahead checkpoints of `scripts/variant-sweep.sh phantomx-sim-meanref-clip` in $SWEEP.
+# straight-ahead checkpoints of `scripts/variant-sweep.sh phantomx-sim-meanref-clip-window2` in $SWEEP.
 # One JSON line per run: {"check", "seed", "goal", "result": {...}}.
 set -euo pipefail
 bin=${GAITCTL:-target/release/gaitctl}
-sweep=${SWEEP:-/tmp/aicgait-sweep}/phantomx-sim-meanref-clip
+sweep=${SWEEP:-/tmp/aicgait-sweep}/phantomx-sim-meanref-clip-window2
 out=${OUT:-/tmp/aicgait-generalise}
 mkdir -p "$out"
 run() {

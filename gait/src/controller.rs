@@ -547,13 +547,31 @@ impl Controller {
         };
         self.states.push(state);
         self.models.push(model);
+        let window = self
+            .preset
+            .ensemble_window
+            .map_or(usize::MAX, |w| w as usize);
+        if self.ablation.ensemble == Ensemble::Multi && self.models.len() > window {
+            // The window slides: the models left in it restart from the gait being run, so
+            // the gait stays continuous across the join (as it does without a window, where
+            // the joining model's base gait is the running average).
+            let first = self.first_active();
+            for s in &mut self.states[first..] {
+                s.u.copy_from_slice(&self.u);
+            }
+        }
     }
 
+    /// The oldest model whose gait enters Line 15's average.
     fn first_active(&self) -> usize {
-        match self.ablation.ensemble {
-            Ensemble::Multi => 0,
-            Ensemble::Single => self.models.len().saturating_sub(1),
-        }
+        let window = match self.ablation.ensemble {
+            Ensemble::Multi => self
+                .preset
+                .ensemble_window
+                .map_or(usize::MAX, |w| w as usize),
+            Ensemble::Single => 1,
+        };
+        self.models.len().saturating_sub(window)
     }
 
     /// Line 15: u = (1/B) Σᵢ uᵢ over the active models.

@@ -92,6 +92,11 @@ pub struct Preset {
     /// Absent in a preset: `all`, as the paper.
     #[serde(default)]
     pub control_modalities: ControlModalities,
+    /// Line 15 averages the gaits of the newest W models only, once there are more than W
+    /// (absent: all of them, as the paper). The first model was babbled around the zero gait,
+    /// where the robot barely moves; a window of 2 retires it at the third join.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ensemble_window: Option<u32>,
     pub sizes: Sizes,
     pub hyper: Hyper,
     pub bootstrap: Bootstrap,
@@ -185,6 +190,9 @@ impl Preset {
                 "a whole number of ticks dt per period, at least C",
                 h.t,
             ));
+        }
+        if self.ensemble_window == Some(0) {
+            return Err(bad("ensemble_window", "at least 1 model", 0));
         }
         if self.bootstrap.increments == 0 {
             return Err(bad(

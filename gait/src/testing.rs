@@ -11,6 +11,7 @@ pub fn small_preset() -> Preset {
         variant: Variant::Paper,
         clip_gait: false,
         control_modalities: Default::default(),
+        ensemble_window: None,
         sizes: Sizes { n: 2, m: 6 },
         hyper: Hyper {
             c: 4,

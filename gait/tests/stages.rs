@@ -283,3 +283,75 @@ fn refused_input_leaves_the_state_alone() {
     assert!(ctl.step(1, &gamma(1), &bad_ref).is_err());
     assert_eq!(ctl.state(), before);
 }
+
+#[test]
+fn an_ensemble_window_retires_the_oldest_model_without_a_jump_in_the_gait() {
+    let mut preset = small_preset();
+    preset.bootstrap.increments = 3;
+    preset.ensemble_window = Some(2);
+    // Long enough tracking for the first two models' gaits to drift apart.
+    preset.bootstrap.track_periods = 20;
+    let mut ctl = Controller::new(&preset, Ablation::default(), 5, Start::Bootstrap);
+    let mut data = Dataset::new(8, 24);
+    let mut slid = false;
+    let mut first_state_at_slide = Vec::new();
+    for k in 0..800u64 {
+        let obs = ctl.observe(k, &gamma(k)).unwrap();
+        if obs.sample {
+            let (u, y) = ctl.last_sample();
+            data.push(u, y);
+        }
+        if obs.babble_complete {
+            ctl.offer_model(fit_on(&ctl, &data)).unwrap();
+            data = Dataset::new(8, 24);
+        }
+        let before = ctl.models().len();
+        let gait_before = ctl.gait().to_vec();
+        let spread_before = match ctl.model_states() {
+            [a, b] => {
+                a.u.iter()
+                    .zip(&b.u)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max)
+            }
+            _ => 0.0,
+        };
+        ctl.act(&y_ref()).unwrap();
+        if before == 2 && ctl.models().len() == 3 {
+            slid = true;
+            // Models 2 and 3 restart from the running gait: only this tick's AIC step moves it.
+            let step = ctl
+                .gait()
+                .iter()
+                .zip(&gait_before)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            // Without the restart the gait would jump by about a quarter of how far the
+            // first two models' gaits had drifted apart.
+            assert!(
+                step < spread_before / 20.0,
+                "gait continuous as the window slides ({step}; models 1, 2 were {spread_before} apart)"
+            );
+            first_state_at_slide = ctl.model_states()[0].u.clone();
+        }
+        if slid {
+            let s = ctl.model_states();
+            assert_eq!(
+                s[0].u, first_state_at_slide,
+                "the retired model is not updated"
+            );
+            let mean: Vec<f64> = (0..8).map(|j| (s[1].u[j] + s[2].u[j]) / 2.0).collect();
+            assert_eq!(ctl.gait(), mean.as_slice(), "Line 15 over the newest two");
+        }
+    }
+    assert!(slid, "the third model joined");
+    assert_eq!(ctl.stage(), Stage::Deploy);
+}
+
+#[test]
+fn an_ensemble_window_of_zero_is_refused() {
+    let mut preset = small_preset();
+    preset.ensemble_window = Some(0);
+    let err = preset.validate().unwrap_err();
+    assert_eq!(err.key, "ensemble_window");
+}

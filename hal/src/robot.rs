@@ -81,8 +81,16 @@ pub struct RobotFile {
     pub t265: T265Mount,
 }
 
+/// The robot files shipped under `robots/`, built into the binary, by name.
+pub const BUILTIN: [(&str, &str); 1] = [("phantomx", include_str!("../../robots/phantomx.toml"))];
+
+/// The robot the commands use unless told otherwise.
+pub const DEFAULT: &str = "phantomx";
+
 #[derive(Debug, Error)]
 pub enum RobotError {
+    #[error("unknown robot `{name}`: expected one of {known} or a path to a .toml file")]
+    UnknownName { name: String, known: String },
     #[error("cannot read robot file {path}: {source}")]
     Read {
         path: PathBuf,
@@ -103,6 +111,29 @@ pub enum RobotError {
 pub const JOINT_TYPES: [&str; 3] = ["coxa", "femur", "tibia"];
 
 impl RobotFile {
+    /// A shipped robot by name, or a robot file by path (anything with a `/` or ending
+    /// `.toml`), with the text it was parsed from (provenance hashes it).
+    pub fn open(name_or_path: &str) -> Result<(Self, String), RobotError> {
+        if name_or_path.ends_with(".toml") || name_or_path.contains('/') {
+            let path = Path::new(name_or_path);
+            let text = std::fs::read_to_string(path).map_err(|source| RobotError::Read {
+                path: path.into(),
+                source,
+            })?;
+            return Ok((Self::parse(path, &text)?, text));
+        }
+        match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+            Some((name, text)) => Ok((
+                Self::parse(Path::new(&format!("robots/{name}.toml")), text)?,
+                text.to_string(),
+            )),
+            None => Err(RobotError::UnknownName {
+                name: name_or_path.into(),
+                known: BUILTIN.map(|(n, _)| n).join(", "),
+            }),
+        }
+    }
+
     pub fn load(path: &Path) -> Result<Self, RobotError> {
         let text = std::fs::read_to_string(path).map_err(|source| RobotError::Read {
             path: path.into(),

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 /// The presets shipped under `config/`, by name.
-pub const BUILTIN: [(&str, &str); 5] = [
+pub const BUILTIN: [(&str, &str); 6] = [
     (
         "phantomx-sim",
         include_str!("../../config/phantomx-sim.toml"),
@@ -20,6 +20,10 @@ pub const BUILTIN: [(&str, &str); 5] = [
         include_str!("../../config/phantomx-sim-meanref-clip.toml"),
     ),
     (
+        "phantomx-sim-meanref-clip-window2",
+        include_str!("../../config/phantomx-sim-meanref-clip-window2.toml"),
+    ),
+    (
         "phantomx-sim-meanref-clip-pose",
         include_str!("../../config/phantomx-sim-meanref-clip-pose.toml"),
     ),
@@ -28,7 +32,7 @@ pub const BUILTIN: [(&str, &str); 5] = [
 
 /// The preset the experiments use unless told otherwise: the one that walks
 /// (docs/RESULTS.md; `phantomx-sim` is the literal paper).
-pub const WALKING: &str = "phantomx-sim-meanref-clip";
+pub const WALKING: &str = "phantomx-sim-meanref-clip-window2";
 
 #[derive(Debug, Error)]
 pub enum PresetError {

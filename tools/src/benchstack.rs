@@ -162,9 +162,8 @@ pub fn ipc_echo(domain: &str, socket: &std::path::Path, spin: bool) -> Result<()
 
 pub fn lockstep(ticks: u64) -> Result<(), CliError> {
     let fail = |e: String| CliError::other(e);
-    let robot_path = std::path::Path::new("robots/phantomx.toml");
-    let robot =
-        hal::robot::RobotFile::load(robot_path).map_err(|e| CliError::input(e.to_string()))?;
+    let (robot, _) = hal::robot::RobotFile::open(hal::robot::DEFAULT)
+        .map_err(|e| CliError::input(e.to_string()))?;
     let preset =
         services::presets::load(services::presets::WALKING).map_err(|e| fail(e.to_string()))?;
     let t = Instant::now();

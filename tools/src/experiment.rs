@@ -7,7 +7,7 @@ use gait::{Ablation, Preset};
 use hal::robot::RobotFile;
 use services::experiment::{self, NavigateConfig, WalkConfig};
 use sim::Terrain;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Subcommand)]
 pub enum ExperimentCommand {
@@ -18,8 +18,9 @@ pub enum ExperimentCommand {
         /// Preset (default: the walking preset; `phantomx-sim` is the literal paper).
         #[arg(long)]
         preset: Option<String>,
-        #[arg(long, default_value = "robots/phantomx.toml")]
-        robot: PathBuf,
+        /// Robot: a shipped name (phantomx) or a robot file.
+        #[arg(long, default_value = hal::robot::DEFAULT)]
+        robot: String,
         /// Goal in the robot's frame, m: forward,left.
         #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
         goal: (f64, f64),
@@ -49,8 +50,9 @@ pub enum ExperimentCommand {
         jobs: usize,
         #[arg(long, default_value_t = 30.0)]
         minutes: f64,
-        #[arg(long, default_value = "robots/phantomx.toml")]
-        robot: PathBuf,
+        /// Robot: a shipped name (phantomx) or a robot file.
+        #[arg(long, default_value = hal::robot::DEFAULT)]
+        robot: String,
         #[arg(long, default_value = "table1")]
         out: PathBuf,
     },
@@ -83,8 +85,9 @@ pub enum ExperimentCommand {
         terrain: String,
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        #[arg(long, default_value = "robots/phantomx.toml")]
-        robot: PathBuf,
+        /// Robot: a shipped name (phantomx) or a robot file.
+        #[arg(long, default_value = hal::robot::DEFAULT)]
+        robot: String,
         #[arg(long)]
         json: bool,
     },
@@ -116,8 +119,9 @@ fn parse_duration(s: &str) -> Result<f64, String> {
     }
 }
 
-fn load_robot(path: &Path) -> Result<RobotFile, CliError> {
-    RobotFile::load(path).map_err(|e| CliError::input(e.to_string()))
+/// The robot and the text it was read from.
+fn load_robot(name_or_path: &str) -> Result<(RobotFile, String), CliError> {
+    RobotFile::open(name_or_path).map_err(|e| CliError::input(e.to_string()))
 }
 
 fn load_preset(name: &str) -> Result<Preset, CliError> {
@@ -160,7 +164,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                     "--increments/--babble-periods/--track-periods: {e}"
                 ))
             })?;
-            let robot_file = load_robot(&robot)?;
+            let (robot_file, robot_text) = load_robot(&robot)?;
             let cfg = WalkConfig {
                 preset,
                 robot: robot_file,
@@ -190,7 +194,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             .map_err(CliError::other)?;
             bar.finish_and_clear();
             let ctl = harness.aic.controller();
-            let provenance = provenance(&cfg, &robot, &harness);
+            let provenance = provenance(&cfg, &robot, &robot_text, &harness);
             let wm = gait::world_model::WorldModel::from_models(
                 ctl.sizes(),
                 ctl.models(),
@@ -244,7 +248,15 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
         } => {
             let (cp, models) = services::files::read_checkpoint(&checkpoint)
                 .map_err(|e| CliError::input(e.to_string()))?;
-            let preset = load_preset(preset.as_deref().unwrap_or(&cp.preset))?;
+            let preset = match preset.as_deref() {
+                Some(p) => load_preset(p)?,
+                None => services::presets::load(&cp.preset).map_err(|e| {
+                    CliError::input(format!(
+                        "{}: {e} (a checkpoint bootstrapped with a preset file needs --preset FILE)",
+                        checkpoint.display()
+                    ))
+                })?,
+            };
             if preset.name != cp.preset {
                 return Err(CliError::input(format!(
                     "{}: bootstrapped with preset `{}`, but --preset is `{}`",
@@ -273,7 +285,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             }
             let cfg = NavigateConfig {
                 preset,
-                robot: load_robot(&robot)?,
+                robot: load_robot(&robot)?.0,
                 terrain: Terrain::named(&terrain, seed).map_err(CliError::input)?,
                 goal,
                 minutes,
@@ -303,15 +315,15 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
 
 fn provenance(
     cfg: &WalkConfig,
-    robot: &Path,
+    robot: &str,
+    robot_text: &str,
     h: &services::harness::Harness,
 ) -> gait::world_model::Provenance {
-    let robot_text = std::fs::read(robot).unwrap_or_default();
     let (n, m, _) = h.aic.controller().sizes();
     gait::world_model::Provenance {
         preset: Some(cfg.preset.name.clone()),
-        robot: Some(robot.display().to_string()),
-        robot_hash: Some(services::files::crc32_label(&robot_text)),
+        robot: Some(robot.to_string()),
+        robot_hash: Some(services::files::crc32_label(robot_text.as_bytes())),
         joint_names: cfg.robot.joint_names(),
         sensor_names: (0..m).map(gait::sensors::sensor_name).collect(),
         sensor_units: (0..m)

@@ -4,7 +4,6 @@ use crate::CliError;
 use clap::Subcommand;
 use sim::faults::{Fault, LegFault, leg_index};
 use sim::{Sim, Terrain};
-use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(Subcommand)]
@@ -22,8 +21,9 @@ pub enum SimCommand {
         /// Hold this leg at its standing pose for the whole run: L1 L2 L3 R1 R2 R3.
         #[arg(long, value_name = "LEG")]
         paralyse: Option<String>,
-        #[arg(long, default_value = "robots/phantomx.toml")]
-        robot: PathBuf,
+        /// Robot: a shipped name (phantomx) or a robot file.
+        #[arg(long, default_value = hal::robot::DEFAULT)]
+        robot: String,
         /// One JSON object instead of text.
         #[arg(long)]
         json: bool,
@@ -44,7 +44,8 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
             "--seconds {seconds}: expected a duration > 0"
         )));
     }
-    let robot = hal::robot::RobotFile::load(&robot).map_err(|e| CliError::input(e.to_string()))?;
+    let (robot, _) =
+        hal::robot::RobotFile::open(&robot).map_err(|e| CliError::input(e.to_string()))?;
     let terrain = Terrain::named(&terrain, seed).map_err(CliError::input)?;
     let mut sim = Sim::new(&robot, terrain);
     if let Some(leg) = &paralyse {

@@ -29,8 +29,9 @@ pub struct UpArgs {
     /// Preset name or file (default: the walking preset).
     #[arg(long)]
     pub preset: Option<String>,
-    #[arg(long, default_value = "robots/phantomx.toml")]
-    pub robot: PathBuf,
+    /// Robot: a shipped name (phantomx) or a robot file.
+    #[arg(long, default_value = hal::robot::DEFAULT)]
+    pub robot: String,
     /// Deploy from this checkpoint instead of bootstrapping from the zero gait.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
@@ -127,7 +128,11 @@ pub fn up(a: UpArgs) -> Result<(), CliError> {
             ClockArg::Lockstep => ClockMode::Lockstep,
         },
         preset,
-        robot: abs(&a.robot),
+        robot: if a.robot.ends_with(".toml") || a.robot.contains('/') {
+            abs(&PathBuf::from(&a.robot)).to_string_lossy().into_owned()
+        } else {
+            a.robot.clone()
+        },
         checkpoint: a.checkpoint.as_ref().map(abs),
         seed: a.seed,
         goal: a.goal,
@@ -147,7 +152,7 @@ pub fn up(a: UpArgs) -> Result<(), CliError> {
     };
     // Refuse a bad preset, robot or checkpoint here, not in six logs.
     cfg.preset().map_err(|e| CliError::input(e.to_string()))?;
-    hal::robot::RobotFile::load(&cfg.robot).map_err(|e| CliError::input(e.to_string()))?;
+    hal::robot::RobotFile::open(&cfg.robot).map_err(|e| CliError::input(e.to_string()))?;
     if let Some(cp) = &cfg.checkpoint {
         services::files::read_checkpoint(cp).map_err(|e| CliError::input(e.to_string()))?;
     }

@@ -47,10 +47,10 @@ pub fn run(
     trials: u64,
     jobs: usize,
     minutes: f64,
-    robot: &Path,
+    robot: &str,
     out: &Path,
 ) -> Result<(), CliError> {
-    let robot = RobotFile::load(robot).map_err(|e| CliError::input(e.to_string()))?;
+    let (robot, _) = RobotFile::open(robot).map_err(|e| CliError::input(e.to_string()))?;
     let preset = services::presets::load(services::presets::WALKING)
         .map_err(|e| CliError::input(e.to_string()))?;
     std::fs::create_dir_all(out)

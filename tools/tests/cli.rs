@@ -1,7 +1,7 @@
 //! gaitctl as a user runs it: the shipped example, and every kind of bad input the issue names.
 
 mod common;
-use common::{gaitctl, root};
+use common::{gaitctl, gaitctl_in, root};
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -302,7 +302,9 @@ fn model_inspect_says_what_was_learned() {
 
 #[test]
 fn sim_tripod_reports_json_and_refuses_bad_input() {
-    let o = gaitctl(&["sim", "tripod", "--seconds", "20", "--json"]);
+    // Away from the repository: the shipped robot is built into the binary.
+    let away = temp_dir("away");
+    let o = gaitctl_in(&away, &["sim", "tripod", "--seconds", "20", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     for key in [
@@ -322,6 +324,8 @@ fn sim_tripod_reports_json_and_refuses_bad_input() {
     let dir = temp_dir("sim");
     let o = gaitctl(&["sim", "tripod", "--seconds", "1", "--paralyse", "L4"]);
     assert_refused(&o, &dir, &["unknown leg `L4`", "L1, L2, L3, R1, R2, R3"]);
+    let o = gaitctl(&["sim", "tripod", "--seconds", "1", "--robot", "hexa"]);
+    assert_refused(&o, &dir, &["unknown robot `hexa`", "phantomx"]);
     let bad = dir.join("robot.toml");
     let text = std::fs::read_to_string(root().join("robots/phantomx.toml")).unwrap();
     std::fs::write(

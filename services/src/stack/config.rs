@@ -22,7 +22,8 @@ pub struct StackConfig {
     pub clock: ClockMode,
     /// A shipped preset's name or a preset file.
     pub preset: String,
-    pub robot: PathBuf,
+    /// A shipped robot's name or a robot file.
+    pub robot: String,
     /// Deploy from this checkpoint instead of bootstrapping from the zero gait.
     pub checkpoint: Option<PathBuf>,
     pub seed: u64,

@@ -90,7 +90,7 @@ impl Servos {
 }
 
 pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
-    let robot = RobotFile::load(&cfg.robot).map_err(|e| ServiceError::Setup(e.to_string()))?;
+    let (robot, _) = RobotFile::open(&cfg.robot).map_err(|e| ServiceError::Setup(e.to_string()))?;
     let domain = cfg.domain()?;
     let bus = Bus::open(&domain, Process::Hal)?;
     let ticks = bus.inbox::<Tick>()?;
@@ -133,8 +133,7 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
     if servos.last.n as usize != n {
         return Err(ServiceError::Setup(format!(
             "the simulator reports {} joints, the robot file {} has {n}",
-            servos.last.n,
-            cfg.robot.display()
+            servos.last.n, cfg.robot
         )));
     }
     let mut hal = HalTask::new(&robot, HalConfig::default(), &servos.positions());

@@ -14,7 +14,7 @@ use ipc_schema::sim_frames::CameraSample;
 use std::time::Duration;
 
 pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
-    let robot = RobotFile::load(&cfg.robot).map_err(|e| ServiceError::Setup(e.to_string()))?;
+    let (robot, _) = RobotFile::open(&cfg.robot).map_err(|e| ServiceError::Setup(e.to_string()))?;
     let bus = Bus::open(&cfg.domain()?, Process::Pose)?;
     let camera = bus.inbox::<CameraSample>()?;
     let odometry_out = bus.outbox::<Odometry>(&[Process::Aic])?;

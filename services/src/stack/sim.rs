@@ -13,7 +13,7 @@ use sim::{JointState, Sim};
 use std::time::Duration;
 
 pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
-    let robot = RobotFile::load(&cfg.robot).map_err(|e| ServiceError::Setup(e.to_string()))?;
+    let (robot, _) = RobotFile::open(&cfg.robot).map_err(|e| ServiceError::Setup(e.to_string()))?;
     let mut world = Sim::new(&robot, cfg.terrain);
     let bus = Bus::open(&cfg.domain()?, Process::Sim)?;
     let requests = bus.inbox::<JointTargets>()?;

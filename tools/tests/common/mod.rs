@@ -12,9 +12,14 @@ pub fn root() -> PathBuf {
 
 /// `gaitctl ARGS` from the repository root, as a user runs it.
 pub fn gaitctl(args: &[&str]) -> Output {
+    gaitctl_in(&root(), args)
+}
+
+/// `gaitctl ARGS` run from `dir`.
+pub fn gaitctl_in(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_gaitctl"))
         .args(args)
-        .current_dir(root())
+        .current_dir(dir)
         .output()
         .expect("gaitctl runs")
 }
