@@ -17,11 +17,16 @@ fn robot() -> RobotFile {
 
 /// Walks the tripod for `seconds`; returns (forward distance, heading change deg, max tilt deg).
 fn tripod(sim: &mut Sim, seconds: f64) -> (f64, f64, f64) {
+    tripod_scaled(sim, seconds, 1.0)
+}
+
+/// The tripod with its femur lift scaled by `lift`.
+fn tripod_scaled(sim: &mut Sim, seconds: f64, lift: f64) -> (f64, f64, f64) {
     let start = sim.body_state();
     let mut v = [0.0; 18];
     let mut max_tilt: f64 = 0.0;
     for _ in 0..(seconds / sim::DT).round() as u64 {
-        sim::tripod::command(sim.time(), &mut v);
+        sim::tripod::command_scaled(sim.time(), 1.0, lift, &mut v);
         sim.step_command(&v);
         max_tilt = max_tilt.max(sim.body_state().tilt);
     }
@@ -179,6 +184,19 @@ fn efforts_agree_with_contact_forces_and_weights() {
         checked >= 12,
         "mid-stride checks covered loaded joints ({checked})"
     );
+}
+
+/// What the rough ground asks of a gait (docs/RESULTS.md, learning on rough ground): on flat
+/// ground the tripod walks with half its lift, on the default rough ground it needs all of it.
+#[test]
+fn rough_ground_needs_the_full_lift_of_the_tripod() {
+    let robot = robot();
+    let (flat_half, _, _) = tripod_scaled(&mut Sim::new(&robot, Terrain::Flat), 20.0, 0.5);
+    let (rough_full, _, _) = tripod_scaled(&mut Sim::new(&robot, Terrain::rough(1)), 20.0, 1.0);
+    let (rough_half, _, _) = tripod_scaled(&mut Sim::new(&robot, Terrain::rough(1)), 20.0, 0.5);
+    assert!(flat_half > 1.5, "flat, half lift: {flat_half} m");
+    assert!(rough_full > 1.2, "rough, full lift: {rough_full} m");
+    assert!(rough_half < 0.2, "rough, half lift: {rough_half} m");
 }
 
 #[test]

@@ -21,6 +21,12 @@ pub enum SimCommand {
         /// Hold this leg at its standing pose for the whole run: L1 L2 L3 R1 R2 R3.
         #[arg(long, value_name = "LEG")]
         paralyse: Option<String>,
+        /// Scale of the coxa sweep, 0..1 (1: ±0.32 rad, the baseline).
+        #[arg(long, default_value_t = 1.0)]
+        sweep: f64,
+        /// Scale of the femur lift, 0..1 (1: 0.25 rad, the baseline).
+        #[arg(long, default_value_t = 1.0)]
+        lift: f64,
         /// Robot: a shipped name (phantomx) or a robot file.
         #[arg(long, default_value = hal::robot::DEFAULT)]
         robot: String,
@@ -36,9 +42,18 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
         terrain,
         seed,
         paralyse,
+        sweep,
+        lift,
         robot,
         json,
     } = cmd;
+    for (flag, value) in [("--sweep", sweep), ("--lift", lift)] {
+        if !(0.0..=1.0).contains(&value) {
+            return Err(CliError::input(format!(
+                "{flag} {value}: expected a scale in 0..1 (the command space is |v| <= 1)"
+            )));
+        }
+    }
     if !(seconds.is_finite() && seconds > 0.0) {
         return Err(CliError::input(format!(
             "--seconds {seconds}: expected a duration > 0"
@@ -64,7 +79,7 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
     let mut v = vec![0.0; sim.joint_count()];
     let wall = Instant::now();
     for _ in 0..ticks {
-        sim::tripod::command(sim.time(), &mut v);
+        sim::tripod::command_scaled(sim.time(), sweep, lift, &mut v);
         sim.step_command(&v);
     }
     let wall_seconds = wall.elapsed().as_secs_f64();
