@@ -135,7 +135,7 @@ impl Sim {
             faults: Faults::default(),
             tick: 0,
         };
-        let ground_z = sim.terrain.corner_height(0, 0);
+        let ground_z = sim.highest_ground_near_origin();
         sim.build_ground((0.0, 0.0));
         sim.build_robot(ground_z);
         let stand = robot.standing_pose();
@@ -261,6 +261,26 @@ impl Sim {
             law.max_torque = law.max_torque.min(limit);
         }
         law
+    }
+
+    /// The highest ground within the robot's reach of the origin. The robot is built above it:
+    /// a foot that started below a heightfield's surface would stay trapped under it (rough
+    /// seed 3 did that when the build height came from the origin's corner alone).
+    fn highest_ground_near_origin(&self) -> f64 {
+        let Some(cell) = self.terrain.cell() else {
+            return 0.0;
+        };
+        let l = &self.robot.links;
+        let [bx, by, _] = self.robot.body.size;
+        let reach = 0.5 * bx.hypot(by) + l.coxa_length + l.femur_length + l.foot_radius;
+        let n = (reach / cell).ceil() as i64 + 1;
+        let mut highest = f64::NEG_INFINITY;
+        for i in -n..=n {
+            for j in -n..=n {
+                highest = highest.max(self.terrain.corner_height(i, j));
+            }
+        }
+        highest
     }
 
     fn build_robot(&mut self, ground_z: f64) {

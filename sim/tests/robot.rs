@@ -187,16 +187,27 @@ fn efforts_agree_with_contact_forces_and_weights() {
 }
 
 /// What the rough ground asks of a gait (docs/RESULTS.md, learning on rough ground): on flat
-/// ground the tripod walks with half its lift, on the default rough ground it needs all of it.
+/// ground the tripod walks with a quarter of its lift, on the default rough ground it does not.
 #[test]
-fn rough_ground_needs_the_full_lift_of_the_tripod() {
+fn rough_ground_needs_most_of_the_lift_of_the_tripod() {
     let robot = robot();
-    let (flat_half, _, _) = tripod_scaled(&mut Sim::new(&robot, Terrain::Flat), 20.0, 0.5);
+    let (flat, _, _) = tripod_scaled(&mut Sim::new(&robot, Terrain::Flat), 20.0, 0.25);
     let (rough_full, _, _) = tripod_scaled(&mut Sim::new(&robot, Terrain::rough(1)), 20.0, 1.0);
-    let (rough_half, _, _) = tripod_scaled(&mut Sim::new(&robot, Terrain::rough(1)), 20.0, 0.5);
-    assert!(flat_half > 1.5, "flat, half lift: {flat_half} m");
+    let (rough, _, _) = tripod_scaled(&mut Sim::new(&robot, Terrain::rough(1)), 20.0, 0.25);
+    assert!(flat > 1.0, "flat, a quarter of the lift: {flat} m");
     assert!(rough_full > 1.2, "rough, full lift: {rough_full} m");
-    assert!(rough_half < 0.2, "rough, half lift: {rough_half} m");
+    assert!(rough < 0.1, "rough, a quarter of the lift: {rough} m");
+}
+
+/// The robot is built above the highest ground in its reach: on rough seed 3 a foot used to
+/// start under the heightfield's surface and the robot never moved.
+#[test]
+fn the_tripod_walks_on_every_rough_seed_it_is_tried_on() {
+    let robot = robot();
+    for seed in 1..=6 {
+        let (forward, _, _) = tripod(&mut Sim::new(&robot, Terrain::rough(seed)), 20.0);
+        assert!(forward > 1.0, "rough seed {seed}: {forward} m in 20 s");
+    }
 }
 
 #[test]
