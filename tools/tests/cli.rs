@@ -1,16 +1,13 @@
 //! gaitctl as a user runs it: the shipped example, and every kind of bad input the issue names.
 
 mod common;
-use common::{gaitctl, gaitctl_in, root};
+use common::{TempDir, gaitctl, gaitctl_in, root};
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("aicgait-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+fn temp_dir(name: &str) -> TempDir {
+    TempDir::new(&format!("aicgait-cli-{name}"))
 }
 
 fn stderr(o: &Output) -> String {

@@ -5,7 +5,7 @@
 //! not: a trial is such a pair of minutes, and the bar must hold in one of two trials.
 
 mod common;
-use common::{gaitctl, root};
+use common::{TempDir, gaitctl, root};
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -38,8 +38,7 @@ fn counts(s: &serde_json::Value) -> (u64, u64, u64) {
 #[test]
 fn killing_the_learner_5_times_in_a_minute_does_not_disturb_the_10_ms_loop() {
     let domain = format!("t-rt-{}", std::process::id());
-    let dir = std::env::temp_dir().join(format!("aicgait-stack-{domain}"));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = TempDir::new("aicgait-stack-rt");
     let mut up = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
         .args([
             "up",
@@ -50,7 +49,7 @@ fn killing_the_learner_5_times_in_a_minute_does_not_disturb_the_10_ms_loop() {
             &domain,
             "--state-dir",
         ])
-        .arg(&dir)
+        .arg(&*dir)
         .current_dir(root())
         .stdout(Stdio::null())
         .stderr(Stdio::null())

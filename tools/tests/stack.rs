@@ -3,7 +3,7 @@
 //! lockstep and is asserted in ticks, never in wall time.
 
 mod common;
-use common::{gaitctl, root};
+use common::{TempDir, gaitctl, root};
 
 use services::harness::Harness;
 use services::stack::aic::{CommandDigest, FinalReport};
@@ -17,14 +17,16 @@ struct TestStack {
     domain: String,
     dir: PathBuf,
     up: Child,
+    /// The state directory when this stack made it: removed after `down`.
+    owned: Option<TempDir>,
 }
 
 impl TestStack {
     fn start(name: &str, extra: &[&str]) -> TestStack {
-        let dir =
-            std::env::temp_dir().join(format!("aicgait-stack-t-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        Self::start_in(name, &dir, extra)
+        let dir = TempDir::new(&format!("aicgait-stack-t-{name}"));
+        let mut stack = Self::start_in(name, &dir, extra);
+        stack.owned = Some(dir);
+        stack
     }
 
     /// Up in `dir` as it is (a stack continuing from what an earlier one left there).
@@ -53,6 +55,7 @@ impl TestStack {
             domain,
             dir: dir.to_path_buf(),
             up,
+            owned: None,
         }
     }
 
@@ -103,7 +106,7 @@ impl TestStack {
     }
 
     /// Waits for an `--until-tick` stack to finish on its own.
-    fn wait_finished(mut self) -> FinalReport {
+    fn wait_finished(&mut self) -> FinalReport {
         let t0 = Instant::now();
         loop {
             if let Some(status) = self.up.try_wait().unwrap() {
@@ -193,8 +196,8 @@ fn lockstep_stacks_in_parallel_domains_match_the_harness_bit_for_bit() {
     let mut b_args = args.clone();
     b_args.extend_from_slice(&["--seed", "2"]);
     // Side by side on one machine: neither may see the other's frames.
-    let a = TestStack::start("par-a", &a_args);
-    let b = TestStack::start("par-b", &b_args);
+    let mut a = TestStack::start("par-a", &a_args);
+    let mut b = TestStack::start("par-b", &b_args);
     let (ra, rb) = (a.wait_finished(), b.wait_finished());
     for (seed, r) in [(1, ra), (2, rb)] {
         let (digest, crc) = harness_run(seed, ticks);
@@ -412,8 +415,8 @@ fn killing_the_learner_10_times_changes_nothing_in_the_world_model_or_the_checkp
     let ticks = (3 * 45 * 125 + 250).to_string();
     let mut args = THREE.to_vec();
     args.extend_from_slice(&["--until-tick", &ticks]);
-    let reference = TestStack::start("learner-ref", &args);
-    let killed = TestStack::start("learner-kill", &args);
+    let mut reference = TestStack::start("learner-ref", &args);
+    let mut killed = TestStack::start("learner-kill", &args);
     // Kill at pseudo-random moments (a fixed LCG: the same schedule every run) until 10 kills,
     // wherever they land: babbling, a fit (the aic then waits for the model), in between.
     let mut x: u64 = 0x2545_f491_4f6c_dd1d;
@@ -468,7 +471,7 @@ fn a_torn_journal_and_a_damaged_world_model_are_reported_and_nothing_else_is_los
     let until = (45 * 125 + 20 * 125).to_string();
     let mut args = THREE.to_vec();
     args.extend_from_slice(&["--until-tick", &until]);
-    let first = TestStack::start("damage", &args);
+    let mut first = TestStack::start("damage", &args);
     let dir = first.dir.clone();
     first.wait_finished();
     let journal = file(&dir, "journal.jsonl");
@@ -493,7 +496,7 @@ fn a_torn_journal_and_a_damaged_world_model_are_reported_and_nothing_else_is_los
     let until = (45 * 125 + 24 * 125).to_string();
     let mut args = THREE.to_vec();
     args.extend_from_slice(&["--until-tick", &until]);
-    let again = TestStack::start_in("damage2", &dir, &args);
+    let mut again = TestStack::start_in("damage2", &dir, &args);
     again.wait_finished();
     // Everything before the torn record is still there, byte for byte.
     let kept = file(&dir, "journal.jsonl");
