@@ -15,3 +15,4 @@ pub mod journal;
 pub mod presets;
 pub mod stack;
 pub mod tasks;
+pub mod testing;

@@ -6,13 +6,11 @@ use gait::world_model::{Provenance, WorldModel};
 use gait::{Ablation, Controller, ForwardModel, Start};
 use nalgebra::DMatrix;
 use services::files::{self, ReadError};
-use std::path::{Path, PathBuf};
+use services::testing::TempDir;
+use std::path::Path;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("aicgait-files-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+fn temp_dir(name: &str) -> TempDir {
+    TempDir::new(&format!("aicgait-files-{name}"))
 }
 
 fn model(salt: f64) -> ForwardModel {

@@ -2,13 +2,10 @@
 //! reported, never misread; appends go on after it.
 
 use services::journal::{Journal, Record};
-use std::path::PathBuf;
+use services::testing::TempDir;
 
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("aicgait-journal-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn dir(name: &str) -> TempDir {
+    TempDir::new(&format!("aicgait-journal-{name}"))
 }
 
 fn record(i: u32) -> Record {
@@ -34,7 +31,8 @@ fn write(path: &std::path::Path, n: u32) -> Vec<u8> {
 
 #[test]
 fn records_come_back_bit_for_bit() {
-    let path = dir("roundtrip").join("j.jsonl");
+    let d = dir("roundtrip");
+    let path = d.join("j.jsonl");
     write(&path, 25);
     let (_, r) = Journal::open(&path).unwrap();
     assert_eq!(r.records, (0..25).map(record).collect::<Vec<_>>());
@@ -43,7 +41,8 @@ fn records_come_back_bit_for_bit() {
 
 #[test]
 fn a_torn_tail_is_cut_off_and_appending_goes_on() {
-    let path = dir("torn").join("j.jsonl");
+    let d = dir("torn");
+    let path = d.join("j.jsonl");
     let bytes = write(&path, 5);
     let cut = bytes.len() - 40;
     std::fs::write(&path, &bytes[..cut]).unwrap();
@@ -69,7 +68,8 @@ fn a_torn_tail_is_cut_off_and_appending_goes_on() {
 
 #[test]
 fn a_flipped_byte_fails_its_record_and_ends_what_is_trusted() {
-    let path = dir("flip").join("j.jsonl");
+    let d = dir("flip");
+    let path = d.join("j.jsonl");
     let mut bytes = write(&path, 6);
     let lines: Vec<usize> = bytes
         .iter()

@@ -31,9 +31,7 @@ fn set_file_size_limit(bytes: u64) {
 
 #[test]
 fn a_full_disk_fails_the_append_cleanly_and_journaling_resumes_when_space_returns() {
-    let dir = std::env::temp_dir().join(format!("aicgait-journal-full-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = services::testing::TempDir::new("aicgait-journal-full");
     let path = dir.join("j.jsonl");
     let (mut j, _) = Journal::open(&path).unwrap();
     j.append(&record(0)).unwrap();

@@ -20,8 +20,7 @@ print(len(wm["models"]), len(wm["models"][0]["weights"]), len(wm["models"][0]["w
 
 #[test]
 fn python_recomputes_the_checksum() {
-    let dir = std::env::temp_dir().join(format!("aicgait-py-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = services::testing::TempDir::new("aicgait-py");
     let path = dir.join("wm.json");
     let model = |s: f64| {
         let w = DMatrix::from_fn(24, 8, |i, j| {
