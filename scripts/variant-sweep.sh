@@ -2,6 +2,7 @@
 # Bootstraps every seed with one preset, then navigates 10 minutes toward a goal 20 m ahead;
 # one JSON line per seed: {"preset", "seed", "walk": {...}, "navigate": {...}}.
 #   scripts/variant-sweep.sh PRESET [SEEDS (default 1..10)] [JOBS (default 2)]
+# PRESET is a shipped preset's name or a preset file.
 set -euo pipefail
 preset=$1
 seeds=${2:-"1 2 3 4 5 6 7 8 9 10"}
@@ -11,10 +12,10 @@ out=${OUT:-/tmp/aicgait-sweep}
 mkdir -p "$out"
 one() {
     local preset=$1 seed=$2 bin=$3 out=$4
-    local dir="$out/$preset-$seed"
+    local dir="$out/$(basename "$preset" .toml)-$seed"
     local walk nav
     walk=$("$bin" experiment walk --preset "$preset" --seed "$seed" --out "$dir" --json)
-    nav=$("$bin" experiment navigate --checkpoint "$dir/checkpoint.json" --minutes 10 --goal 20,0 --seed "$seed" --json)
+    nav=$("$bin" experiment navigate --checkpoint "$dir/checkpoint.json" --preset "$preset" --minutes 10 --goal 20,0 --seed "$seed" --json)
     echo "{\"preset\": \"$preset\", \"seed\": $seed, \"walk\": $walk, \"navigate\": $nav}"
 }
 export -f one
