@@ -547,15 +547,11 @@ impl Controller {
         };
         self.states.push(state);
         self.models.push(model);
-        let window = self
-            .preset
-            .ensemble_window
-            .map_or(usize::MAX, |w| w as usize);
-        if self.ablation.ensemble == Ensemble::Multi && self.models.len() > window {
+        let first = self.first_active();
+        if self.ablation.ensemble == Ensemble::Multi && first > 0 {
             // The window slides: the models left in it restart from the gait being run, so
             // the gait stays continuous across the join (as it does without a window, where
             // the joining model's base gait is the running average).
-            let first = self.first_active();
             for s in &mut self.states[first..] {
                 s.u.copy_from_slice(&self.u);
             }

@@ -4,7 +4,7 @@
 
 use gait::regression::{Dataset, fit};
 use gait::testing::small_preset;
-use gait::{Ablation, Controller, ForwardModel, Stage, Start};
+use gait::{Ablation, Controller, ForwardModel, Observed, Stage, Start};
 use nalgebra::DMatrix;
 
 fn gamma(k: u64) -> Vec<f64> {
@@ -24,6 +24,23 @@ fn fit_on(ctl: &Controller, data: &Dataset) -> ForwardModel {
     fit(ctl.sizes(), ctl.base_gait(), data, 1e-3).unwrap()
 }
 
+/// Tick k's observation with the lockstep hand-over: the sample recorded, and when babbling
+/// ends, the model fitted on the increment's samples and offered before this tick's act (so it
+/// joins now).
+fn observe_lockstep(ctl: &mut Controller, data: &mut Dataset, k: u64) -> Observed {
+    let obs = ctl.observe(k, &gamma(k)).unwrap();
+    if obs.sample {
+        let (u, y) = ctl.last_sample();
+        data.push(u, y);
+    }
+    if obs.babble_complete {
+        let model = fit_on(ctl, data);
+        *data = Dataset::new(8, 24);
+        ctl.offer_model(model).unwrap();
+    }
+    obs
+}
+
 #[test]
 fn bootstrap_timeline() {
     let preset = small_preset();
@@ -35,17 +52,9 @@ fn bootstrap_timeline() {
     let mut last_noise = Vec::new();
     let mut frozen: Option<(Vec<f64>, Vec<gait::aic::ModelState>)> = None;
     for k in 0..100u64 {
-        let obs = ctl.observe(k, &gamma(k)).unwrap();
+        let obs = observe_lockstep(&mut ctl, &mut data, k);
         if obs.sample {
             samples_at.push(k);
-            let (u, y) = ctl.last_sample();
-            data.push(u, y);
-        }
-        if obs.babble_complete {
-            // Lockstep hand-over: fitted and offered before this tick's act, so it joins now.
-            let model = fit_on(&ctl, &data);
-            data = Dataset::new(8, 24);
-            ctl.offer_model(model).unwrap();
         }
         if ctl.noise() != last_noise.as_slice() {
             noise_changes.push(k);
@@ -296,15 +305,7 @@ fn an_ensemble_window_retires_the_oldest_model_without_a_jump_in_the_gait() {
     let mut slid = false;
     let mut first_state_at_slide = Vec::new();
     for k in 0..800u64 {
-        let obs = ctl.observe(k, &gamma(k)).unwrap();
-        if obs.sample {
-            let (u, y) = ctl.last_sample();
-            data.push(u, y);
-        }
-        if obs.babble_complete {
-            ctl.offer_model(fit_on(&ctl, &data)).unwrap();
-            data = Dataset::new(8, 24);
-        }
+        observe_lockstep(&mut ctl, &mut data, k);
         let before = ctl.models().len();
         let gait_before = ctl.gait().to_vec();
         let spread_before = match ctl.model_states() {

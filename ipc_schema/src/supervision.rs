@@ -141,4 +141,15 @@ pub enum JournalState {
     Failing = 2,
 }
 
+impl JournalState {
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => JournalState::Ok,
+            1 => JournalState::NoSpace,
+            2 => JournalState::Failing,
+            _ => return None,
+        })
+    }
+}
+
 const _: () = assert!(std::mem::size_of::<LearnerStatus>() == 7 * 8);

@@ -110,6 +110,16 @@ fn check_world_model(path: &Path, wm: &WorldModel) -> Result<Vec<ForwardModel>, 
     Ok(models)
 }
 
+/// Moves a file that was refused (damaged) to `<name>.refused` beside it, where it is kept,
+/// never deleted; returns that path. Best effort: a file that cannot be moved stays.
+pub fn set_aside(path: &Path) -> PathBuf {
+    let mut kept = path.as_os_str().to_owned();
+    kept.push(".refused");
+    let kept = PathBuf::from(kept);
+    let _ = std::fs::rename(path, &kept);
+    kept
+}
+
 /// Writes the world model with its checksum, atomically.
 pub fn write_world_model(path: &Path, wm: &WorldModel) -> Result<(), WriteError> {
     let mut wm = wm.clone();
@@ -179,16 +189,28 @@ pub fn read_checkpoint(path: &Path) -> Result<(Checkpoint, Vec<ForwardModel>), R
 /// was written with, by name) and its own ablation and seed.
 pub fn restore(path: &Path, preset: &gait::Preset) -> Result<Controller, ReadError> {
     let (cp, models) = read_checkpoint(path)?;
+    controller_of(path, cp, models, preset, None)
+}
+
+/// The controller of a checkpoint read from `path` (named in errors), under `preset` (which
+/// must be the one it was written with, by name), with `ablation` instead of its own if given.
+pub fn controller_of(
+    path: &Path,
+    cp: Checkpoint,
+    models: Vec<ForwardModel>,
+    preset: &gait::Preset,
+    ablation: Option<gait::Ablation>,
+) -> Result<Controller, ReadError> {
+    let content = |message| ReadError::Content {
+        path: path.into(),
+        message,
+    };
     if cp.preset != preset.name {
-        return Err(ReadError::Content {
-            path: path.into(),
-            message: format!("written with preset `{}`, not `{}`", cp.preset, preset.name),
-        });
+        return Err(content(format!(
+            "written with preset `{}`, not `{}`",
+            cp.preset, preset.name
+        )));
     }
-    Controller::restore(preset, cp.ablation, cp.seed, models, cp.state).map_err(|message| {
-        ReadError::Content {
-            path: path.into(),
-            message,
-        }
-    })
+    let ablation = ablation.unwrap_or(cp.ablation);
+    Controller::restore(preset, ablation, cp.seed, models, cp.state).map_err(content)
 }

@@ -107,12 +107,13 @@ pub fn up(a: UpArgs) -> Result<(), CliError> {
         .unwrap_or_else(|| services::presets::WALKING.to_string());
     // Processes resolve paths on their own: hand them absolute ones.
     let abs = |p: &PathBuf| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
-    let preset = if std::path::Path::new(&preset_name).is_file() {
-        abs(&PathBuf::from(&preset_name))
-            .to_string_lossy()
-            .into_owned()
-    } else {
-        preset_name
+    // A preset or robot: a shipped name as it is, a file made absolute.
+    let name_or_abs = |spec: &str| {
+        if std::path::Path::new(spec).is_file() {
+            abs(&PathBuf::from(spec)).to_string_lossy().into_owned()
+        } else {
+            spec.to_string()
+        }
     };
     let state_dir = a
         .state_dir
@@ -127,12 +128,8 @@ pub fn up(a: UpArgs) -> Result<(), CliError> {
             ClockArg::Realtime => ClockMode::Realtime,
             ClockArg::Lockstep => ClockMode::Lockstep,
         },
-        preset,
-        robot: if a.robot.ends_with(".toml") || a.robot.contains('/') {
-            abs(&PathBuf::from(&a.robot)).to_string_lossy().into_owned()
-        } else {
-            a.robot.clone()
-        },
+        preset: name_or_abs(&preset_name),
+        robot: name_or_abs(&a.robot),
         checkpoint: a.checkpoint.as_ref().map(abs),
         seed: a.seed,
         goal: a.goal,
@@ -358,9 +355,9 @@ pub fn learner_status(name: &str, json: bool) -> Result<(), CliError> {
         Err(_) => Vec::new(),
     };
     use ipc_schema::supervision::JournalState;
-    let journal = match l.map(|l| l.journal_state) {
-        Some(s) if s == JournalState::Ok as u32 => "ok",
-        Some(s) if s == JournalState::NoSpace as u32 => "disk full: samples wait in memory",
+    let journal = match l.map(|l| JournalState::from_u32(l.journal_state)) {
+        Some(Some(JournalState::Ok)) => "ok",
+        Some(Some(JournalState::NoSpace)) => "disk full: samples wait in memory",
         Some(_) => "failing (see the learner's log)",
         None => "-",
     };

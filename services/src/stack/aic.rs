@@ -83,8 +83,7 @@ fn own_checkpoint(
         match files::read_checkpoint(&path) {
             Ok((cp, models)) => return Some((cp, models, path)),
             Err(e) if refuse => {
-                let kept = path.with_extension("json.refused");
-                let _ = std::fs::rename(&path, &kept);
+                let kept = files::set_aside(&path);
                 eprintln!("aic: refused {e}; kept it as {}", kept.display());
             }
             Err(_) => {}
@@ -115,27 +114,9 @@ pub fn first_tick(cfg: &StackConfig) -> Result<u64, ServiceError> {
 }
 
 fn controller(cfg: &StackConfig, preset: &gait::Preset) -> Result<Controller, ServiceError> {
-    let restore = |path: &Path,
-                   cp: Checkpoint,
-                   models: Vec<gait::ForwardModel>,
-                   ablation: Option<gait::Ablation>|
-     -> Result<Controller, ServiceError> {
-        if cp.preset != preset.name {
-            return Err(ServiceError::Setup(format!(
-                "{}: written with preset `{}`, the stack runs `{}`",
-                path.display(),
-                cp.preset,
-                preset.name
-            )));
-        }
-        Controller::restore(
-            preset,
-            ablation.unwrap_or(cp.ablation),
-            cp.seed,
-            models,
-            cp.state,
-        )
-        .map_err(|e| ServiceError::Setup(format!("{}: {e}", path.display())))
+    let restore = |path: &Path, cp, models, ablation| {
+        files::controller_of(path, cp, models, preset, ablation)
+            .map_err(|e| ServiceError::Setup(e.to_string()))
     };
     if let Some((cp, models, path)) = own_checkpoint(cfg, true) {
         eprintln!("aic: continuing from {}", path.display());

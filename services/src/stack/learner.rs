@@ -193,8 +193,7 @@ pub fn run(cfg: &StackConfig) -> Result<(), ServiceError> {
             }
             Ok((wm, _)) => write_wm = wm.models != rebuilt.models,
             Err(e) => {
-                let kept = wm_path.with_extension("json.refused");
-                let _ = std::fs::rename(&wm_path, &kept);
+                let kept = files::set_aside(&wm_path);
                 eprintln!(
                     "learner: refused {e}; kept it as {}, rebuilt {} model(s) from the journal",
                     kept.display(),
