@@ -112,6 +112,47 @@ impl fmt::Display for JoinError {
 
 impl std::error::Error for JoinError {}
 
+/// Why a checkpoint's state cannot be restored.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RestoreError {
+    /// A model does not fit the preset.
+    Model(JoinError),
+    /// Not one state per model.
+    ModelStates {
+        /// States in the checkpoint.
+        states: usize,
+        /// Models in the world model.
+        models: usize,
+    },
+    /// A vector of the state has the wrong length.
+    Length {
+        /// `y`, `ubar`, … or `models[i].x_star`.
+        field: String,
+        /// Its length.
+        found: usize,
+        /// What the preset's sizes give.
+        expected: usize,
+    },
+}
+
+impl fmt::Display for RestoreError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RestoreError::Model(e) => write!(f, "{e}"),
+            RestoreError::ModelStates { states, models } => {
+                write!(f, "{states} model states for {models} models")
+            }
+            RestoreError::Length {
+                field,
+                found,
+                expected,
+            } => write!(f, "state.{field} has {found} entries, expected {expected}"),
+        }
+    }
+}
+
+impl std::error::Error for RestoreError {}
+
 /// The controller's whole dynamic state, for a checkpoint. Vectors are flat in the order of
 /// [`crate::embedding`]: y and x* are M·C (m·C + c), ū, u and gaits N·C (n·C + c), v̄ N.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -264,18 +305,17 @@ impl Controller {
         seed: u64,
         models: Vec<ForwardModel>,
         state: ControllerState,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, RestoreError> {
         let mut ctl = Controller::new(preset, ablation, seed, Start::Bootstrap);
         let (nc, mc, n) = (ctl.n * ctl.c, ctl.m * ctl.c, ctl.n);
         for model in &models {
-            ctl.check_model(model).map_err(|e| e.to_string())?;
+            ctl.check_model(model).map_err(RestoreError::Model)?;
         }
         if models.len() != state.models.len() {
-            return Err(format!(
-                "{} model states for {} models",
-                state.models.len(),
-                models.len()
-            ));
+            return Err(RestoreError::ModelStates {
+                states: state.models.len(),
+                models: models.len(),
+            });
         }
         let lengths = [
             ("y", state.y.len(), mc),
@@ -292,16 +332,20 @@ impl Controller {
             .flat_map(|(i, s)| [(i, "x_star", s.x_star.len(), mc), (i, "u", s.u.len(), nc)]);
         for (field, found, expected) in lengths {
             if found != expected {
-                return Err(format!(
-                    "state.{field} has {found} entries, expected {expected}"
-                ));
+                return Err(RestoreError::Length {
+                    field: field.into(),
+                    found,
+                    expected,
+                });
             }
         }
         for (i, field, found, expected) in per_model {
             if found != expected {
-                return Err(format!(
-                    "state.models[{i}].{field} has {found} entries, expected {expected}"
-                ));
+                return Err(RestoreError::Length {
+                    field: format!("models[{i}].{field}"),
+                    found,
+                    expected,
+                });
             }
         }
         ctl.stage = state.stage;

@@ -54,7 +54,7 @@ pub mod world_model;
 #[doc(hidden)]
 pub mod testing;
 
-pub use controller::{Controller, ControllerState, Observed, Start, StepError};
+pub use controller::{Controller, ControllerState, Observed, RestoreError, Start, StepError};
 pub use model::ForwardModel;
 pub use preset::{Ablation, Preset};
 pub use stage::Stage;

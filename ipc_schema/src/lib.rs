@@ -25,17 +25,25 @@ pub mod supervision;
 #[repr(u32)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Process {
-    Cpg = 0,
+    /// The tick source (realtime deadlines or lockstep); not the CPG-RBF network, which lives
+    /// in the aic's controller.
+    Clock = 0,
+    /// The servo HAL.
     Hal = 1,
+    /// The T265 pose reader.
     Pose = 2,
+    /// Active inference and the stage machine.
     Aic = 3,
+    /// The bootstrap learner (regression, off the 10 ms path).
     Learner = 4,
+    /// The simulated robot (physics and the emulated T265).
     Sim = 5,
 }
 
 impl Process {
+    /// Every process, in index order.
     pub const ALL: [Process; 6] = [
-        Process::Cpg,
+        Process::Clock,
         Process::Hal,
         Process::Pose,
         Process::Aic,
@@ -43,9 +51,10 @@ impl Process {
         Process::Sim,
     ];
 
+    /// The name in the CLI, logs, node names and status.
     pub fn name(self) -> &'static str {
         match self {
-            Process::Cpg => "cpg",
+            Process::Clock => "clock",
             Process::Hal => "hal",
             Process::Pose => "pose",
             Process::Aic => "aic",
@@ -54,10 +63,15 @@ impl Process {
         }
     }
 
+    /// A process by its name; `cpg`, the clock's name before 0.2, still names the clock.
     pub fn from_name(name: &str) -> Option<Self> {
+        if name == "cpg" {
+            return Some(Process::Clock);
+        }
         Process::ALL.into_iter().find(|p| p.name() == name)
     }
 
+    /// A process by the index frames carry.
     pub fn from_index(i: u32) -> Option<Self> {
         Process::ALL.get(i as usize).copied()
     }

@@ -1,8 +1,8 @@
 //! The experiments of docs/DESIGN.md §5 on the simulated robot: `walk` (bootstrapping from the
 //! zero gait, paper Fig. 2) and `navigate` (deploying a checkpoint, Table I's runs).
 
-use crate::harness::Harness;
-use crate::tasks::aic::AicTask;
+use crate::harness::{Harness, HarnessError};
+use crate::process::aic::AicTask;
 use gait::reference::{Pose2, Strategy};
 use gait::{Ablation, Controller, Preset, Stage, Start};
 use hal::robot::RobotFile;
@@ -62,6 +62,17 @@ fn anchor(pose: Pose2, rel: (f64, f64)) -> (f64, f64) {
     )
 }
 
+/// Why an experiment stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// A tick failed.
+    #[error(transparent)]
+    Tick(#[from] HarnessError),
+    /// The checkpoint's state does not fit the preset.
+    #[error("cannot restore the checkpoint: {0}")]
+    Restore(#[from] gait::RestoreError),
+}
+
 fn truth(sim: &Sim) -> Pose2 {
     let b = sim.body_state();
     Pose2 {
@@ -80,7 +91,7 @@ fn distance(a: Pose2, g: (f64, f64)) -> f64 {
 pub fn walk(
     cfg: &WalkConfig,
     mut progress: impl FnMut(&Progress),
-) -> Result<(WalkReport, Harness), String> {
+) -> Result<(WalkReport, Harness), ExperimentError> {
     let wall = Instant::now();
     let sim = Sim::new(&cfg.robot, cfg.terrain);
     let ctl = Controller::new(&cfg.preset, Ablation::default(), cfg.seed, Start::Bootstrap);
@@ -188,7 +199,7 @@ pub fn navigate(
     checkpoint: &gait::world_model::Checkpoint,
     models: Vec<gait::ForwardModel>,
     mut on_tick: impl FnMut(&Harness),
-) -> Result<NavigateReport, String> {
+) -> Result<NavigateReport, ExperimentError> {
     let wall = Instant::now();
     let first_tick = checkpoint.state.last_tick.map_or(0, |k| k + 1);
     let ctl = Controller::restore(

@@ -212,5 +212,6 @@ pub fn controller_of(
         )));
     }
     let ablation = ablation.unwrap_or(cp.ablation);
-    Controller::restore(preset, ablation, cp.seed, models, cp.state).map_err(content)
+    Controller::restore(preset, ablation, cp.seed, models, cp.state)
+        .map_err(|e| content(e.to_string()))
 }

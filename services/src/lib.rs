@@ -1,6 +1,7 @@
-//! The imperative shell around [`gait`]: the per-process tasks ([`tasks`]), the in-process
-//! harness, the multi-process stack over iceoryx2 ([`stack`]), and everything that touches files
-//! (docs/DESIGN.md §1).
+//! The imperative shell around [`gait`]: the stack's processes ([`process`]: one folder each,
+//! its task and its shell side by side, and the runner that drives them), the in-process harness
+//! that runs the same tasks, the multi-process stack's plumbing over iceoryx2 ([`stack`]), and
+//! everything that touches files (docs/DESIGN.md §1).
 //!
 //! ```
 //! let preset = services::presets::load("phantomx-sim").unwrap();
@@ -13,6 +14,6 @@ pub mod files;
 pub mod harness;
 pub mod journal;
 pub mod presets;
+pub mod process;
 pub mod stack;
-pub mod tasks;
 pub mod testing;

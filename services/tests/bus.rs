@@ -54,7 +54,7 @@ fn a_process_of_another_schema_version_is_refused_with_both_versions_named() {
 #[test]
 fn domains_do_not_see_each_other() {
     let (a, b) = (domain("iso-a"), domain("iso-b"));
-    let bus_a = Bus::open(&a, ipc_schema::Process::Cpg).unwrap();
+    let bus_a = Bus::open(&a, ipc_schema::Process::Clock).unwrap();
     let bus_b = Bus::open(&b, ipc_schema::Process::Aic).unwrap();
     let out = bus_a.outbox::<Tick>(&[]).unwrap();
     let inbox_b = bus_b.inbox::<Tick>().unwrap();

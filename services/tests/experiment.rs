@@ -105,7 +105,7 @@ fn the_harness_stage_machine_freezes_joins_at_a_boundary_and_keeps_the_gait_cont
         gait::Start::Bootstrap,
     );
     let aic =
-        services::tasks::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
+        services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
     let mut h = services::harness::Harness::new(&cfg.robot, sim, aic, 0, cfg.seed);
     let mut frozen: Option<Vec<gait::aic::ModelState>> = None;
     let mut joins = Vec::new();

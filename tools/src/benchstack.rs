@@ -175,10 +175,10 @@ pub fn lockstep(ticks: u64) -> Result<(), CliError> {
         gait::Start::Bootstrap,
     );
     let aic =
-        services::tasks::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
+        services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
     let mut h = services::harness::Harness::new(&robot, sim, aic, 0, 1);
     for _ in 0..ticks {
-        h.tick().map_err(fail)?;
+        h.tick().map_err(CliError::other)?;
     }
     let harness_s = t.elapsed().as_secs_f64();
     let name = format!("bench-lockstep-{}", std::process::id());

@@ -180,23 +180,25 @@ pub struct CliError {
 }
 
 impl CliError {
-    pub fn input(message: impl Into<String>) -> Self {
+    /// Bad input (a flag, a file named on the command line): exit status 2.
+    pub fn input(message: impl std::fmt::Display) -> Self {
         CliError {
             status: 2,
-            message: message.into(),
+            message: message.to_string(),
         }
     }
-    pub fn other(message: impl Into<String>) -> Self {
+    /// Anything else: exit status 1.
+    pub fn other(message: impl std::fmt::Display) -> Self {
         CliError {
             status: 1,
-            message: message.into(),
+            message: message.to_string(),
         }
     }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    services::stack::quiet_iceoryx2();
+    services::process::quiet_iceoryx2();
     let result = match cli.command {
         Command::Offline {
             world_model,

@@ -181,7 +181,17 @@ pub fn down(name: &str) -> Result<(), CliError> {
                 std::thread::sleep(Duration::from_millis(20));
             }
         }
-        Err(_) => eprintln!("down: no stack is up in domain `{name}`; removing what it left"),
+        Err(_) => {
+            let stopped = services::stack::client::stop_live_processes(&d, Duration::from_secs(25));
+            if stopped.is_empty() {
+                eprintln!("down: no stack is up in domain `{name}`; removing what it left");
+            } else {
+                eprintln!(
+                    "down: the supervisor of domain `{name}` was gone; stopped {}",
+                    services::stack::supervisor::describe(&stopped)
+                );
+            }
+        }
     }
     d.cleanup_dead_nodes();
     d.remove_all()
@@ -192,11 +202,11 @@ pub fn down(name: &str) -> Result<(), CliError> {
 pub fn service(name: &str, state_dir: &std::path::Path) -> Result<(), CliError> {
     let p = Process::from_name(name).ok_or_else(|| {
         CliError::input(format!(
-            "unknown service `{name}`: expected cpg, hal, pose, aic, learner or sim"
+            "unknown process `{name}`: expected clock, hal, pose, aic, learner or sim"
         ))
     })?;
     let cfg = StackConfig::load(state_dir).map_err(|e| CliError::input(e.to_string()))?;
-    services::stack::run_service(p, &cfg).map_err(|e| CliError::other(format!("{name}: {e}")))
+    services::process::run(p, &cfg).map_err(|e| CliError::other(format!("{name}: {e}")))
 }
 
 pub fn status(name: &str, json: bool) -> Result<(), CliError> {
@@ -344,7 +354,7 @@ pub fn learner_status(name: &str, json: bool) -> Result<(), CliError> {
         .map_err(|e| CliError::other(e.to_string()))?;
     let sup = s.supervisor_state();
     let proc_ = sup.processes.iter().find(|p| p.name == "learner");
-    let wm_path = services::stack::learner::world_model_path(s.state_dir());
+    let wm_path = services::process::learner::world_model_path(s.state_dir());
     let wm = services::files::read_world_model(&wm_path);
     let samples: Vec<usize> = match &wm {
         Ok((w, _)) => w

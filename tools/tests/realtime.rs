@@ -29,8 +29,8 @@ fn counts(s: &serde_json::Value) -> (u64, u64, u64) {
             .clone()
     };
     (
-        p("cpg")["last_tick"].as_u64().unwrap_or(0),
-        p("cpg")["deadline_misses"].as_u64().unwrap_or(0),
+        p("clock")["last_tick"].as_u64().unwrap_or(0),
+        p("clock")["deadline_misses"].as_u64().unwrap_or(0),
         p("hal")["deadline_misses"].as_u64().unwrap_or(0),
     )
 }
@@ -126,9 +126,9 @@ fn judge(
     let (k2, c2, h2) = counts(killed);
     // Deadline misses as the clock logs them, one line per overrun, and overruns within 10 ticks
     // of each other as one stall: a host stall of 100 ms is one miss of 10 ticks.
-    let log = std::fs::read_to_string(dir.join("logs/cpg.log")).unwrap_or_default();
+    let log = std::fs::read_to_string(dir.join("logs/clock.log")).unwrap_or_default();
     let overruns = log.lines().filter_map(|l| {
-        l.strip_prefix("cpg: tick ")?
+        l.strip_prefix("clock: tick ")?
             .split(':')
             .next()?
             .parse::<u64>()

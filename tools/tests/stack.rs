@@ -6,7 +6,7 @@ mod common;
 use common::{TempDir, gaitctl, root};
 
 use services::harness::Harness;
-use services::stack::aic::{CommandDigest, FinalReport};
+use services::process::aic::{CommandDigest, FinalReport};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -97,7 +97,7 @@ impl TestStack {
 
     fn logs(&self) -> String {
         let mut out = String::new();
-        for p in ["cpg", "hal", "pose", "aic", "learner", "sim"] {
+        for p in ["clock", "hal", "pose", "aic", "learner", "sim"] {
             let text =
                 std::fs::read_to_string(self.dir.join(format!("logs/{p}.log"))).unwrap_or_default();
             out += &format!("\n== {p}\n{text}");
@@ -168,7 +168,7 @@ fn harness_run(seed: u64, ticks: u64) -> (CommandDigest, u32) {
         gait::Start::Bootstrap,
     );
     let aic =
-        services::tasks::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
+        services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
     let mut h = Harness::new(&robot, sim, aic, 0, seed);
     let mut digest = CommandDigest::default();
     for _ in 0..ticks {
@@ -272,7 +272,7 @@ fn estop_holds_across_restarts_and_resume_goes_through_the_soft_start() {
     let o = stack.cmd(&["estop"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(hal_state(&stack.status()), "EStop");
-    for p in ["hal", "aic", "sim", "cpg", "pose", "learner"] {
+    for p in ["hal", "aic", "sim", "clock", "pose", "learner"] {
         let before = stack.status();
         let pid = process(&before, p)["pid"].clone();
         let tick = before["tick"].as_u64().unwrap_or(0);
@@ -596,4 +596,84 @@ fn a_full_journal_disk_is_reported_the_gait_goes_on_and_journaling_resumes() {
         assert_eq!((r.increment, r.index), (1, i as u32));
     }
     assert!(recovered.records.len() as u64 >= ok["journaled"].as_u64().unwrap());
+}
+
+fn pids(s: &serde_json::Value) -> Vec<(String, u64)> {
+    s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["name"].as_str().unwrap().to_string(),
+                p["pid"].as_u64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+fn alive(pid: u64) -> bool {
+    services::stack::supervisor::is_alive(pid as u32)
+}
+
+#[test]
+fn a_sigkilled_supervisor_leaves_no_stack_running_and_down_stops_what_it_cannot_reach() {
+    let mut stack = TestStack::start("orphan", &["--babble-periods", "100000"]);
+    let s = stack.wait_for("a running HAL", |s| hal_state(s) == "Running");
+    let procs = pids(&s);
+    stack.up.kill().unwrap(); // SIGKILL of `gaitctl up`
+    stack.up.wait().unwrap();
+    // Every process notices its supervisor's death and stops (the HAL first walking to the
+    // standing pose, as far as the servos answer).
+    let t0 = Instant::now();
+    while procs.iter().any(|(_, pid)| alive(*pid)) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "orphans still run: {procs:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let hal = std::fs::read_to_string(stack.dir.join("logs/hal.log")).unwrap();
+    assert!(hal.contains("is gone: stopping"), "{hal}");
+    // A process of the domain that runs without a supervisor (started by hand, say) is found
+    // from its own record, not the supervisor's.
+    let mut stray = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+        .args(["service", "learner", "--state-dir"])
+        .arg(&stack.dir)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let text = loop {
+        let status = stack.cmd(&["status"]);
+        assert!(!status.status.success());
+        let text = String::from_utf8_lossy(&status.stderr).to_string();
+        if text.contains("supervisor") || t0.elapsed() > Duration::from_secs(20) {
+            break text;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(
+        text.contains(&format!("learner (pid {})", stray.id())),
+        "{text}"
+    );
+    let up = stack.cmd(&["up", "--sim", "--clock", "lockstep"]);
+    assert_eq!(
+        up.status.code(),
+        Some(1),
+        "up beside a live process must refuse"
+    );
+    assert!(String::from_utf8_lossy(&up.stderr).contains("live processes"));
+    // `down` stops it before it removes anything.
+    let down = stack.cmd(&["down"]);
+    assert!(
+        down.status.success(),
+        "{}",
+        String::from_utf8_lossy(&down.stderr)
+    );
+    assert!(
+        stray.wait().unwrap().success(),
+        "stopped by SIGTERM, cleanly"
+    );
+    stack.assert_no_leftovers();
 }

@@ -10,7 +10,7 @@
 //! use ipc_schema::{Process, frames::Tick};
 //! use services::stack::{bus::Bus, domain::Domain};
 //! let domain = Domain::new("demo").unwrap();
-//! let bus = Bus::open(&domain, Process::Cpg).unwrap();
+//! let bus = Bus::open(&domain, Process::Clock).unwrap();
 //! let ticks = bus.outbox::<Tick>(&[Process::Aic]).unwrap();
 //! ticks.send(&Tick::default()).unwrap();
 //! ```
@@ -395,6 +395,17 @@ pub struct Wake {
 }
 
 impl Wake {
+    /// The listener, to attach to a WaitSet.
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// Takes every pending wake-up without blocking (after a WaitSet returned), so the next
+    /// wait blocks until a new one.
+    pub fn drain(&self) {
+        let _ = self.listener.try_wait(|_| {});
+    }
+
     /// Waits until some sender wakes this process, or `timeout`. Spurious returns are fine:
     /// callers look at their inboxes after every return.
     pub fn wait(&self, timeout: Duration) {

@@ -17,7 +17,11 @@ use std::time::{Duration, Instant};
 pub enum ClientError {
     #[error("no stack is up in domain `{0}` (start one with `gaitctl up --sim`)")]
     NotUp(String),
-    #[error("unknown process `{0}`: expected one of cpg, hal, pose, aic, learner, sim")]
+    #[error(
+        "the supervisor of domain `{domain}` is gone, but {processes} still run: `gaitctl down --domain {domain}` stops them"
+    )]
+    Orphaned { domain: String, processes: String },
+    #[error("unknown process `{0}`: expected one of clock, hal, pose, aic, learner, sim")]
     UnknownProcess(String),
     #[error("`{0}` is not running")]
     NotRunning(String),
@@ -76,6 +80,29 @@ impl Operator {
     }
 }
 
+/// Stops the processes that still run in `domain` without a supervisor (from iceoryx2's node
+/// list): SIGTERM (and SIGCONT, for a stopped one), then SIGKILL for what has not ended after
+/// `grace`. Returns what it found.
+pub fn stop_live_processes(domain: &Domain, grace: Duration) -> Vec<(Process, u32)> {
+    let live = domain.live_processes();
+    for (_, pid) in &live {
+        // SAFETY: signalling the processes of this domain's stack.
+        unsafe {
+            libc::kill(*pid as i32, libc::SIGTERM);
+            libc::kill(*pid as i32, libc::SIGCONT);
+        }
+    }
+    let t0 = Instant::now();
+    while live.iter().any(|(_, pid)| is_alive(*pid)) && t0.elapsed() < grace {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for (_, pid) in live.iter().filter(|(_, pid)| is_alive(*pid)) {
+        // SAFETY: as above.
+        unsafe { libc::kill(*pid as i32, libc::SIGKILL) };
+    }
+    live
+}
+
 /// A running stack, found by its domain.
 pub struct Stack {
     pub domain: Domain,
@@ -84,11 +111,21 @@ pub struct Stack {
 
 impl Stack {
     pub fn find(domain: &Domain) -> Result<Stack, ClientError> {
-        let reg: Registration = std::fs::read(registration_path(domain))
+        let reg: Option<Registration> = std::fs::read(registration_path(domain))
             .ok()
             .and_then(|t| serde_json::from_slice(&t).ok())
-            .filter(|r: &Registration| is_alive(r.supervisor_pid))
-            .ok_or_else(|| ClientError::NotUp(domain.name().into()))?;
+            .filter(|r: &Registration| is_alive(r.supervisor_pid));
+        let Some(reg) = reg else {
+            let live = domain.live_processes();
+            return Err(if live.is_empty() {
+                ClientError::NotUp(domain.name().into())
+            } else {
+                ClientError::Orphaned {
+                    domain: domain.name().into(),
+                    processes: super::supervisor::describe(&live),
+                }
+            });
+        };
         Ok(Stack {
             domain: domain.clone(),
             registration: reg,
@@ -107,11 +144,12 @@ impl Stack {
     }
 
     fn pid_of(&self, name: &str) -> Result<u32, ClientError> {
-        Process::from_name(name).ok_or_else(|| ClientError::UnknownProcess(name.into()))?;
+        let process =
+            Process::from_name(name).ok_or_else(|| ClientError::UnknownProcess(name.into()))?;
         self.supervisor_state()
             .processes
             .iter()
-            .find(|p| p.name == name && p.alive && is_alive(p.pid))
+            .find(|p| p.name == process.name() && p.alive && is_alive(p.pid))
             .map(|p| p.pid)
             .ok_or_else(|| ClientError::NotRunning(name.into()))
     }

@@ -3,6 +3,7 @@
 //! see each other's services or nodes.
 
 use iceoryx2::config::Config;
+use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use std::path::PathBuf;
 
@@ -81,6 +82,33 @@ impl Domain {
             }
         }
         Ok(())
+    }
+
+    /// The stack's processes alive in this domain, from iceoryx2's node list (each node is named
+    /// after its process and records its pid): what runs whether or not a supervisor does.
+    pub fn live_processes(&self) -> Vec<(ipc_schema::Process, u32)> {
+        let cfg = self.iceoryx2_config();
+        // A node that is being created or removed while the list is read fails the whole
+        // listing: read it again.
+        for _ in 0..20 {
+            let mut live = Vec::new();
+            let listed = Node::<ipc::Service>::list(&cfg, |state| {
+                if let NodeState::Alive(view) = &state
+                    && let Some(details) = view.details()
+                    && let Some(p) = ipc_schema::Process::from_name(details.name().as_str())
+                    && let Ok(pid) = view.id().pid::<ipc::Service>()
+                {
+                    live.push((p, pid.value() as u32));
+                }
+                CallbackProgression::Continue
+            });
+            if listed.is_ok() {
+                live.sort_by_key(|(p, _)| *p as u32);
+                return live;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        Vec::new()
     }
 
     /// Removes the records of dead nodes of this domain (a SIGKILLed process leaves its ports

@@ -55,6 +55,10 @@ pub enum UpError {
         pid: u32,
         state_dir: PathBuf,
     },
+    #[error(
+        "domain `{domain}` still has live processes without a supervisor ({processes}): `gaitctl down --domain {domain}` stops them"
+    )]
+    LiveProcesses { domain: String, processes: String },
     #[error("cannot prepare {path}: {source}")]
     Io {
         path: PathBuf,
@@ -115,6 +119,13 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
             state_dir: reg.state_dir,
         });
     }
+    let live = domain.live_processes();
+    if !live.is_empty() {
+        return Err(UpError::LiveProcesses {
+            domain: cfg.domain.clone(),
+            processes: describe(&live),
+        });
+    }
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| UpError::Io { path, source }
@@ -140,7 +151,7 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
         &serde_json::to_vec_pretty(&reg).expect("serialises"),
     )
     .map_err(io(&reg_path))?;
-    super::runtime::install_stop_handler();
+    crate::process::runner::install_stop_handler();
 
     let mut slots: Vec<Slot> = Process::ALL
         .into_iter()
@@ -162,7 +173,7 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
     let mut written = None;
     let mut outcome = Ok(());
     'run: loop {
-        if super::runtime::stopping() {
+        if crate::process::runner::stopping() {
             break;
         }
         for slot in &mut slots {
@@ -177,7 +188,7 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
                     _ => "unknown".into(),
                 });
                 let finished =
-                    slot.process == Process::Cpg && status.success() && cfg.until_tick.is_some();
+                    slot.process == Process::Clock && status.success() && cfg.until_tick.is_some();
                 if finished {
                     eprintln!("up: the clock reached tick {}", cfg.until_tick.unwrap_or(0));
                     break 'run;
@@ -246,6 +257,14 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
     outcome
 }
 
+/// "aic (pid 12), sim (pid 14)".
+pub fn describe(live: &[(Process, u32)]) -> String {
+    live.iter()
+        .map(|(p, pid)| format!("{} (pid {pid})", p.name()))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 fn state_of(slots: &[Slot]) -> SupervisorState {
     SupervisorState {
         processes: slots.iter().map(|s| s.state.clone()).collect(),
@@ -284,6 +303,10 @@ fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
     let mut cmd = Command::new(exe);
     cmd.args(["service", p.name(), "--state-dir"])
         .arg(&cfg.state_dir)
+        .env(
+            crate::process::runner::SUPERVISOR_PID_VAR,
+            std::process::id().to_string(),
+        )
         .stdin(Stdio::null())
         .stdout(log)
         .stderr(err)
@@ -307,7 +330,7 @@ fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
 /// checkpoint may wait for a slow disk).
 fn stop_all(slots: &mut [Slot]) {
     let order = [
-        Process::Cpg,
+        Process::Clock,
         Process::Aic,
         Process::Learner,
         Process::Pose,

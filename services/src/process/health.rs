@@ -1,35 +1,10 @@
-//! What every process shell shares: the stop flag (SIGINT/SIGTERM through ctrlc), the heartbeat
-//! with its tick latency statistics, and the error a service stops with.
+//! A process's heartbeat (`aicgait/heartbeat`): its counters, the latency of its last 1000
+//! ticks, its state and whom it waits for, published about twice a second by the runner.
 
-use super::bus::{Bus, BusError, Outbox};
-use super::config::ConfigError;
+use crate::stack::bus::{Bus, BusError, Outbox};
 use ipc_schema::Process;
 use ipc_schema::supervision::{Heartbeat, NO_PEER};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-
-#[derive(Debug, thiserror::Error)]
-pub enum ServiceError {
-    #[error(transparent)]
-    Bus(#[from] BusError),
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    #[error("{0}")]
-    Setup(String),
-    #[error("{0}")]
-    Run(String),
-}
-
-static STOP: AtomicBool = AtomicBool::new(false);
-
-/// Installs the SIGINT/SIGTERM handler (once per process); [`stopping`] turns true on either.
-pub fn install_stop_handler() {
-    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
-}
-
-pub fn stopping() -> bool {
-    STOP.load(Ordering::SeqCst)
-}
 
 /// CLOCK_MONOTONIC in ns, comparable across the processes of one machine.
 pub fn monotonic_ns() -> u64 {
@@ -59,6 +34,7 @@ pub struct Health {
 }
 
 impl Health {
+    /// The heartbeat of `process`, publishing on `bus`.
     pub fn new(bus: &Bus, process: Process) -> Result<Health, BusError> {
         Ok(Health {
             out: bus.outbox(&[])?,
@@ -78,6 +54,7 @@ impl Health {
         })
     }
 
+    /// A tick (or sample) handled, with how long it took.
     pub fn handled(&mut self, k: u64, latency_ns: u64) {
         self.hb.last_tick = k;
         self.hb.ticks += 1;
@@ -86,19 +63,23 @@ impl Health {
         self.filled = (self.filled + 1).min(WINDOW);
     }
 
+    /// A frame refused (malformed, stale, from the future).
     pub fn rejected(&mut self) {
         self.hb.rejected += 1;
     }
 
+    /// Deadlines missed (ticks skipped, ticks without a command).
     pub fn missed(&mut self, n: u64) {
         self.hb.deadline_misses += n;
     }
 
+    /// The process's own state (the HAL's [`ipc_schema::frames::HalState`]).
     pub fn set_state(&mut self, state: u32) {
         self.changed |= self.hb.state != state;
         self.hb.state = state;
     }
 
+    /// The frame itself, for fields only one process has.
     pub fn heartbeat_mut(&mut self) -> &mut Heartbeat {
         &mut self.hb
     }
@@ -126,6 +107,7 @@ impl Health {
         }
     }
 
+    /// Publishes now.
     pub fn publish(&mut self) {
         let n = self.filled;
         if n > 0 {

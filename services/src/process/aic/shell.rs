@@ -1,0 +1,345 @@
+//! The aic's shell: ticks, servo feedback, odometry, models and the learner's status in;
+//! commands, period samples and its own status out; its checkpoint and final report on disk.
+
+use super::checkpoint::{self, CommandDigest, FinalReport, Snapshot, Writer, world_model_crc};
+use super::task::{AicTask, SampleLag};
+use crate::process::health::monotonic_ns;
+use crate::process::runner::Context;
+use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
+use crate::stack::bus::{Bus, Inbox, Outbox};
+use crate::stack::config::{ClockMode, StackConfig};
+use gait::reference::{Drive, Strategy};
+use gait::world_model::WorldModel;
+use gait::{Observed, Stage};
+use ipc_schema::Process;
+use ipc_schema::frames::{ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick};
+use ipc_schema::supervision::{AicStatus, Control, ControlKind, LearnerStatus};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Where the aic is in its tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    /// γ needs the servos: the HAL's first frame comes before the first tick.
+    FirstFeedback,
+    /// Between ticks.
+    Idle,
+    /// Observed this tick; its sample waits for the learner to catch up (lockstep).
+    Sample(Tick, Observed),
+    /// Its command waits for the learner's model (lockstep).
+    Model(Tick, Observed),
+}
+
+/// The `aic` process.
+pub struct AicShell {
+    task: AicTask,
+    lockstep: bool,
+    phase: Phase,
+    lag: SampleLag,
+    pid: u32,
+    ticks: Inbox<Tick>,
+    feedback_in: Inbox<ServoFeedback>,
+    odometry_in: Inbox<Odometry>,
+    models_in: Inbox<ModelFrame>,
+    learner_in: Inbox<LearnerStatus>,
+    commands_out: Outbox<MotorCommand>,
+    samples_out: Outbox<PeriodSample>,
+    status_out: Outbox<AicStatus>,
+    model: Box<ModelFrame>,
+    writer: Writer,
+    digest: CommandDigest,
+    commands: u64,
+    models: usize,
+    crc: u32,
+    last: Option<u64>,
+    status: AicStatus,
+    last_status: Instant,
+    /// Work for the post-processing step: a checkpoint, a model's join.
+    checkpoint_due: bool,
+    joined_at: Option<u64>,
+    final_report: PathBuf,
+}
+
+impl AicShell {
+    /// The controller (from a checkpoint or the zero gait), the operator's goal and drive
+    /// (which survive a restart: `gaitctl` keeps them on disk), and the ports.
+    pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
+        let preset = cfg.preset()?;
+        let ctl = checkpoint::controller(cfg, &preset)?;
+        let mut task = AicTask::new(ctl, cfg.strategy, cfg.goal);
+        let operator = crate::stack::client::Operator::load(&cfg.state_dir);
+        if let Some(g) = operator.goal {
+            task.set_goal(g);
+        }
+        if let Some(d) = operator.drive {
+            task.set_strategy(Strategy::Manual(d));
+        }
+        let writer = Writer::spawn(cfg.checkpoint_path(), task.controller());
+        let wm = {
+            let c = task.controller();
+            WorldModel::from_models(c.sizes(), c.models(), None)
+        };
+        Ok(AicShell {
+            lockstep: cfg.clock == ClockMode::Lockstep,
+            phase: Phase::FirstFeedback,
+            lag: SampleLag::default(),
+            pid: std::process::id(),
+            ticks: bus.inbox()?,
+            feedback_in: bus.inbox()?,
+            odometry_in: bus.inbox()?,
+            models_in: bus.inbox()?,
+            learner_in: bus.inbox()?,
+            commands_out: bus.outbox(&[Process::Hal])?,
+            samples_out: bus.outbox(&[Process::Learner])?,
+            status_out: bus.outbox(&[])?,
+            model: ModelFrame::boxed_zero(),
+            writer,
+            digest: CommandDigest::default(),
+            commands: 0,
+            models: task.controller().models().len(),
+            crc: world_model_crc(&wm),
+            last: task.controller().state().last_tick,
+            status: AicStatus::default(),
+            last_status: Instant::now() - Duration::from_secs(1),
+            checkpoint_due: false,
+            joined_at: None,
+            final_report: cfg.state_dir.join("aic-final.json"),
+            task,
+        })
+    }
+
+    fn control(&mut self, c: &Control) {
+        match ControlKind::from_u32(c.kind) {
+            Some(ControlKind::Goal) => self.task.set_goal((c.args[0], c.args[1])),
+            Some(ControlKind::Drive) => self.task.set_strategy(Strategy::Manual(Drive {
+                head: c.args[0],
+                side: c.args[1],
+                yaw: c.args[2],
+            })),
+            _ => {}
+        }
+    }
+
+    /// Models from the learner, while one is awaited (realtime: it joins at the next period
+    /// boundary). An older increment's model, replayed after a learner restart, is skipped.
+    fn take_models(&mut self, cx: &mut Context) -> Result<(), ProcessError> {
+        while self.task.controller().awaiting_model()
+            && self.models_in.recv_into(&mut self.model)?
+        {
+            let expected = self.task.controller().models().len() as u32 + 1;
+            if self.model.increment != expected {
+                continue;
+            }
+            if let Err(e) = self.task.offer(&self.model) {
+                eprintln!(
+                    "aic: model of increment {} refused: {e}",
+                    self.model.increment
+                );
+                cx.health.rejected();
+            }
+        }
+        Ok(())
+    }
+
+    /// The newest tick after the last one (realtime may have skipped some).
+    fn newest_tick(&mut self) -> Result<Option<Tick>, ProcessError> {
+        let mut tick = None;
+        while let Some(t) = self.ticks.try_recv()? {
+            if self.last.is_none_or(|l| t.k > l) {
+                tick = Some(t);
+            }
+        }
+        Ok(tick)
+    }
+
+    /// The sensor frames up to tick `k`, validated by the task.
+    fn take_sensors(&mut self, k: u64, cx: &mut Context) -> Result<(), ProcessError> {
+        while let Some(f) = self.feedback_in.try_recv()? {
+            if !self.task.take_feedback(&f, k) {
+                cx.health.rejected();
+            }
+        }
+        while let Some(o) = self.odometry_in.try_recv()? {
+            if !self.task.take_odometry(&o, k) {
+                cx.health.rejected();
+            }
+        }
+        Ok(())
+    }
+
+    /// One step of work if it can; false when it must wait.
+    fn advance(&mut self, cx: &mut Context) -> Result<bool, ProcessError> {
+        match self.phase {
+            Phase::FirstFeedback => {
+                self.take_sensors(u64::MAX, cx)?;
+                if self.task.has_feedback() {
+                    self.phase = Phase::Idle;
+                    cx.answered();
+                }
+                Ok(self.task.has_feedback())
+            }
+            Phase::Idle => {
+                self.take_models(cx)?;
+                let Some(tick) = self.newest_tick()? else {
+                    return Ok(false);
+                };
+                self.take_sensors(tick.k, cx)?;
+                let observed = self.task.observe(&tick);
+                self.phase = if observed.sample {
+                    Phase::Sample(tick, observed)
+                } else {
+                    Phase::Model(tick, observed)
+                };
+                Ok(true)
+            }
+            Phase::Sample(tick, observed) => {
+                if self.lockstep {
+                    if let Some(l) = self.learner_in.latest()? {
+                        self.lag.learner_reached(l.last_sample_tick);
+                    }
+                    if !self.lag.may_send() {
+                        return Ok(false);
+                    }
+                    self.lag.sent(tick.k);
+                }
+                self.samples_out.send(self.task.period_sample())?;
+                self.phase = Phase::Model(tick, observed);
+                Ok(true)
+            }
+            Phase::Model(tick, observed) => {
+                self.take_models(cx)?;
+                if self.task.holds_command(&observed, self.lockstep) {
+                    return Ok(false);
+                }
+                self.act(&tick, &observed, cx)?;
+                self.phase = Phase::Idle;
+                Ok(true)
+            }
+        }
+    }
+
+    /// The second half of the tick: the command goes out.
+    fn act(
+        &mut self,
+        tick: &Tick,
+        observed: &Observed,
+        cx: &mut Context,
+    ) -> Result<(), ProcessError> {
+        let t0 = monotonic_ns();
+        let mut command = *self.task.act(tick);
+        command.sender = self.pid;
+        self.commands_out.send(&command)?;
+        self.digest.add(&command);
+        self.commands += 1;
+        self.last = Some(tick.k);
+        cx.handled(tick.k, monotonic_ns() - t0);
+        if self.task.controller().models().len() != self.models {
+            self.joined_at.get_or_insert(tick.k);
+        }
+        // Every gait period (1.25 s): a restarted aic repeats at most one period.
+        self.checkpoint_due |= observed.period_boundary || self.joined_at.is_some();
+        if observed.period_boundary || self.last_status.elapsed() >= Duration::from_millis(100) {
+            self.publish_status(false)?;
+        }
+        Ok(())
+    }
+
+    fn publish_status(&mut self, awaiting: bool) -> Result<(), ProcessError> {
+        let ctl = self.task.controller();
+        let s = &mut self.status;
+        s.tick = self.last.unwrap_or(0);
+        (s.stage, s.increment, s.stage_count) = match ctl.stage() {
+            Stage::Babble { increment, samples } => (0, increment, samples),
+            Stage::Track { increment, periods } => (1, increment, periods),
+            Stage::Deploy => (2, ctl.models().len() as u32, 0),
+        };
+        s.models = ctl.models().len() as u32;
+        s.goal = [self.task.goal().0, self.task.goal().1];
+        let p = self.task.pose();
+        s.pose = [p.x, p.y, p.heading];
+        s.awaiting_model = u32::from(awaiting);
+        s.world_model_crc = self.crc;
+        s.command_digest = self.digest.0;
+        self.status_out.send(s)?;
+        self.last_status = Instant::now();
+        Ok(())
+    }
+
+    fn run(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
+        while self.advance(cx)? {}
+        Ok(Flow::Continue)
+    }
+}
+
+impl Lifecycle for AicShell {
+    const PROCESS: Process = Process::Aic;
+    const CONTROLS: bool = true;
+
+    fn on(&mut self, event: Event, cx: &mut Context) -> Result<Flow, ProcessError> {
+        match event {
+            Event::Control(c) => {
+                self.control(&c);
+                Ok(Flow::Continue)
+            }
+            Event::Wake => self.run(cx),
+            Event::Interval => {
+                if let Phase::Model(..) = self.phase {
+                    // While the command waits for the model, say so in the status.
+                    self.publish_status(true)?;
+                }
+                self.run(cx)
+            }
+            Event::Due | Event::Overdue(_) => Ok(Flow::Continue),
+        }
+    }
+
+    fn wait(&self) -> Wait {
+        match self.phase {
+            Phase::FirstFeedback => Wait::For(Process::Hal),
+            Phase::Idle => Wait::For(Process::Clock),
+            Phase::Sample(..) | Phase::Model(..) => Wait::For(Process::Learner),
+        }
+    }
+
+    /// A model's join and the checkpoint, after the command has gone out.
+    fn postprocess(&mut self, _cx: &mut Context) -> Result<(), ProcessError> {
+        if let Some(k) = self.joined_at.take() {
+            let c = self.task.controller();
+            self.models = c.models().len();
+            let wm = WorldModel::from_models(c.sizes(), c.models(), None);
+            self.crc = world_model_crc(&wm);
+            self.writer.send(Snapshot::WorldModel(wm));
+            eprintln!("aic: model {} joined at tick {k}", self.models);
+        }
+        if std::mem::take(&mut self.checkpoint_due) {
+            self.writer
+                .send(Snapshot::State(self.task.controller().state()));
+        }
+        Ok(())
+    }
+
+    fn refresh(&self) {
+        self.commands_out.refresh();
+        // A learner that restarts needs the increment's samples from the history.
+        self.samples_out.refresh();
+        self.status_out.refresh();
+    }
+
+    fn stop(&mut self, cx: &mut Context, _why: StopReason) -> Result<(), ProcessError> {
+        self.postprocess(cx)?;
+        self.writer
+            .send(Snapshot::State(self.task.controller().state()));
+        self.writer.finish();
+        let report = FinalReport {
+            last_tick: self.last,
+            commands: self.commands,
+            command_digest: format!("{:016x}", self.digest.0),
+            world_model_crc: format!("{:08x}", self.crc),
+            models: self.models,
+        };
+        let path = self.final_report.clone();
+        let text = serde_json::to_vec_pretty(&report).expect("serialises");
+        crate::atomic::write(&path, &text)
+            .map_err(|source| ProcessError::StateFile { path, source })
+    }
+}

@@ -1,0 +1,404 @@
+//! The aic task: validates servo feedback and odometry, assembles γ from them, computes the
+//! reference from the goal and the pose, and runs the controller (which owns the stage
+//! machine); and the rules of its exchanges with the learner.
+
+use gait::controller::JoinError;
+use gait::model::ShapeError;
+use gait::reference::{Bounds, Pose2, Strategy, reference};
+use gait::sensors::{HEAD, PITCH, POSE_MODALITIES, ROLL, SIDE, YAW};
+use gait::{Controller, ForwardModel, Observed};
+use ipc_schema::frames::{ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick};
+use std::collections::VecDeque;
+
+/// Why a sensor frame was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum FrameError {
+    /// The joint count is not the controller's.
+    #[error("{found} joints, expected {expected}")]
+    Count {
+        /// The controller's N.
+        expected: usize,
+        /// What the frame says.
+        found: u32,
+    },
+    /// A NaN or an infinity.
+    #[error("a non-finite value")]
+    NotFinite,
+    /// Stamped with a tick after the one being handled.
+    #[error("tick {tick} is from the future (handling {now})")]
+    FromTheFuture {
+        /// The frame's tick.
+        tick: u64,
+        /// The tick being handled.
+        now: u64,
+    },
+}
+
+/// Checks a servo feedback frame for a controller of `n` joints at tick `k`.
+///
+/// ```
+/// use ipc_schema::frames::ServoFeedback;
+/// use services::process::aic::{FrameError, validate_feedback};
+/// let mut f = ServoFeedback { tick: 3, n: 18, ..ServoFeedback::default() };
+/// assert_eq!(validate_feedback(&f, 18, 3), Ok(()));
+/// f.effort[2] = f64::NAN;
+/// assert_eq!(validate_feedback(&f, 18, 3), Err(FrameError::NotFinite));
+/// ```
+pub fn validate_feedback(f: &ServoFeedback, n: usize, k: u64) -> Result<(), FrameError> {
+    if f.n as usize != n {
+        return Err(FrameError::Count {
+            expected: n,
+            found: f.n,
+        });
+    }
+    if f.tick > k {
+        return Err(FrameError::FromTheFuture {
+            tick: f.tick,
+            now: k,
+        });
+    }
+    let finite = f.effort[..n]
+        .iter()
+        .chain(&f.position[..n])
+        .all(|x| x.is_finite());
+    finite.then_some(()).ok_or(FrameError::NotFinite)
+}
+
+/// Checks an odometry frame at tick `k`.
+pub fn validate_odometry(o: &Odometry, k: u64) -> Result<(), FrameError> {
+    if o.tick > k {
+        return Err(FrameError::FromTheFuture {
+            tick: o.tick,
+            now: k,
+        });
+    }
+    let values = [
+        o.head,
+        o.side,
+        o.roll_rate,
+        o.pitch_rate,
+        o.yaw_rate,
+        o.x,
+        o.y,
+        o.heading,
+    ];
+    let finite = values.iter().all(|x| x.is_finite());
+    finite.then_some(()).ok_or(FrameError::NotFinite)
+}
+
+/// Why a model from the learner was refused.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum OfferError {
+    /// The frame's sizes do not fit the frame.
+    #[error("model frame sizes N = {n}, M = {m}, C = {c} exceed the frame")]
+    Sizes {
+        /// Motors.
+        n: u32,
+        /// Sensors.
+        m: u32,
+        /// Segments.
+        c: u32,
+    },
+    /// The numbers do not make a model.
+    #[error("{0}")]
+    Shape(#[from] ShapeError),
+    /// The controller does not take it.
+    #[error("{0}")]
+    Join(#[from] JoinError),
+}
+
+/// The aic's sensor frames, controller and reference, as one task.
+///
+/// ```
+/// use gait::{Ablation, Controller, Start};
+/// use gait::reference::Strategy;
+/// use ipc_schema::frames::{Odometry, ServoFeedback, Tick};
+/// use services::process::aic::AicTask;
+/// let preset = services::presets::load("phantomx-sim").unwrap();
+/// let ctl = Controller::new(&preset, Ablation::default(), 1, Start::Bootstrap);
+/// let mut task = AicTask::new(ctl, Strategy::Turngo, (20.0, 0.0));
+/// assert!(task.take_feedback(&ServoFeedback { n: 18, ..ServoFeedback::default() }, 0));
+/// assert!(task.take_odometry(&Odometry::default(), 0));
+/// let tick = Tick { k: 0, t_ns: 0, p: 1, skipped: 0 };
+/// let observed = task.observe(&tick);
+/// assert!(!task.holds_command(&observed, true));
+/// assert_eq!(task.act(&tick).n, 18);
+/// ```
+pub struct AicTask {
+    ctl: Controller,
+    strategy: Strategy,
+    /// Goal in the odometry frame.
+    goal: (f64, f64),
+    bounds: Bounds,
+    gamma: Vec<f64>,
+    y_ref: Vec<f64>,
+    pose: Pose2,
+    sample: Box<PeriodSample>,
+    command: MotorCommand,
+    feedback: Option<ServoFeedback>,
+    odometry: Odometry,
+    rejected: u64,
+}
+
+impl AicTask {
+    pub fn new(ctl: Controller, strategy: Strategy, goal: (f64, f64)) -> Self {
+        let h = &ctl.preset().hyper;
+        let bounds = Bounds {
+            planar: h.y_bound_planar,
+            turn: h.y_bound_turn,
+            goal_tolerance: h.goal_tolerance,
+        };
+        let m = ctl.sizes().1;
+        AicTask {
+            ctl,
+            strategy,
+            goal,
+            bounds,
+            gamma: vec![0.0; m],
+            y_ref: vec![0.0; m],
+            pose: Pose2::default(),
+            sample: Box::default(),
+            command: MotorCommand::default(),
+            feedback: None,
+            odometry: Odometry::default(),
+            rejected: 0,
+        }
+    }
+
+    /// A servo feedback frame at tick `k`: kept if valid, else rejected and counted (the last
+    /// good one stays). Whether it was kept.
+    pub fn take_feedback(&mut self, f: &ServoFeedback, k: u64) -> bool {
+        let n = self.ctl.sizes().0;
+        let ok = validate_feedback(f, n, k).is_ok();
+        if ok {
+            self.feedback = Some(*f);
+        } else {
+            self.rejected += 1;
+        }
+        ok
+    }
+
+    /// An odometry frame at tick `k`, as [`AicTask::take_feedback`].
+    pub fn take_odometry(&mut self, o: &Odometry, k: u64) -> bool {
+        let ok = validate_odometry(o, k).is_ok();
+        if ok {
+            self.odometry = *o;
+        } else {
+            self.rejected += 1;
+        }
+        ok
+    }
+
+    /// Whether a valid feedback frame has arrived (γ needs the servos).
+    pub fn has_feedback(&self) -> bool {
+        self.feedback.is_some()
+    }
+
+    /// Sensor frames rejected so far.
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
+    /// Lockstep: whether this tick's command waits for the learner's model (babbling just
+    /// ended and the model has not arrived), so the clock waits too and the run stays
+    /// deterministic. Realtime goes on with the models it has.
+    pub fn holds_command(&self, observed: &Observed, lockstep: bool) -> bool {
+        lockstep && observed.babble_complete && self.ctl.awaiting_model()
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &Controller {
+        &self.ctl
+    }
+
+    /// A new goal (odometry frame).
+    pub fn set_goal(&mut self, goal: (f64, f64)) {
+        self.goal = goal;
+    }
+
+    /// The goal.
+    pub fn goal(&self) -> (f64, f64) {
+        self.goal
+    }
+
+    /// turngo, anygo, or the operator's own reference (`gaitctl drive`).
+    pub fn set_strategy(&mut self, strategy: Strategy) {
+        self.strategy = strategy;
+    }
+
+    /// The robot's pose as the aic last saw it (odometry frame).
+    pub fn pose(&self) -> Pose2 {
+        self.pose
+    }
+
+    /// First half of the tick: γ_k from the last valid sensor frames, then the CPG, embedding
+    /// and stage machine. Needs a feedback frame ([`AicTask::has_feedback`]).
+    pub fn observe(&mut self, tick: &Tick) -> Observed {
+        let fb = self
+            .feedback
+            .as_ref()
+            .expect("feedback before the first tick");
+        let odo = &self.odometry;
+        let g = &mut self.gamma;
+        g[HEAD] = odo.head;
+        g[SIDE] = odo.side;
+        g[ROLL] = odo.roll_rate;
+        g[PITCH] = odo.pitch_rate;
+        g[YAW] = odo.yaw_rate;
+        let n = fb.n as usize;
+        g[POSE_MODALITIES..POSE_MODALITIES + n].copy_from_slice(&fb.effort[..n]);
+        self.pose = Pose2 {
+            x: odo.x,
+            y: odo.y,
+            heading: odo.heading,
+        };
+        let observed = self
+            .ctl
+            .observe(tick.k, &self.gamma)
+            .expect("sensor frames are checked before the aic");
+        if observed.sample {
+            let (n, m, c) = self.ctl.sizes();
+            let (ubar, y) = self.ctl.last_sample();
+            let s = &mut self.sample;
+            s.tick = tick.k;
+            if let gait::Stage::Babble { increment, samples }
+            | gait::Stage::Track {
+                increment,
+                periods: samples,
+            } = observed.stage
+            {
+                s.increment = increment;
+                // In Track, the babbling stage just ended with this, its last sample.
+                s.index = if observed.babble_complete {
+                    self.ctl.preset().bootstrap.babble_periods - 1
+                } else {
+                    samples - 1
+                };
+            }
+            s.last = u32::from(observed.babble_complete);
+            (s.n, s.m, s.c) = (n as u32, m as u32, c as u32);
+            s.ubar[..n * c].copy_from_slice(ubar);
+            s.y[..m * c].copy_from_slice(y);
+            s.base_gait[..n * c].copy_from_slice(self.ctl.base_gait());
+        }
+        observed
+    }
+
+    /// The sample recorded at this tick, if [`Observed::sample`].
+    pub fn period_sample(&self) -> &PeriodSample {
+        &self.sample
+    }
+
+    /// A model from the learner: it joins at the next period boundary (this tick's if it ends
+    /// the babbling stage).
+    pub fn offer(&mut self, frame: &ModelFrame) -> Result<(), OfferError> {
+        let model = model_from_frame(frame)?;
+        Ok(self.ctl.offer_model(model)?)
+    }
+
+    /// Second half of the tick: reference, AIC updates, the command.
+    pub fn act(&mut self, tick: &Tick) -> &MotorCommand {
+        // Within the goal tolerance every reference is 0: the robot stands.
+        reference(
+            self.strategy,
+            self.pose,
+            self.goal,
+            self.bounds,
+            &mut self.y_ref,
+        );
+        let v = self.ctl.act(&self.y_ref).expect("finite reference");
+        self.command.tick = tick.k;
+        self.command.n = v.len() as u32;
+        self.command.v[..v.len()].copy_from_slice(v);
+        &self.command
+    }
+}
+
+/// The frame form of a fitted model.
+pub fn model_to_frame(model: &ForwardModel, increment: u32, samples: u32, frame: &mut ModelFrame) {
+    let (n, m, c) = model.sizes();
+    frame.increment = increment;
+    frame.samples = samples;
+    (frame.n, frame.m, frame.c) = (n as u32, m as u32, c as u32);
+    frame.base_gait[..n * c].copy_from_slice(model.base_gait());
+    frame.bias[..m * c].copy_from_slice(model.bias());
+    let w = model.weights();
+    for r in 0..m * c {
+        for k in 0..n * c {
+            frame.weights[r * n * c + k] = w[(r, k)];
+        }
+    }
+}
+
+/// The model a frame carries.
+pub fn model_from_frame(frame: &ModelFrame) -> Result<ForwardModel, OfferError> {
+    let (n, m, c) = (frame.n as usize, frame.m as usize, frame.c as usize);
+    if n * c > frame.base_gait.len() || m * c > frame.bias.len() {
+        return Err(OfferError::Sizes {
+            n: frame.n,
+            m: frame.m,
+            c: frame.c,
+        });
+    }
+    let w = nalgebra::DMatrix::from_row_slice(m * c, n * c, &frame.weights[..m * c * n * c]);
+    ForwardModel::new(
+        (n, m, c),
+        frame.base_gait[..n * c].to_vec(),
+        frame.bias[..m * c].to_vec(),
+        w,
+    )
+    .map_err(OfferError::from)
+}
+
+/// Lockstep flow control toward the learner: however starved the learner is, the aic stays
+/// within [`SampleLag::LAG`] samples of it, so none falls out of its buffer (the aic then waits,
+/// as for a model).
+///
+/// ```
+/// use services::process::aic::SampleLag;
+/// let mut lag = SampleLag::default();
+/// for k in 0..SampleLag::LAG as u64 {
+///     assert!(lag.may_send());
+///     lag.sent(k * 125);
+/// }
+/// assert!(!lag.may_send(), "256 samples ahead");
+/// lag.learner_reached(0);
+/// assert!(lag.may_send(), "the learner took the oldest");
+/// ```
+#[derive(Clone, Debug)]
+pub struct SampleLag {
+    sent: VecDeque<u64>,
+    learner_at: Option<u64>,
+}
+
+impl Default for SampleLag {
+    fn default() -> Self {
+        SampleLag {
+            sent: VecDeque::with_capacity(Self::LAG),
+            learner_at: None,
+        }
+    }
+}
+
+impl SampleLag {
+    /// Samples the learner may be behind (its subscriber buffer holds 512).
+    pub const LAG: usize = 256;
+
+    /// The learner's status: the tick of the last sample it took.
+    pub fn learner_reached(&mut self, last_sample_tick: u64) {
+        self.learner_at = Some(last_sample_tick);
+    }
+
+    /// Whether the next sample may go out now.
+    pub fn may_send(&self) -> bool {
+        self.sent.len() < Self::LAG || self.learner_at.is_some_and(|t| t >= self.sent[0])
+    }
+
+    /// A sample of tick `k` went out.
+    pub fn sent(&mut self, k: u64) {
+        if self.sent.len() >= Self::LAG {
+            self.sent.pop_front();
+        }
+        self.sent.push_back(k);
+    }
+}

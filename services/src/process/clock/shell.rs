@@ -1,0 +1,162 @@
+//! The clock's shell: `tick_done` frames in, ticks out; in realtime, its origin t0 in the state
+//! directory (`clock.json`, so a restarted clock keeps the same grid) and its lateness report.
+
+use super::lateness::Lateness;
+use super::task::{Readiness, RealtimeGrid, tick_at};
+use crate::process::health::monotonic_ns;
+use crate::process::runner::Context;
+use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
+use crate::stack::bus::{Bus, Inbox, Outbox};
+use crate::stack::config::{ClockMode, StackConfig};
+use ipc_schema::Process;
+use ipc_schema::frames::{Tick, TickDone};
+use std::path::PathBuf;
+
+/// The `clock` process.
+pub struct ClockShell {
+    mode: ClockMode,
+    period_ticks: u32,
+    until_tick: Option<u64>,
+    state_dir: PathBuf,
+    ticks: Outbox<Tick>,
+    done: Inbox<TickDone>,
+    ready: Readiness,
+    /// Realtime, once both peers are up.
+    grid: Option<RealtimeGrid>,
+    lateness: Lateness,
+    /// The last overrun, to be logged off the tick's path: (tick, skipped, ms late).
+    overrun: Option<(u64, u64, f64)>,
+}
+
+impl ClockShell {
+    /// Ports and the preset's period.
+    pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
+        Ok(ClockShell {
+            mode: cfg.clock,
+            period_ticks: cfg.preset()?.period_ticks(),
+            until_tick: cfg.until_tick,
+            state_dir: cfg.state_dir.clone(),
+            ticks: bus.outbox(&[Process::Aic, Process::Hal])?,
+            done: bus.inbox()?,
+            ready: Readiness::default(),
+            grid: None,
+            lateness: Lateness::default(),
+            overrun: None,
+        })
+    }
+
+    fn take_done(&mut self) -> Result<(), ProcessError> {
+        while let Some(d) = self.done.try_recv()? {
+            self.ready.done(&d);
+        }
+        Ok(())
+    }
+
+    /// Sends tick `k`, unless it is the end.
+    fn send(&mut self, k: u64, skipped: u64) -> Result<Flow, ProcessError> {
+        if self.until_tick.is_some_and(|end| k >= end) {
+            return Ok(Flow::Stop);
+        }
+        let skipped = skipped.min(u64::from(u32::MAX)) as u32;
+        self.ticks.send(&tick_at(k, self.period_ticks, skipped))?;
+        Ok(Flow::Continue)
+    }
+
+    fn lockstep(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
+        self.take_done()?;
+        let Some(k) = self.ready.start_next() else {
+            return Ok(Flow::Continue);
+        };
+        let t0 = monotonic_ns();
+        let flow = self.send(k, 0)?;
+        cx.handled(k, monotonic_ns() - t0);
+        Ok(flow)
+    }
+
+    fn realtime_due(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
+        let Some(grid) = &mut self.grid else {
+            return Ok(Flow::Continue);
+        };
+        let next_due = grid.deadline();
+        let (k, skipped) = grid.on_due(monotonic_ns());
+        let due_at = grid.due_at(k);
+        if skipped > 0 {
+            cx.health.missed(skipped);
+            self.overrun = Some((k, skipped, (monotonic_ns() - next_due) as f64 / 1e6));
+        }
+        let flow = self.send(k, skipped)?;
+        let late = monotonic_ns().saturating_sub(due_at);
+        self.lateness.add(late, skipped);
+        cx.handled(k, late);
+        Ok(flow)
+    }
+
+    /// Realtime: once both peers are up, the grid from the origin that survives restarts.
+    fn realtime_start(&mut self) -> Result<(), ProcessError> {
+        self.take_done()?;
+        if self.grid.is_none() && self.ready.both_up() {
+            let now = monotonic_ns();
+            self.grid = Some(RealtimeGrid::new(self.origin(now)?, now));
+        }
+        Ok(())
+    }
+
+    /// t0 from `clock.json`, or `now` (written there).
+    fn origin(&self, now: u64) -> Result<u64, ProcessError> {
+        let path = self.state_dir.join("clock.json");
+        if let Ok(text) = std::fs::read_to_string(&path)
+            && let Ok(t0) = text.trim().parse::<u64>()
+            && t0 <= now
+        {
+            return Ok(t0);
+        }
+        crate::atomic::write(&path, now.to_string().as_bytes())
+            .map_err(|source| ProcessError::StateFile { path, source })?;
+        Ok(now)
+    }
+}
+
+impl Lifecycle for ClockShell {
+    const PROCESS: Process = Process::Clock;
+
+    fn on(&mut self, event: Event, cx: &mut Context) -> Result<Flow, ProcessError> {
+        match (event, self.mode) {
+            (Event::Wake, ClockMode::Lockstep) => self.lockstep(cx),
+            (Event::Wake | Event::Interval, ClockMode::Realtime) => {
+                self.realtime_start()?;
+                Ok(Flow::Continue)
+            }
+            (Event::Due, ClockMode::Realtime) => self.realtime_due(cx),
+            _ => Ok(Flow::Continue),
+        }
+    }
+
+    fn wait(&self) -> Wait {
+        match (&self.grid, self.mode) {
+            (Some(grid), ClockMode::Realtime) => Wait::Until(grid.deadline()),
+            (None, ClockMode::Realtime) => Wait::Frames,
+            (_, ClockMode::Lockstep) => Wait::For(self.ready.missing()),
+        }
+    }
+
+    fn postprocess(&mut self, _cx: &mut Context) -> Result<(), ProcessError> {
+        // One line per overrun: a host stall shows as one episode, however long.
+        if let Some((k, skipped, ms)) = self.overrun.take() {
+            eprintln!("clock: tick {k}: {skipped} tick(s) skipped, {ms:.1} ms late");
+        }
+        Ok(())
+    }
+
+    fn refresh(&self) {
+        self.ticks.refresh();
+    }
+
+    fn stop(&mut self, _cx: &mut Context, _why: StopReason) -> Result<(), ProcessError> {
+        if self.mode == ClockMode::Realtime {
+            let path = self.state_dir.join("clock-report.json");
+            let report = serde_json::to_vec_pretty(&self.lateness.report()).expect("serialises");
+            let _ = crate::atomic::write(&path, &report);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,435 @@
+//! The HAL's shell over the simulator's joints (on a robot, the servo bus): ticks and commands
+//! in; joint targets to the servos, then servo feedback and `tick_done` out.
+//!
+//! Each tick waits for its command until it arrives, a newer tick arrives (realtime), or the
+//! aic that sent the last one is found dead (its pid is in every command, checked at each
+//! housekeeping). While an aic lives the HAL waits for it, however long: lockstep stays
+//! deterministic even while the aic waits for a model.
+
+use super::task::{CommandVerdict, CommandWait, HalConfig, HalTask, ServoLink, SimAnswer};
+use crate::process::health::monotonic_ns;
+use crate::process::runner::Context;
+use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
+use crate::stack::bus::{Bus, Inbox, Outbox};
+use crate::stack::config::StackConfig;
+use hal::robot::RobotFile;
+use ipc_schema::Process;
+use ipc_schema::frames::{HalState, MotorCommand, ServoFeedback, Tick, TickDone};
+use ipc_schema::sim_frames::{JointTargets, SimJoints, TargetsKind};
+use ipc_schema::supervision::ControlKind;
+use sim::JointState;
+use std::time::{Duration, Instant};
+
+/// Where the HAL is in its work.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    /// Waiting for the servos' state at power-up.
+    PowerUp,
+    /// A soft-start request is out.
+    SoftStart,
+    /// The `Start` request for tick k is out (the simulator does not step on it).
+    Starting(u64),
+    /// Between ticks.
+    Idle,
+    /// Tick k waits for its command, since the instant given.
+    Command(Tick, Instant),
+    /// Tick k's targets are out.
+    Stepping(u64),
+    /// A simulator restarted between ticks: its `Start` request is out.
+    Restarting,
+}
+
+/// The `hal` process.
+pub struct HalShell {
+    cfg: StackConfig,
+    robot: RobotFile,
+    task: Option<HalTask>,
+    link: ServoLink,
+    wait: CommandWait,
+    phase: Phase,
+    ticks: Inbox<Tick>,
+    commands: Inbox<MotorCommand>,
+    feedback_out: Outbox<ServoFeedback>,
+    done_out: Outbox<TickDone>,
+    targets_out: Outbox<JointTargets>,
+    joints_in: Inbox<SimJoints>,
+    /// The servos' last answer.
+    last: SimJoints,
+    joints: Vec<JointState>,
+    targets: Vec<f64>,
+    /// The last tick handled.
+    handled: Option<u64>,
+    /// A tick that arrived while the one before waited for its command (realtime).
+    pending_tick: Option<Tick>,
+    /// The state of the last tick, to log the change into a safe hold once.
+    last_state: HalState,
+    /// A safe hold began at this tick: logged off the tick's path.
+    held_at: Option<u64>,
+    /// When the current tick started, for its latency.
+    t0: u64,
+}
+
+impl HalShell {
+    /// Ports and the robot file.
+    pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
+        let (robot, _) = RobotFile::open(&cfg.robot)?;
+        let n = robot.joint_count();
+        Ok(HalShell {
+            cfg: cfg.clone(),
+            robot,
+            task: None,
+            link: ServoLink::default(),
+            wait: CommandWait::default(),
+            phase: Phase::PowerUp,
+            ticks: bus.inbox()?,
+            commands: bus.inbox()?,
+            feedback_out: bus.outbox(&[Process::Aic])?,
+            done_out: bus.outbox(&[Process::Clock])?,
+            targets_out: bus.outbox(&[Process::Sim])?,
+            joints_in: bus.inbox()?,
+            last: SimJoints::default(),
+            joints: vec![JointState::default(); n],
+            targets: vec![0.0; n],
+            handled: None,
+            pending_tick: None,
+            last_state: HalState::SoftStart,
+            held_at: None,
+            t0: 0,
+        })
+    }
+
+    fn task(&mut self) -> &mut HalTask {
+        self.task.as_mut().expect("made at power-up")
+    }
+
+    /// One step of the HAL's state machine into `targets` (no allocation: on the tick's path).
+    fn step_targets(&mut self, command: Option<&MotorCommand>) {
+        let task = self.task.as_mut().expect("made at power-up");
+        self.targets
+            .copy_from_slice(task.step(command, self.last.tilt));
+    }
+
+    fn positions(&self) -> Vec<f64> {
+        self.joints.iter().map(|j| j.position).collect()
+    }
+
+    fn send_request(&mut self, kind: TargetsKind, tick: u64) -> Result<(), ProcessError> {
+        let request = self.link.request(kind, tick, &self.targets);
+        self.targets_out.send(request)?;
+        Ok(())
+    }
+
+    /// The servos' frames: the answer to the pending request, if it came.
+    fn answered(&mut self) -> Result<bool, ProcessError> {
+        while let Some(f) = self.joints_in.try_recv()? {
+            match self.link.on_joints(&f) {
+                SimAnswer::Answer => {
+                    self.read_joints(&f);
+                    return Ok(true);
+                }
+                SimAnswer::Resend => {
+                    let request = *self.link.pending().expect("a request is pending");
+                    self.targets_out.send(&request)?;
+                }
+                SimAnswer::Restarted if self.phase == Phase::Idle => {
+                    // Have it publish the state (and camera sample) of the tick the clock
+                    // waits for.
+                    let next = self.handled.map_or(0, |h| h + 1);
+                    self.send_request(TargetsKind::Start, next)?;
+                    self.phase = Phase::Restarting;
+                }
+                SimAnswer::Restarted | SimAnswer::Stale => {}
+            }
+        }
+        Ok(false)
+    }
+
+    fn read_joints(&mut self, f: &SimJoints) {
+        self.last = *f;
+        for (i, j) in self.joints.iter_mut().enumerate() {
+            *j = JointState {
+                position: f.position[i],
+                velocity: f.velocity[i],
+                effort: f.effort[i],
+            };
+        }
+    }
+
+    /// Power-up: the servos' state (the simulator keeps it in its service's history).
+    fn power_up(&mut self) -> Result<bool, ProcessError> {
+        let Some(f) = self.joints_in.latest()? else {
+            return Ok(false);
+        };
+        if f.n as usize != self.joints.len() {
+            return Err(ProcessError::JointCount {
+                robot: self.cfg.robot.clone(),
+                expected: self.joints.len(),
+                found: f.n as usize,
+            });
+        }
+        self.link.powered_up(&f);
+        self.read_joints(&f);
+        let mut task = HalTask::new(&self.robot, HalConfig::default(), &self.positions());
+        // `gaitctl estop` leaves its flag in the state directory before it tells the HAL: a
+        // HAL that (re)starts while it is set stays stopped.
+        if crate::stack::client::estop_flag(&self.cfg.state_dir).exists() {
+            task.estop();
+        }
+        self.targets = self.positions();
+        self.task = Some(task);
+        self.soft_start_or_start()?;
+        Ok(true)
+    }
+
+    /// The next soft-start request, or (ramp done) the `Start` request of the first tick.
+    fn soft_start_or_start(&mut self) -> Result<(), ProcessError> {
+        if self.task().state() == HalState::SoftStart {
+            self.step_targets(None);
+            self.phase = Phase::SoftStart;
+            return self.send_request(TargetsKind::SoftStart, 0);
+        }
+        // The first tick: after the last one the clock sent, or the stack's first.
+        let k = match self.ticks.latest()? {
+            Some(t) => t.k + 1,
+            None => crate::process::aic::checkpoint::first_tick(&self.cfg)?,
+        };
+        self.phase = Phase::Starting(k);
+        self.send_request(TargetsKind::Start, k)
+    }
+
+    /// Feedback and `tick_done` for tick `next`.
+    fn publish(&mut self, next: u64) -> Result<(), ProcessError> {
+        let task = self.task.as_ref().expect("made at power-up");
+        let feedback = task.feedback(next, &self.joints);
+        self.feedback_out.send(&feedback)?;
+        self.done_out.send(&TickDone {
+            k: next,
+            source: Process::Hal as u32,
+            _pad: 0,
+        })?;
+        Ok(())
+    }
+
+    /// The newest tick after the last handled one (realtime ticks the HAL could not keep up
+    /// with are skipped; the clock counts them).
+    fn newest_tick(&mut self, after: Option<u64>) -> Result<Option<Tick>, ProcessError> {
+        let mut newest = None;
+        while let Some(t) = self.ticks.try_recv()? {
+            if after.is_none_or(|a| t.k > a) {
+                newest = Some(t);
+            }
+        }
+        Ok(newest)
+    }
+
+    /// Tick `tick`'s command, if it came; rejected frames are counted.
+    fn command_for(
+        &mut self,
+        k: u64,
+        cx: &mut Context,
+    ) -> Result<Option<MotorCommand>, ProcessError> {
+        let mut found = None;
+        while let Some(c) = self.commands.try_recv()? {
+            match self.wait.take(&c, k, self.joints.len()) {
+                CommandVerdict::ThisTick => found = Some(c),
+                CommandVerdict::Late | CommandVerdict::Invalid => cx.health.rejected(),
+                CommandVerdict::Early => {}
+            }
+        }
+        Ok(found)
+    }
+
+    /// Tick k with or without its command: the targets go out.
+    fn apply(
+        &mut self,
+        k: u64,
+        command: Option<MotorCommand>,
+        cx: &mut Context,
+    ) -> Result<(), ProcessError> {
+        if command.is_some() {
+            cx.health.heartbeat_mut().last_command_tick = k;
+            cx.answered();
+        } else if self.task().state() != HalState::SoftStart {
+            // The HAL's deadline misses: ticks the aic's command did not arrive for.
+            cx.health.missed(1);
+        }
+        self.step_targets(command.as_ref());
+        let state = self.task().state();
+        if state == HalState::SafeHold && self.last_state != HalState::SafeHold {
+            let hb = cx.health.heartbeat_mut();
+            hb.hold_tick = k;
+            hb.hold_last_command_tick = hb.last_command_tick;
+            self.held_at = Some(k);
+        }
+        self.last_state = state;
+        cx.health.set_state(state as u32);
+        self.phase = Phase::Stepping(k);
+        self.send_request(TargetsKind::Step, k)
+    }
+
+    /// Takes one step of work if it can; false when it must wait.
+    fn advance(&mut self, cx: &mut Context) -> Result<bool, ProcessError> {
+        match self.phase {
+            Phase::PowerUp => self.power_up(),
+            Phase::SoftStart => Ok(self.answered()? && {
+                self.soft_start_or_start()?;
+                true
+            }),
+            Phase::Starting(k) => Ok(self.answered()? && {
+                self.publish(k)?;
+                self.handled = k.checked_sub(1);
+                self.phase = Phase::Idle;
+                cx.answered();
+                true
+            }),
+            Phase::Restarting => Ok(self.answered()? && {
+                self.phase = Phase::Idle;
+                true
+            }),
+            Phase::Idle => {
+                self.answered()?; // a simulator that restarted between ticks
+                if self.phase != Phase::Idle {
+                    return Ok(true);
+                }
+                let tick = match self.pending_tick.take() {
+                    Some(t) => Some(t),
+                    None => self.newest_tick(self.handled)?,
+                };
+                Ok(tick.is_some_and(|t| {
+                    self.t0 = monotonic_ns();
+                    self.phase = Phase::Command(t, Instant::now());
+                    true
+                }))
+            }
+            Phase::Command(tick, since) => {
+                let command = self.command_for(tick.k, cx)?;
+                if command.is_none() {
+                    if let Some(t) = self.newest_tick(Some(tick.k))? {
+                        self.pending_tick = Some(t);
+                    } else if self.wait.waits_for_aic()
+                        && !self
+                            .task()
+                            .proceeds_without_command(since.elapsed().as_millis() as u64)
+                    {
+                        return Ok(false);
+                    }
+                }
+                self.apply(tick.k, command, cx)?;
+                Ok(true)
+            }
+            Phase::Stepping(k) => Ok(self.answered()? && {
+                self.publish(k + 1)?;
+                self.handled = Some(k);
+                self.phase = Phase::Idle;
+                cx.handled(k, monotonic_ns() - self.t0);
+                true
+            }),
+        }
+    }
+
+    fn run(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
+        while self.advance(cx)? {}
+        if let Some(task) = &self.task {
+            cx.health.set_state(task.state() as u32);
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+impl Lifecycle for HalShell {
+    const PROCESS: Process = Process::Hal;
+    const CONTROLS: bool = true;
+
+    fn start(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
+        cx.health.heartbeat_mut().hold_tick = u64::MAX;
+        Ok(Flow::Continue)
+    }
+
+    fn on(&mut self, event: Event, cx: &mut Context) -> Result<Flow, ProcessError> {
+        match event {
+            Event::Control(c) if self.task.is_some() => {
+                match ControlKind::from_u32(c.kind) {
+                    Some(ControlKind::EStop) => self.task().estop(),
+                    Some(ControlKind::Resume) => {
+                        let measured = self.positions();
+                        self.task().resume(&measured);
+                    }
+                    _ => {}
+                }
+                self.run(cx)
+            }
+            Event::Interval => {
+                if let Phase::Command(..) = self.phase
+                    && let Some(pid) = self.wait.aic_pid()
+                    && !crate::stack::supervisor::is_alive(pid)
+                {
+                    self.wait.aic_died();
+                }
+                self.run(cx)
+            }
+            Event::Wake => self.run(cx),
+            Event::Control(_) | Event::Due | Event::Overdue(_) => Ok(Flow::Continue),
+        }
+    }
+
+    fn wait(&self) -> Wait {
+        match self.phase {
+            Phase::PowerUp
+            | Phase::SoftStart
+            | Phase::Starting(_)
+            | Phase::Stepping(_)
+            | Phase::Restarting => Wait::For(Process::Sim),
+            Phase::Command(..) if self.wait.waits_for_aic() => Wait::For(Process::Aic),
+            Phase::Command(..) | Phase::Idle => Wait::Frames,
+        }
+    }
+
+    fn postprocess(&mut self, _cx: &mut Context) -> Result<(), ProcessError> {
+        if let Some(k) = self.held_at.take() {
+            eprintln!("hal: no command for 3 ticks, holding the standing pose (tick {k})");
+        }
+        Ok(())
+    }
+
+    fn refresh(&self) {
+        // A restarted aic needs this tick's feedback from the history.
+        self.feedback_out.refresh();
+        self.done_out.refresh();
+        self.targets_out.refresh();
+    }
+
+    fn stop(&mut self, _cx: &mut Context, why: StopReason) -> Result<(), ProcessError> {
+        if why == StopReason::Orphaned && self.task.is_some() {
+            self.hold_standing_pose();
+        }
+        Ok(())
+    }
+}
+
+impl HalShell {
+    /// Nobody supervises the stack any more: walk the joints to the standing pose (slew-limited,
+    /// as in e-stop) before the process ends, as far as the servos still answer.
+    fn hold_standing_pose(&mut self) {
+        self.task().estop();
+        let stand = self.robot.standing_pose();
+        let k = self.handled.map_or(0, |h| h + 1);
+        for _ in 0..50 {
+            self.step_targets(None);
+            if self.send_request(TargetsKind::SoftStart, k).is_err() {
+                return;
+            }
+            let asked = Instant::now();
+            while !matches!(self.answered(), Ok(true)) {
+                if asked.elapsed() > Duration::from_millis(200) {
+                    eprintln!("hal: the servos do not answer; stopping where they are");
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            if self.targets == stand {
+                eprintln!("hal: holding the standing pose");
+                return;
+            }
+        }
+    }
+}

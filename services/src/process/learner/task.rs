@@ -1,0 +1,194 @@
+//! The learner task: collects an increment's period samples and, when the last one arrives,
+//! fits the model. It only fits; the stage machine is the aic's.
+
+use crate::journal::Record;
+use gait::regression::{Dataset, FitError, cross_validated_r2, fit, r_squared};
+use gait::sensors::HEAD;
+use ipc_schema::frames::{ModelFrame, PeriodSample};
+use std::time::Instant;
+
+/// Why the learner could not take a sample.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SampleError {
+    /// The sample's sizes are not the preset's.
+    #[error("period sample sizes {found:?} are not the learner's {expected:?}")]
+    Sizes {
+        /// (N, M, C) of the learner.
+        expected: (usize, usize, usize),
+        /// What the sample says.
+        found: (u32, u32, u32),
+    },
+    /// The regression failed.
+    #[error("{0}")]
+    Fit(#[from] FitError),
+}
+
+/// How a fit went.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitReport {
+    /// The increment fitted.
+    pub increment: u32,
+    /// Babbling periods it was fitted on.
+    pub samples: usize,
+    /// How long the fit took.
+    pub fit_ms: f64,
+    /// Heading velocity (period mean), R² in-sample.
+    pub heading_r2_in_sample: f64,
+    /// The same, 5-fold cross-validated over periods.
+    pub heading_r2: f64,
+}
+
+/// Collects the samples of an increment and fits its model.
+///
+/// ```
+/// use ipc_schema::frames::PeriodSample;
+/// use services::process::learner::LearnerTask;
+/// let mut task = LearnerTask::new((18, 23, 4), 1e-3);
+/// let wrong = PeriodSample { n: 12, m: 23, c: 4, ..PeriodSample::default() };
+/// assert!(task.on_sample(&wrong).is_err(), "sizes not the preset's");
+/// assert!(task.models().is_empty());
+/// ```
+pub struct LearnerTask {
+    sizes: (usize, usize, usize),
+    ridge: f64,
+    increment: u32,
+    data: Dataset,
+    base_gait: Vec<f64>,
+    frame: Box<ModelFrame>,
+    /// Every increment's data, kept for analysis (a few hundred kB per increment).
+    history: Vec<(Vec<f64>, Dataset)>,
+    /// Every model fitted so far, in increment order.
+    models: Vec<gait::ForwardModel>,
+}
+
+impl LearnerTask {
+    /// A learner for sizes (N, M, C) and ridge λ.
+    pub fn new(sizes: (usize, usize, usize), ridge: f64) -> Self {
+        let (n, m, c) = sizes;
+        LearnerTask {
+            sizes,
+            ridge,
+            increment: 0,
+            data: Dataset::new(n * c, m * c),
+            base_gait: vec![0.0; n * c],
+            frame: ModelFrame::boxed_zero(),
+            history: Vec::new(),
+            models: Vec::new(),
+        }
+    }
+
+    /// Takes one sample; returns the fitted model when it was the increment's last.
+    pub fn on_sample(
+        &mut self,
+        s: &PeriodSample,
+    ) -> Result<Option<(&ModelFrame, FitReport)>, SampleError> {
+        let (n, m, c) = self.sizes;
+        if (s.n as usize, s.m as usize, s.c as usize) != self.sizes {
+            return Err(SampleError::Sizes {
+                expected: self.sizes,
+                found: (s.n, s.m, s.c),
+            });
+        }
+        if s.increment != self.increment {
+            self.increment = s.increment;
+            self.data = Dataset::with_capacity(n * c, m * c, 300);
+        }
+        self.base_gait.copy_from_slice(&s.base_gait[..n * c]);
+        self.data.push(&s.ubar[..n * c], &s.y[..m * c]);
+        if s.last == 0 {
+            return Ok(None);
+        }
+        let t0 = Instant::now();
+        let model = fit(self.sizes, &self.base_gait, &self.data, self.ridge)?;
+        let fit_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let heading_r2_in_sample = r_squared(&model, &self.data, HEAD);
+        let heading_r2 =
+            cross_validated_r2(self.sizes, &self.base_gait, &self.data, self.ridge, 5, HEAD)
+                .unwrap_or(f64::NAN);
+        crate::process::aic::model_to_frame(
+            &model,
+            self.increment,
+            self.data.len() as u32,
+            &mut self.frame,
+        );
+        let report = FitReport {
+            increment: self.increment,
+            samples: self.data.len(),
+            fit_ms,
+            heading_r2_in_sample,
+            heading_r2,
+        };
+        self.history
+            .push((self.base_gait.clone(), self.data.clone()));
+        self.models.push(model);
+        Ok(Some((&self.frame, report)))
+    }
+
+    /// Every model fitted so far, in increment order.
+    pub fn models(&self) -> &[gait::ForwardModel] {
+        &self.models
+    }
+
+    /// The last model fitted, in frame form.
+    pub fn last_frame(&self) -> Option<&ModelFrame> {
+        (!self.models.is_empty()).then_some(&*self.frame)
+    }
+
+    /// (base gait, samples) of every increment fitted so far.
+    pub fn history(&self) -> &[(Vec<f64>, Dataset)] {
+        &self.history
+    }
+}
+
+/// The journal's record of a sample.
+pub fn record_of(s: &PeriodSample) -> Record {
+    let (n, m, c) = (s.n as usize, s.m as usize, s.c as usize);
+    Record {
+        increment: s.increment,
+        index: s.index,
+        last: s.last == 1,
+        tick: s.tick,
+        base_gait: s.base_gait[..n * c].to_vec(),
+        ubar: s.ubar[..n * c].to_vec(),
+        y: s.y[..m * c].to_vec(),
+    }
+}
+
+/// The sample a journal record holds, if it has sizes (N, M, C).
+pub fn sample_of(r: &Record, (n, m, c): (usize, usize, usize), out: &mut PeriodSample) -> bool {
+    if r.ubar.len() != n * c || r.base_gait.len() != n * c || r.y.len() != m * c {
+        return false;
+    }
+    out.tick = r.tick;
+    out.increment = r.increment;
+    out.index = r.index;
+    out.last = u32::from(r.last);
+    (out.n, out.m, out.c) = (n as u32, m as u32, c as u32);
+    out.ubar[..n * c].copy_from_slice(&r.ubar);
+    out.base_gait[..n * c].copy_from_slice(&r.base_gait);
+    out.y[..m * c].copy_from_slice(&r.y);
+    true
+}
+
+/// Whether sample `key` = (increment, index) is the one after `last` in a bootstrap: the next
+/// index, or index 0 of the next increment.
+///
+/// ```
+/// use services::process::learner::task::follows;
+/// assert!(follows((1, 0), None));
+/// assert!(follows((1, 5), Some(((1, 4), false))));
+/// assert!(follows((2, 0), Some(((1, 299), true))));
+/// assert!(!follows((1, 7), Some(((1, 4), false))), "5 and 6 were lost");
+/// ```
+pub fn follows(key: (u32, u32), last: Option<((u32, u32), bool)>) -> bool {
+    match last {
+        None => key.1 == 0,
+        Some(((inc, idx), was_last)) => {
+            if was_last {
+                key == (inc + 1, 0)
+            } else {
+                key == (inc, idx + 1)
+            }
+        }
+    }
+}

@@ -1,0 +1,80 @@
+//! The pose reader's shell: camera samples in (on a robot, the T265), odometry and `tick_done`
+//! out.
+
+use super::task::{CameraVerdict, PoseTask};
+use crate::process::health::monotonic_ns;
+use crate::process::runner::Context;
+use crate::process::{Event, Flow, Lifecycle, ProcessError, Wait};
+use crate::stack::bus::{Bus, Inbox, Outbox};
+use crate::stack::config::StackConfig;
+use hal::robot::RobotFile;
+use ipc_schema::Process;
+use ipc_schema::frames::{Odometry, TickDone};
+use ipc_schema::sim_frames::CameraSample;
+
+/// The `pose` process.
+pub struct PoseShell {
+    task: PoseTask,
+    camera: Inbox<CameraSample>,
+    odometry_out: Outbox<Odometry>,
+    done_out: Outbox<TickDone>,
+}
+
+impl PoseShell {
+    /// Ports and the camera's mount from the robot file.
+    pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
+        let (robot, _) = RobotFile::open(&cfg.robot)?;
+        Ok(PoseShell {
+            task: PoseTask::new(robot.t265.mount),
+            camera: bus.inbox()?,
+            odometry_out: bus.outbox(&[Process::Aic])?,
+            done_out: bus.outbox(&[Process::Clock])?,
+        })
+    }
+
+    fn read(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
+        while let Some(c) = self.camera.try_recv()? {
+            let t0 = monotonic_ns();
+            match self.task.on_camera(&c) {
+                CameraVerdict::Repeat => continue,
+                CameraVerdict::Odometry(o) => self.odometry_out.send(&o)?,
+                CameraVerdict::Rejected => cx.health.rejected(),
+            }
+            self.done_out.send(&TickDone {
+                k: c.tick,
+                source: Process::Pose as u32,
+                _pad: 0,
+            })?;
+            cx.handled(c.tick, monotonic_ns() - t0);
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+impl Lifecycle for PoseShell {
+    const PROCESS: Process = Process::Pose;
+
+    fn on(&mut self, event: Event, cx: &mut Context) -> Result<Flow, ProcessError> {
+        match event {
+            Event::Wake => self.read(cx),
+            Event::Interval | Event::Control(_) | Event::Due | Event::Overdue(_) => {
+                Ok(Flow::Continue)
+            }
+        }
+    }
+
+    fn wait(&self) -> Wait {
+        // Once the stream runs, a silent camera is a stalled simulator (the clock, in turn,
+        // waits for this reader).
+        if self.task.started() {
+            Wait::For(Process::Sim)
+        } else {
+            Wait::Frames
+        }
+    }
+
+    fn refresh(&self) {
+        self.odometry_out.refresh();
+        self.done_out.refresh();
+    }
+}

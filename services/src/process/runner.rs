@@ -1,0 +1,230 @@
+//! The one loop of every process: it owns the stop flag, the operators' controls, the wait, the
+//! housekeeping, the patience and the heartbeat, and hands the shell one [`Event`] at a time.
+//!
+//! The wait is iceoryx2's WaitSet with the process's wake-up listener attached once; each pass
+//! waits once (one `epoll_wait`), drains the listener without blocking, and re-arms nothing. The
+//! realtime clock's deadlines ([`Wait::Until`]) are absolute `clock_nanosleep`s instead: the
+//! WaitSet's timers were measured ~0.6 ms late (shared/notes/iceoryx2.md).
+//!
+//! A process whose parent died (a SIGKILLed `gaitctl up`) stops: nothing supervises it any
+//! more, and a stack nobody can stop must not go on walking.
+
+use super::error::ProcessError;
+use super::health::{Health, monotonic_ns};
+use super::lifecycle::{Event, Flow, Lifecycle, StopReason, Wait};
+use crate::stack::bus::{Bus, Inbox, Wake};
+use crate::stack::config::StackConfig;
+use iceoryx2::prelude::*;
+use ipc_schema::Process;
+use ipc_schema::supervision::Control;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// How often the shell gets [`Event::Interval`] and the heartbeat is considered.
+pub const HOUSEKEEPING: Duration = Duration::from_millis(20);
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Installs the SIGINT/SIGTERM handler (once per process); [`stopping`] turns true on either.
+pub fn install_stop_handler() {
+    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+}
+
+/// Whether SIGINT or SIGTERM arrived.
+pub fn stopping() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+/// What the runner lends a shell in every call: its heartbeat and the stack's patience.
+pub struct Context {
+    /// The heartbeat (counters, latencies, state, whom it waits for).
+    pub health: Health,
+    patience: Duration,
+    /// The peer waited for, since when, and whether it was reported overdue.
+    waiting: Option<(Process, Instant, bool)>,
+}
+
+impl Context {
+    /// A context for `process` in `bus`'s domain, with the stack's patience.
+    pub fn new(bus: &Bus, process: Process, patience: Duration) -> Result<Self, ProcessError> {
+        Ok(Context {
+            health: Health::new(bus, process)?,
+            patience,
+            waiting: None,
+        })
+    }
+
+    /// One unit of work done (a tick, a sample): counted with its latency, and whatever the
+    /// process waited for has answered.
+    pub fn handled(&mut self, k: u64, latency_ns: u64) {
+        self.health.handled(k, latency_ns);
+        self.answered();
+    }
+
+    /// The awaited peer answered: its patience starts again at the next wait.
+    pub fn answered(&mut self) {
+        self.waiting = None;
+        self.health.waiting_for(None);
+    }
+
+    /// Starts or continues the patience for `wait`; the peer that just became overdue, if any.
+    fn track(&mut self, wait: Wait) -> Option<Process> {
+        let Wait::For(peer) = wait else {
+            return None;
+        };
+        let now = Instant::now();
+        match &mut self.waiting {
+            Some((p, since, reported)) if *p == peer => {
+                if !*reported && now.duration_since(*since) > self.patience {
+                    *reported = true;
+                    self.health.waiting_for(Some(peer));
+                    return Some(peer);
+                }
+                None
+            }
+            _ => {
+                self.waiting = Some((peer, now, false));
+                None
+            }
+        }
+    }
+}
+
+/// Runs the process `S` (built by `new` from the stack's configuration and its bus) until it is
+/// stopped. Creates the node, the context and the WaitSet; then start, events, stop.
+pub fn run<S: Lifecycle>(
+    cfg: &StackConfig,
+    new: impl FnOnce(&StackConfig, &Bus) -> Result<S, ProcessError>,
+) -> Result<(), ProcessError> {
+    let bus = Bus::open(&cfg.domain()?, S::PROCESS)?;
+    let mut cx = Context::new(&bus, S::PROCESS, Duration::from_millis(cfg.patience_ms))?;
+    let wake = bus.wake(S::PROCESS.name())?;
+    let controls = S::CONTROLS.then(|| bus.inbox::<Control>()).transpose()?;
+    let parent = expected_parent();
+    let mut shell = new(cfg, &bus)?;
+    let waitset = WaitSetBuilder::new()
+        // ctrlc owns SIGINT/SIGTERM (shared/notes/iceoryx2.md, "Signals").
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(ProcessError::WaitSet)?;
+    let _attached = waitset
+        .attach_notification(wake.listener())
+        .map_err(ProcessError::Attach)?;
+    let mut flow = shell.start(&mut cx)?;
+    let mut event = Event::Wake; // look at the inboxes once before the first wait
+    let mut housekeeping = Instant::now() + HOUSEKEEPING;
+    let why = loop {
+        if stopping() {
+            break StopReason::Signal;
+        }
+        if flow == Flow::Stop {
+            break StopReason::Finished;
+        }
+        flow = dispatch(&mut shell, &mut cx, controls.as_ref(), event)?;
+        if flow == Flow::Continue && Instant::now() >= housekeeping {
+            housekeeping = Instant::now() + HOUSEKEEPING;
+            if parent_pid() != parent {
+                eprintln!(
+                    "{}: the process that started it (pid {parent}) is gone: stopping",
+                    S::PROCESS.name()
+                );
+                break StopReason::Orphaned;
+            }
+            shell.refresh();
+            flow = shell.on(Event::Interval, &mut cx)?;
+            if let Some(peer) = cx.track(shell.wait())
+                && flow == Flow::Continue
+            {
+                flow = shell.on(Event::Overdue(peer), &mut cx)?;
+            }
+            cx.health.publish_due();
+        }
+        shell.postprocess(&mut cx)?;
+        if flow == Flow::Stop {
+            continue;
+        }
+        let wait = shell.wait();
+        cx.track(wait);
+        event = block(&waitset, &wake, wait, housekeeping)?;
+    };
+    shell.stop(&mut cx, why)?;
+    cx.health.publish();
+    Ok(())
+}
+
+/// The operators' controls first (an e-stop acts before anything else), then the event.
+fn dispatch<S: Lifecycle>(
+    shell: &mut S,
+    cx: &mut Context,
+    controls: Option<&Inbox<Control>>,
+    event: Event,
+) -> Result<Flow, ProcessError> {
+    if let Some(inbox) = controls {
+        while let Some(c) = inbox.try_recv()? {
+            if shell.on(Event::Control(c), cx)? == Flow::Stop {
+                return Ok(Flow::Stop);
+            }
+        }
+    }
+    shell.on(event, cx)
+}
+
+/// Waits once: for a wake-up (or the next housekeeping), or until an absolute deadline.
+fn block(
+    waitset: &WaitSet<ipc::Service>,
+    wake: &Wake,
+    wait: Wait,
+    housekeeping: Instant,
+) -> Result<Event, ProcessError> {
+    if let Wait::Until(t_ns) = wait {
+        sleep_until(t_ns);
+        wake.drain();
+        return Ok(Event::Due);
+    }
+    let timeout = housekeeping.saturating_duration_since(Instant::now());
+    if !timeout.is_zero() {
+        waitset
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
+            .map_err(ProcessError::Wait)?;
+    }
+    wake.drain();
+    Ok(Event::Wake)
+}
+
+/// Sleeps until CLOCK_MONOTONIC reaches `t_ns` (returns early on a signal; callers recompute).
+pub fn sleep_until(t_ns: u64) {
+    if t_ns <= monotonic_ns() {
+        return;
+    }
+    let ts = libc::timespec {
+        tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (t_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: clock_nanosleep reads the timespec we own; EINTR just returns early.
+    unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        );
+    }
+}
+
+/// Set by the supervisor for each process it starts: its own pid. A process whose parent is
+/// no longer that pid (or that never had it: the supervisor died before the process ran) is
+/// orphaned.
+pub const SUPERVISOR_PID_VAR: &str = "AICGAIT_SUPERVISOR_PID";
+
+fn parent_pid() -> i32 {
+    // SAFETY: getppid has no preconditions.
+    unsafe { libc::getppid() }
+}
+
+/// The parent this process must keep: the supervisor that started it, or whoever did.
+fn expected_parent() -> i32 {
+    std::env::var(SUPERVISOR_PID_VAR)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(parent_pid)
+}
