@@ -110,7 +110,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
         "preset", "M·C", "N·C", "kind", "count", "p50", "p90", "p99", "max", "mean"
     );
     for name in &preset {
-        let p = services::presets::load(name).map_err(|e| CliError::input(e.to_string()))?;
+        let p = services::presets::load(name)?;
         let (n, m, c) = (p.sizes.n, p.sizes.m, p.hyper.c);
         let ensemble: Vec<ForwardModel> = (0..models).map(|i| dense(n, m, c, i as f64)).collect();
         let mut ctl = Controller::new(&p, Ablation::default(), 1, Start::Deploy(ensemble));

@@ -26,29 +26,24 @@ fn pct(v: &mut [f64], q: f64) -> f64 {
 }
 
 pub fn ipc(round_trips: usize, rounds: usize, spin: bool) -> Result<(), CliError> {
-    let fail = |e: String| CliError::other(e);
     let name = format!("bench-ipc-{}", std::process::id());
-    let domain = Domain::new(&name).map_err(|e| fail(e.to_string()))?;
+    let domain = Domain::new(&name)?;
     let sock = std::env::temp_dir().join(format!("{name}.sock"));
     let _ = std::fs::remove_file(&sock);
-    let listener = UnixListener::bind(&sock).map_err(|e| fail(e.to_string()))?;
-    let bus = Bus::open_named(&domain, "bench").map_err(|e| fail(e.to_string()))?;
-    let out = bus
-        .outbox_waking::<ServoFeedback>(&[ECHO])
-        .map_err(|e| fail(e.to_string()))?;
-    let back = bus
-        .inbox::<MotorCommand>()
-        .map_err(|e| fail(e.to_string()))?;
-    let wake = bus.wake(MAIN).map_err(|e| fail(e.to_string()))?;
-    let exe = std::env::current_exe().map_err(|e| fail(e.to_string()))?;
+    let listener = UnixListener::bind(&sock).map_err(CliError::other)?;
+    let bus = Bus::open_named(&domain, "bench")?;
+    let out = bus.outbox_waking::<ServoFeedback>(&[ECHO])?;
+    let back = bus.inbox::<MotorCommand>()?;
+    let wake = bus.wake(MAIN)?;
+    let exe = std::env::current_exe().map_err(CliError::other)?;
     let mut child = Command::new(exe)
         .args(["bench", "ipc-echo", "--domain", &name, "--socket"])
         .arg(&sock)
         .args(spin.then_some("--spin"))
         .stdout(Stdio::null())
         .spawn()
-        .map_err(|e| fail(e.to_string()))?;
-    let (mut stream, _) = listener.accept().map_err(|e| fail(e.to_string()))?;
+        .map_err(CliError::other)?;
+    let (mut stream, _) = listener.accept().map_err(CliError::other)?;
     let mut fb = ServoFeedback::default();
     let (mut shm, mut uds) = (Vec::new(), Vec::new());
     let (tx, mut rx) = (vec![7u8; FEEDBACK], vec![0u8; COMMAND]);
@@ -56,10 +51,10 @@ pub fn ipc(round_trips: usize, rounds: usize, spin: bool) -> Result<(), CliError
     let t0 = Instant::now();
     'connect: while t0.elapsed() < Duration::from_secs(10) {
         fb.tick = u64::MAX - 1;
-        out.send(&fb).map_err(|e| fail(e.to_string()))?;
+        out.send(&fb)?;
         let sent = Instant::now();
         while sent.elapsed() < Duration::from_millis(50) {
-            if back.try_recv().map_err(|e| fail(e.to_string()))?.is_some() {
+            if back.try_recv()?.is_some() {
                 break 'connect;
             }
             wake.wait(Duration::from_millis(5));
@@ -69,9 +64,9 @@ pub fn ipc(round_trips: usize, rounds: usize, spin: bool) -> Result<(), CliError
         for i in 0..round_trips {
             fb.tick = (round * round_trips + i) as u64;
             let t = Instant::now();
-            out.send(&fb).map_err(|e| fail(e.to_string()))?;
+            out.send(&fb)?;
             loop {
-                if let Some(c) = back.try_recv().map_err(|e| fail(e.to_string()))?
+                if let Some(c) = back.try_recv()?
                     && c.tick == fb.tick
                 {
                     break;
@@ -86,10 +81,8 @@ pub fn ipc(round_trips: usize, rounds: usize, spin: bool) -> Result<(), CliError
         }
         for _ in 0..round_trips {
             let t = Instant::now();
-            stream.write_all(&tx).map_err(|e| fail(e.to_string()))?;
-            stream
-                .read_exact(&mut rx)
-                .map_err(|e| fail(e.to_string()))?;
+            stream.write_all(&tx).map_err(CliError::other)?;
+            stream.read_exact(&mut rx).map_err(CliError::other)?;
             uds.push(t.elapsed().as_secs_f64() * 1e6);
         }
     }
@@ -125,17 +118,12 @@ pub fn ipc(round_trips: usize, rounds: usize, spin: bool) -> Result<(), CliError
 
 /// The other end of `ipc`: answers every frame, both ways, until the last.
 pub fn ipc_echo(domain: &str, socket: &std::path::Path, spin: bool) -> Result<(), CliError> {
-    let fail = |e: String| CliError::other(e);
-    let domain = Domain::new(domain).map_err(|e| fail(e.to_string()))?;
-    let bus = Bus::open_named(&domain, "bench-echo").map_err(|e| fail(e.to_string()))?;
-    let inbox = bus
-        .inbox::<ServoFeedback>()
-        .map_err(|e| fail(e.to_string()))?;
-    let out = bus
-        .outbox_waking::<MotorCommand>(&[MAIN])
-        .map_err(|e| fail(e.to_string()))?;
-    let wake = bus.wake(ECHO).map_err(|e| fail(e.to_string()))?;
-    let mut stream = UnixStream::connect(socket).map_err(|e| fail(e.to_string()))?;
+    let domain = Domain::new(domain)?;
+    let bus = Bus::open_named(&domain, "bench-echo")?;
+    let inbox = bus.inbox::<ServoFeedback>()?;
+    let out = bus.outbox_waking::<MotorCommand>(&[MAIN])?;
+    let wake = bus.wake(ECHO)?;
+    let mut stream = UnixStream::connect(socket).map_err(CliError::other)?;
     let uds = std::thread::spawn(move || {
         let (mut rx, tx) = (vec![0u8; FEEDBACK], vec![9u8; COMMAND]);
         while stream.read_exact(&mut rx).is_ok() {
@@ -146,11 +134,11 @@ pub fn ipc_echo(domain: &str, socket: &std::path::Path, spin: bool) -> Result<()
     });
     let mut cmd = MotorCommand::default();
     loop {
-        match inbox.try_recv().map_err(|e| fail(e.to_string()))? {
+        match inbox.try_recv()? {
             Some(f) if f.tick == u64::MAX => break,
             Some(f) => {
                 cmd.tick = f.tick;
-                out.send(&cmd).map_err(|e| fail(e.to_string()))?;
+                out.send(&cmd)?;
             }
             None if spin => std::hint::spin_loop(),
             None => wake.wait(Duration::from_millis(100)),
@@ -162,10 +150,8 @@ pub fn ipc_echo(domain: &str, socket: &std::path::Path, spin: bool) -> Result<()
 
 pub fn lockstep(ticks: u64) -> Result<(), CliError> {
     let fail = |e: String| CliError::other(e);
-    let (robot, _) = hal::robot::RobotFile::open(hal::robot::DEFAULT)
-        .map_err(|e| CliError::input(e.to_string()))?;
-    let preset =
-        services::presets::load(services::presets::WALKING).map_err(|e| fail(e.to_string()))?;
+    let (robot, _) = hal::robot::RobotFile::open(hal::robot::DEFAULT)?;
+    let preset = services::presets::load(services::presets::WALKING)?;
     let t = Instant::now();
     let sim = sim::Sim::new(&robot, sim::Terrain::Flat);
     let ctl = gait::Controller::new(
@@ -183,7 +169,7 @@ pub fn lockstep(ticks: u64) -> Result<(), CliError> {
     let harness_s = t.elapsed().as_secs_f64();
     let name = format!("bench-lockstep-{}", std::process::id());
     let dir = std::env::temp_dir().join(&name);
-    let exe = std::env::current_exe().map_err(|e| fail(e.to_string()))?;
+    let exe = std::env::current_exe().map_err(CliError::other)?;
     let t = Instant::now();
     let status = Command::new(exe)
         .args([
@@ -200,7 +186,7 @@ pub fn lockstep(ticks: u64) -> Result<(), CliError> {
         .arg(&dir)
         .stderr(Stdio::null())
         .status()
-        .map_err(|e| fail(e.to_string()))?;
+        .map_err(CliError::other)?;
     let stack_s = t.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&dir);
     if !status.success() {
@@ -242,7 +228,7 @@ pub fn fit(presets: &[String], samples: usize, repeats: usize) -> Result<(), Cli
         "preset", "N·C", "M·C", "p50", "min", "max"
     );
     for name in presets {
-        let p = services::presets::load(name).map_err(|e| CliError::input(e.to_string()))?;
+        let p = services::presets::load(name)?;
         let (n, m, c) = (p.sizes.n, p.sizes.m, p.hyper.c);
         let (nc, mc) = (n * c, m * c);
         let mut data = Dataset::with_capacity(nc, mc, samples);
@@ -265,8 +251,7 @@ pub fn fit(presets: &[String], samples: usize, repeats: usize) -> Result<(), Cli
         let mut times = Vec::new();
         for _ in 0..repeats {
             let t = Instant::now();
-            fit((n, m, c), &base, &data, p.bootstrap.ridge)
-                .map_err(|e| CliError::other(e.to_string()))?;
+            fit((n, m, c), &base, &data, p.bootstrap.ridge).map_err(CliError::other)?;
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
         let min = times.iter().copied().fold(f64::INFINITY, f64::min);

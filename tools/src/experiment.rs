@@ -1,12 +1,10 @@
 //! `gaitctl experiment …`: learning to walk on the simulated robot.
 
-use crate::CliError;
+use crate::args::{BootstrapArgs, RobotArg, StrategyArg, TerrainArg, parse_duration, parse_xy};
+use crate::error::CliError;
 use clap::Subcommand;
-use gait::reference::Strategy;
-use gait::{Ablation, Preset};
-use hal::robot::RobotFile;
+use gait::Ablation;
 use services::experiment::{self, NavigateConfig, WalkConfig};
-use sim::Terrain;
 use std::path::PathBuf;
 
 #[derive(Subcommand)]
@@ -18,22 +16,19 @@ pub enum ExperimentCommand {
         /// Preset (default: the walking preset; `phantomx-sim` is the literal paper).
         #[arg(long)]
         preset: Option<String>,
-        /// Robot: a shipped name (phantomx) or a robot file.
-        #[arg(long, default_value = hal::robot::DEFAULT)]
-        robot: String,
+        #[command(flatten)]
+        robot: RobotArg,
         /// Goal in the robot's frame, m: forward,left.
         #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
         goal: (f64, f64),
-        #[arg(long, default_value = "flat", value_parser = ["flat", "rough", "steps"])]
-        terrain: String,
+        #[command(flatten)]
+        terrain: TerrainArg,
+        /// Seeds the babbling, the camera's noise and rough ground.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        #[arg(long)]
-        increments: Option<u32>,
-        #[arg(long)]
-        babble_periods: Option<u32>,
-        #[arg(long)]
-        track_periods: Option<u32>,
+        #[command(flatten)]
+        bootstrap: BootstrapArgs,
+        /// Where world_model.json and checkpoint.json go.
         #[arg(long, default_value = "walk")]
         out: PathBuf,
         /// One JSON object on stdout.
@@ -48,11 +43,12 @@ pub enum ExperimentCommand {
         /// Worker threads (the machine has 2 cores).
         #[arg(long, default_value_t = 2)]
         jobs: usize,
+        /// Minutes of each navigation.
         #[arg(long, default_value_t = 30.0)]
         minutes: f64,
-        /// Robot: a shipped name (phantomx) or a robot file.
-        #[arg(long, default_value = hal::robot::DEFAULT)]
-        robot: String,
+        #[command(flatten)]
+        robot: RobotArg,
+        /// Where the runs' table and checkpoints go.
         #[arg(long, default_value = "table1")]
         out: PathBuf,
     },
@@ -67,10 +63,13 @@ pub enum ExperimentCommand {
         /// Goal in the start frame, m.
         #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
         goal: (f64, f64),
+        /// Minutes of navigation.
         #[arg(long, default_value_t = 30.0)]
         minutes: f64,
-        #[arg(long, default_value = "turngo", value_parser = ["turngo", "anygo"])]
-        strategy: String,
+        /// How the reference is made from the goal (turngo or anygo).
+        #[arg(long, value_enum, default_value = "turngo")]
+        strategy: StrategyArg,
+        /// Table I ablation: closed-multi, closed-single, open-multi, open-single, open-loop-literal-multi.
         #[arg(long, default_value = "closed-multi")]
         ablation: Ablation,
         /// Hold this leg at its standing pose between --from and --to: L1 … R3.
@@ -79,55 +78,23 @@ pub enum ExperimentCommand {
         /// Start of the paralysis, e.g. 3m or 180s.
         #[arg(long, default_value = "3m", value_parser = parse_duration)]
         from: f64,
+        /// End of the paralysis.
         #[arg(long, default_value = "21m", value_parser = parse_duration)]
         to: f64,
-        #[arg(long, default_value = "flat", value_parser = ["flat", "rough", "steps"])]
-        terrain: String,
+        #[command(flatten)]
+        terrain: TerrainArg,
+        /// Seeds the camera's noise and rough ground.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Robot: a shipped name (phantomx) or a robot file.
-        #[arg(long, default_value = hal::robot::DEFAULT)]
-        robot: String,
+        #[command(flatten)]
+        robot: RobotArg,
+        /// One JSON object on stdout.
         #[arg(long)]
         json: bool,
     },
 }
 
-pub fn parse_xy(s: &str) -> Result<(f64, f64), String> {
-    let (x, y) = s
-        .split_once(',')
-        .ok_or_else(|| format!("`{s}`: expected X,Y in metres"))?;
-    let p = |v: &str| {
-        v.trim()
-            .parse::<f64>()
-            .ok()
-            .filter(|f| f.is_finite())
-            .ok_or_else(|| format!("`{s}`: expected X,Y in metres"))
-    };
-    Ok((p(x)?, p(y)?))
-}
-
-fn parse_duration(s: &str) -> Result<f64, String> {
-    let (num, unit) = s.split_at(s.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(s.len()));
-    let v: f64 = num
-        .parse()
-        .map_err(|_| format!("`{s}`: expected a duration like 3m or 180s"))?;
-    match unit {
-        "m" | "min" => Ok(v * 60.0),
-        "s" | "" => Ok(v),
-        _ => Err(format!("`{s}`: expected a duration like 3m or 180s")),
-    }
-}
-
-/// The robot and the text it was read from.
-fn load_robot(name_or_path: &str) -> Result<(RobotFile, String), CliError> {
-    RobotFile::open(name_or_path).map_err(|e| CliError::input(e.to_string()))
-}
-
-fn load_preset(name: &str) -> Result<Preset, CliError> {
-    services::presets::load(name).map_err(|e| CliError::input(e.to_string()))
-}
-
+/// Runs a `gaitctl experiment` command.
 pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
     match cmd {
         ExperimentCommand::Table1 {
@@ -143,32 +110,18 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             goal,
             terrain,
             seed,
-            increments,
-            babble_periods,
-            track_periods,
+            bootstrap,
             out,
             json,
         } => {
-            let mut preset = load_preset(preset.as_deref().unwrap_or(services::presets::WALKING))?;
-            if let Some(b) = increments {
-                preset.bootstrap.increments = b;
-            }
-            if let Some(p) = babble_periods {
-                preset.bootstrap.babble_periods = p;
-            }
-            if let Some(p) = track_periods {
-                preset.bootstrap.track_periods = p;
-            }
-            preset.validate().map_err(|e| {
-                CliError::input(format!(
-                    "--increments/--babble-periods/--track-periods: {e}"
-                ))
-            })?;
-            let (robot_file, robot_text) = load_robot(&robot)?;
+            let preset =
+                services::presets::load(preset.as_deref().unwrap_or(services::presets::WALKING))?;
+            let preset = bootstrap.apply(preset)?;
+            let (robot_file, robot_text) = robot.load()?;
             let cfg = WalkConfig {
                 preset,
                 robot: robot_file,
-                terrain: Terrain::named(&terrain, seed).map_err(CliError::input)?,
+                terrain: terrain.terrain(seed)?,
                 goal,
                 seed,
             };
@@ -190,23 +143,20 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                     "{}, {:+.2} m toward the goal",
                     p.stage, p.distance_toward_goal_m
                 ));
-            })
-            .map_err(CliError::other)?;
+            })?;
             bar.finish_and_clear();
             let ctl = harness.aic.controller();
-            let provenance = provenance(&cfg, &robot, &robot_text, &harness);
+            let provenance = provenance(&cfg, &robot.robot, &robot_text, &harness);
             let wm = gait::world_model::WorldModel::from_models(
                 ctl.sizes(),
                 ctl.models(),
                 Some(provenance.clone()),
             );
-            services::files::write_world_model(&out.join("world_model.json"), &wm)
-                .map_err(|e| CliError::other(e.to_string()))?;
+            services::files::write_world_model(&out.join("world_model.json"), &wm)?;
             services::files::write_checkpoint(
                 &out.join("checkpoint.json"),
                 &services::files::checkpoint_of(ctl, Some(provenance)),
-            )
-            .map_err(|e| CliError::other(e.to_string()))?;
+            )?;
             if json {
                 println!("{}", serde_json::to_string(&report).expect("serialises"));
             } else {
@@ -246,10 +196,9 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             robot,
             json,
         } => {
-            let (cp, models) = services::files::read_checkpoint(&checkpoint)
-                .map_err(|e| CliError::input(e.to_string()))?;
+            let (cp, models) = services::files::read_checkpoint(&checkpoint)?;
             let preset = match preset.as_deref() {
-                Some(p) => load_preset(p)?,
+                Some(p) => services::presets::load(p)?,
                 None => services::presets::load(&cp.preset).map_err(|e| {
                     CliError::input(format!(
                         "{}: {e} (a checkpoint bootstrapped with a preset file needs --preset FILE)",
@@ -265,11 +214,12 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                     preset.name
                 )));
             }
-            let strategy = if strategy == "anygo" {
-                Strategy::Anygo
-            } else {
-                Strategy::Turngo
-            };
+            if strategy == StrategyArg::Manual {
+                return Err(CliError::input(
+                    "--strategy manual drives a running stack (`gaitctl drive`); navigate takes turngo or anygo",
+                ));
+            }
+            let strategy = strategy.strategy();
             let paralyse = match paralyse {
                 Some(l) => Some((
                     sim::faults::leg_index(&l).map_err(CliError::input)?,
@@ -285,8 +235,8 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             }
             let cfg = NavigateConfig {
                 preset,
-                robot: load_robot(&robot)?.0,
-                terrain: Terrain::named(&terrain, seed).map_err(CliError::input)?,
+                robot: robot.load()?.0,
+                terrain: terrain.terrain(seed)?,
                 goal,
                 minutes,
                 strategy,
@@ -294,8 +244,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                 paralyse,
                 seed,
             };
-            let report =
-                experiment::navigate(&cfg, &cp, models, |_| {}).map_err(CliError::other)?;
+            let report = experiment::navigate(&cfg, &cp, models, |_| {})?;
             if json {
                 println!("{}", serde_json::to_string(&report).expect("serialises"));
             } else {

@@ -1,22 +1,42 @@
 //! `gaitctl offline`: Algorithm 1 over a recorded trace, streaming row by row.
 
-use crate::CliError;
+use crate::error::CliError;
 use crate::numfmt::write_f64;
-use gait::{Ablation, Controller, Start};
+use clap::Args;
+use gait::{Controller, Start};
 use services::atomic::AtomicFile;
 use std::io::Write;
-use std::path::Path;
+use std::path::PathBuf;
 
-pub fn run(
-    wm_path: &Path,
-    trace: &Path,
-    out: &Path,
-    preset: &str,
-    ablation: Ablation,
-) -> Result<(), CliError> {
-    let preset = services::presets::load(preset).map_err(|e| CliError::input(e.to_string()))?;
-    let (wm, models) =
-        services::files::read_world_model(wm_path).map_err(|e| CliError::input(e.to_string()))?;
+/// `gaitctl offline`.
+#[derive(Args)]
+pub struct OfflineArgs {
+    /// World model JSON (docs/FORMATS.md).
+    #[arg(long, value_name = "WM.json")]
+    pub world_model: PathBuf,
+    /// Recorded trace: gamma_0..gamma_{M-1},yref_0..yref_{M-1}, one row per tick.
+    #[arg(long, value_name = "IN.csv")]
+    pub trace: PathBuf,
+    /// Commands, one row per tick; written whole or not at all.
+    #[arg(long, value_name = "OUT.csv")]
+    pub out: PathBuf,
+    /// Preset: phantomx-sim, daisy, or a path to a preset TOML file.
+    #[arg(
+        long,
+        default_value = "phantomx-sim",
+        value_name = "phantomx-sim|daisy|FILE.toml"
+    )]
+    pub preset: String,
+    /// Table I ablation: closed-multi, closed-single, open-multi, open-single, open-loop-literal-multi.
+    #[arg(long, default_value = "closed-multi")]
+    pub ablation: gait::Ablation,
+}
+
+/// Runs `gaitctl offline`.
+pub fn run(a: OfflineArgs) -> Result<(), CliError> {
+    let (wm_path, trace, out, ablation) = (&a.world_model, &a.trace, &a.out, a.ablation);
+    let preset = services::presets::load(&a.preset)?;
+    let (wm, models) = services::files::read_world_model(wm_path)?;
     let (n, m, c) = (preset.sizes.n, preset.sizes.m, preset.hyper.c);
     if (wm.n, wm.m, wm.c) != (n, m, c) {
         return Err(CliError::input(format!(

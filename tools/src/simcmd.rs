@@ -1,9 +1,10 @@
 //! `gaitctl sim …`: the simulated robot on its own.
 
-use crate::CliError;
+use crate::args::{RobotArg, TerrainArg};
+use crate::error::CliError;
 use clap::Subcommand;
+use sim::Sim;
 use sim::faults::{Fault, LegFault, leg_index};
-use sim::{Sim, Terrain};
 use std::time::Instant;
 
 #[derive(Subcommand)]
@@ -13,8 +14,8 @@ pub enum SimCommand {
     Tripod {
         #[arg(long, default_value_t = 30.0)]
         seconds: f64,
-        #[arg(long, default_value = "flat", value_parser = ["flat", "rough", "steps"])]
-        terrain: String,
+        #[command(flatten)]
+        terrain: TerrainArg,
         /// Seeds the rough terrain.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -27,15 +28,15 @@ pub enum SimCommand {
         /// Scale of the femur lift, 0..1 (1: 0.25 rad, the baseline).
         #[arg(long, default_value_t = 1.0)]
         lift: f64,
-        /// Robot: a shipped name (phantomx) or a robot file.
-        #[arg(long, default_value = hal::robot::DEFAULT)]
-        robot: String,
+        #[command(flatten)]
+        robot: RobotArg,
         /// One JSON object instead of text.
         #[arg(long)]
         json: bool,
     },
 }
 
+/// Runs a `gaitctl sim` command.
 pub fn run(cmd: SimCommand) -> Result<(), CliError> {
     let SimCommand::Tripod {
         seconds,
@@ -59,9 +60,8 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
             "--seconds {seconds}: expected a duration > 0"
         )));
     }
-    let (robot, _) =
-        hal::robot::RobotFile::open(&robot).map_err(|e| CliError::input(e.to_string()))?;
-    let terrain = Terrain::named(&terrain, seed).map_err(CliError::input)?;
+    let (robot, _) = robot.load()?;
+    let terrain = terrain.terrain(seed)?;
     let mut sim = Sim::new(&robot, terrain);
     if let Some(leg) = &paralyse {
         let leg = leg_index(leg).map_err(CliError::input)?;

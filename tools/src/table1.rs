@@ -3,10 +3,10 @@
 //! goal (100 m, 100 m), turngo, 30 minutes, a leg held from minute 3 to 21. Runs are spread over
 //! `--jobs` threads; each run is deterministic, so the table does not depend on the scheduling.
 
-use crate::CliError;
+use crate::args::RobotArg;
+use crate::error::CliError;
 use gait::Ablation;
 use gait::reference::Strategy;
-use hal::robot::RobotFile;
 use services::experiment::{self, NavigateConfig, WalkConfig};
 use sim::Terrain;
 use std::collections::VecDeque;
@@ -43,16 +43,16 @@ struct Run {
     report: experiment::NavigateReport,
 }
 
+/// Runs `gaitctl experiment table1`.
 pub fn run(
     trials: u64,
     jobs: usize,
     minutes: f64,
-    robot: &str,
+    robot: &RobotArg,
     out: &Path,
 ) -> Result<(), CliError> {
-    let (robot, _) = RobotFile::open(robot).map_err(|e| CliError::input(e.to_string()))?;
-    let preset = services::presets::load(services::presets::WALKING)
-        .map_err(|e| CliError::input(e.to_string()))?;
+    let (robot, _) = robot.load()?;
+    let preset = services::presets::load(services::presets::WALKING)?;
     std::fs::create_dir_all(out)
         .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
     let wall = std::time::Instant::now();
@@ -82,8 +82,7 @@ pub fn run(
             "trial {seed}: bootstrapped, last tracking stage {:+.2} m",
             report.final_distance_toward_goal_m
         );
-        services::files::write_checkpoint(&out.join(format!("checkpoint-{seed}.json")), &cp)
-            .map_err(|e| CliError::other(e.to_string()))?;
+        services::files::write_checkpoint(&out.join(format!("checkpoint-{seed}.json")), &cp)?;
         boots.push((seed, cp, models));
     }
     // 2. Every trial × ablation × scenario.
@@ -134,7 +133,7 @@ pub fn run(
         out.join("table1.json"),
         serde_json::to_vec_pretty(&all).expect("serialises"),
     )
-    .map_err(|e| CliError::other(e.to_string()))?;
+    .map_err(CliError::other)?;
 
     println!(
         "Table I: distance toward the goal (m) in {minutes} minutes, mean (std) over {trials} trials; the paper's beside ours"

@@ -301,7 +301,7 @@ fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
         (_, super::config::ClockMode::Lockstep) => 0,
     };
     let mut cmd = Command::new(exe);
-    cmd.args(["service", p.name(), "--state-dir"])
+    cmd.args(["process", p.name(), "--state-dir"])
         .arg(&cfg.state_dir)
         .env(
             crate::process::runner::SUPERVISOR_PID_VAR,

@@ -2,11 +2,39 @@
 //! w[m,c; n,d] says how much sensor m at phase c moves per unit of motor n's command at phase d;
 //! the strongest ones, in words, tell what the robot learned.
 
-use crate::CliError;
+use crate::error::CliError;
+use clap::Subcommand;
 use gait::ForwardModel;
 use gait::sensors::{self, POSE_MODALITIES};
 use serde::Serialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// `gaitctl model …`.
+#[derive(Subcommand)]
+pub enum ModelCommand {
+    /// Sizes, provenance and, per model, the strongest couplings in words.
+    Inspect {
+        #[arg(value_name = "WM.json")]
+        world_model: PathBuf,
+        /// Couplings listed per pose modality (and for the joint efforts together).
+        #[arg(long, default_value_t = 3)]
+        top: usize,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Runs a `gaitctl model` command.
+pub fn run(cmd: ModelCommand) -> Result<(), CliError> {
+    match cmd {
+        ModelCommand::Inspect {
+            world_model,
+            top,
+            json,
+        } => inspect(&world_model, top, json),
+    }
+}
 
 #[derive(Serialize)]
 struct Coupling {
@@ -33,9 +61,8 @@ struct Names {
     units: Vec<String>,
 }
 
-pub fn run(path: &Path, top: usize, json: bool) -> Result<(), CliError> {
-    let (wm, models) =
-        services::files::read_world_model(path).map_err(|e| CliError::input(e.to_string()))?;
+fn inspect(path: &Path, top: usize, json: bool) -> Result<(), CliError> {
+    let (wm, models) = services::files::read_world_model(path)?;
     let prov = wm.provenance.clone().unwrap_or_default();
     let pick =
         |given: &Vec<String>, count: usize, default: &dyn Fn(usize) -> String| -> Vec<String> {

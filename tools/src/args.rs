@@ -1,0 +1,150 @@
+//! The flags that several commands share, declared once and flattened into each (`--domain`,
+//! `--robot`, the bootstrap's stage lengths, the navigation strategy, the terrain), each with
+//! the one function that applies it.
+
+use crate::error::CliError;
+use clap::{Args, ValueEnum};
+use gait::Preset;
+use gait::reference::{Drive, Strategy};
+use hal::robot::RobotFile;
+use services::stack::client::Stack;
+use services::stack::domain::Domain;
+
+/// The domain a stack runs in when none is named.
+pub const DEFAULT_DOMAIN: &str = "default";
+
+/// `--domain`: which stack.
+#[derive(Args, Clone, Debug)]
+pub struct DomainArg {
+    /// The stack's iceoryx2 domain (several stacks run side by side, one per domain).
+    #[arg(long, default_value = DEFAULT_DOMAIN)]
+    pub domain: String,
+}
+
+impl DomainArg {
+    /// The domain, its name checked.
+    pub fn domain(&self) -> Result<Domain, CliError> {
+        Ok(Domain::new(&self.domain)?)
+    }
+
+    /// The stack running in it.
+    pub fn stack(&self) -> Result<Stack, CliError> {
+        Ok(Stack::find(&self.domain()?)?)
+    }
+}
+
+/// `--robot`: a shipped robot or a robot file.
+#[derive(Args, Clone, Debug)]
+pub struct RobotArg {
+    /// Robot: a shipped name (phantomx) or a robot file.
+    #[arg(long, default_value = hal::robot::DEFAULT)]
+    pub robot: String,
+}
+
+impl RobotArg {
+    /// The robot and the text it was read from.
+    pub fn load(&self) -> Result<(RobotFile, String), CliError> {
+        Ok(RobotFile::open(&self.robot)?)
+    }
+}
+
+/// The bootstrap's schedule, if not the preset's.
+#[derive(Args, Clone, Debug, Default)]
+pub struct BootstrapArgs {
+    /// Increments (B): babble, fit, track, each time.
+    #[arg(long)]
+    pub increments: Option<u32>,
+    /// Gait periods of motor babbling per increment.
+    #[arg(long)]
+    pub babble_periods: Option<u32>,
+    /// Gait periods of tracking per increment.
+    #[arg(long)]
+    pub track_periods: Option<u32>,
+}
+
+impl BootstrapArgs {
+    /// The preset with this schedule, checked.
+    pub fn apply(&self, mut preset: Preset) -> Result<Preset, CliError> {
+        let b = &mut preset.bootstrap;
+        if let Some(v) = self.increments {
+            b.increments = v;
+        }
+        if let Some(v) = self.babble_periods {
+            b.babble_periods = v;
+        }
+        if let Some(v) = self.track_periods {
+            b.track_periods = v;
+        }
+        preset.validate().map_err(|e| {
+            CliError::input(format!(
+                "--increments/--babble-periods/--track-periods: {e}"
+            ))
+        })?;
+        Ok(preset)
+    }
+}
+
+/// `--strategy`: how the reference is made from the goal (docs/DESIGN.md §5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum StrategyArg {
+    /// Turn toward the goal, then go (the paper's).
+    Turngo,
+    /// Go toward the goal in any direction.
+    Anygo,
+    /// Stand until `gaitctl drive` gives a reference.
+    Manual,
+}
+
+impl StrategyArg {
+    /// The strategy it names.
+    pub fn strategy(self) -> Strategy {
+        match self {
+            StrategyArg::Turngo => Strategy::Turngo,
+            StrategyArg::Anygo => Strategy::Anygo,
+            StrategyArg::Manual => Strategy::Manual(Drive::default()),
+        }
+    }
+}
+
+/// `--terrain`: the simulated ground.
+#[derive(Args, Clone, Debug)]
+pub struct TerrainArg {
+    /// The simulated ground (rough ground is shaped by --seed).
+    #[arg(long, default_value = "flat", value_parser = ["flat", "rough", "steps"])]
+    pub terrain: String,
+}
+
+impl TerrainArg {
+    /// The terrain it names, shaped by `seed`.
+    pub fn terrain(&self, seed: u64) -> Result<sim::Terrain, CliError> {
+        sim::Terrain::named(&self.terrain, seed).map_err(CliError::input)
+    }
+}
+
+/// "X,Y" in metres, both finite.
+pub fn parse_xy(s: &str) -> Result<(f64, f64), String> {
+    let (x, y) = s
+        .split_once(',')
+        .ok_or_else(|| format!("`{s}`: expected X,Y in metres"))?;
+    let p = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|f| f.is_finite())
+            .ok_or_else(|| format!("`{s}`: expected X,Y in metres"))
+    };
+    Ok((p(x)?, p(y)?))
+}
+
+/// "3m", "180s" or "180": seconds.
+pub fn parse_duration(s: &str) -> Result<f64, String> {
+    let (num, unit) = s.split_at(s.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(s.len()));
+    let v: f64 = num
+        .parse()
+        .map_err(|_| format!("`{s}`: expected a duration like 3m or 180s"))?;
+    match unit {
+        "m" | "min" => Ok(v * 60.0),
+        "s" | "" => Ok(v),
+        _ => Err(format!("`{s}`: expected a duration like 3m or 180s")),
+    }
+}

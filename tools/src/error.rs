@@ -1,0 +1,84 @@
+//! The one place where an error becomes an exit status: 2 for bad input (a flag, or a file
+//! named on the command line), 1 for anything else. Commands return typed errors with `?`;
+//! the conversions below decide.
+
+use services::files::{ReadError, WriteError};
+use services::presets::PresetError;
+use services::stack::client::ClientError;
+use services::stack::config::ConfigError;
+use services::stack::domain::DomainNameError;
+
+/// A failure to report: the message, and the exit status.
+#[derive(Debug)]
+pub struct CliError {
+    /// 2: bad input; 1: anything else.
+    pub status: u8,
+    /// What `gaitctl: …` says.
+    pub message: String,
+}
+
+impl CliError {
+    /// Bad input (a flag, a file named on the command line): exit status 2.
+    pub fn input(message: impl std::fmt::Display) -> Self {
+        CliError {
+            status: 2,
+            message: message.to_string(),
+        }
+    }
+
+    /// Anything else: exit status 1.
+    pub fn other(message: impl std::fmt::Display) -> Self {
+        CliError {
+            status: 1,
+            message: message.to_string(),
+        }
+    }
+}
+
+/// Bad input: what the user named is wrong.
+macro_rules! input {
+    ($($t:ty),*) => {$(
+        impl From<$t> for CliError {
+            fn from(e: $t) -> Self {
+                CliError::input(e)
+            }
+        }
+    )*};
+}
+
+/// Not the input's fault.
+macro_rules! other {
+    ($($t:ty),*) => {$(
+        impl From<$t> for CliError {
+            fn from(e: $t) -> Self {
+                CliError::other(e)
+            }
+        }
+    )*};
+}
+
+input!(
+    DomainNameError,
+    PresetError,
+    hal::robot::RobotError,
+    ReadError,
+    ConfigError
+);
+other!(
+    WriteError,
+    services::stack::supervisor::UpError,
+    services::process::ProcessError,
+    services::experiment::ExperimentError,
+    services::harness::HarnessError,
+    services::stack::bus::BusError
+);
+
+impl From<ClientError> for CliError {
+    fn from(e: ClientError) -> Self {
+        match e {
+            // A process named on the command line that is not there.
+            ClientError::UnknownProcess(_) | ClientError::NotRunning(_) => CliError::input(e),
+            _ => CliError::other(e),
+        }
+    }
+}

@@ -1,0 +1,242 @@
+//! `gaitctl status` and `gaitctl learner status`: what a running stack says about itself.
+
+use crate::args::DomainArg;
+use crate::error::CliError;
+use clap::{Args, Subcommand};
+use std::time::Duration;
+
+/// `--domain` and `--json`.
+#[derive(Args)]
+pub struct StatusArgs {
+    #[command(flatten)]
+    pub domain: DomainArg,
+    /// One JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `gaitctl learner …`.
+#[derive(Subcommand)]
+pub enum LearnerCommand {
+    /// Increment, stage, samples collected and journaled, last fit time, the world model's models.
+    Status(StatusArgs),
+}
+
+/// "babble 2", "track 1", "deploy", with the stage's progress if `count`.
+fn stage_text(a: &ipc_schema::supervision::AicStatus, count: bool) -> String {
+    let (name, unit) = match a.stage {
+        0 => ("babble", "samples"),
+        1 => ("track", "periods"),
+        _ => return "deploy".into(),
+    };
+    if count {
+        format!("{name} {} ({} {unit})", a.increment, a.stage_count)
+    } else {
+        format!("{name} {}", a.increment)
+    }
+}
+
+/// `gaitctl status`.
+pub fn status(a: StatusArgs) -> Result<(), CliError> {
+    let s = a.domain.stack()?;
+    let st = s.status(Duration::from_millis(1500))?;
+    let json = a.json;
+    let hal = st.hal_state().map(|h| format!("{h:?}"));
+    let a = st.aic;
+    let stage = a.map(|a| stage_text(&a, true));
+    if json {
+        let procs: Vec<_> = st
+            .processes
+            .iter()
+            .map(|p| {
+                let h = p.heartbeat;
+                serde_json::json!({
+                    "name": p.name,
+                    "pid": p.pid,
+                    "alive": p.alive,
+                    "restarts": p.restarts,
+                    "last_exit": p.last_exit,
+                    "last_tick": h.map(|h| h.last_tick),
+                    "ticks": h.map(|h| h.ticks),
+                    "tick_rate_hz": h.map(|h| (h.tick_rate_hz * 10.0).round() / 10.0),
+                    "deadline_misses": h.map(|h| h.deadline_misses),
+                    "latency_us_p50": h.map(|h| h.latency_ns_p50 as f64 / 1e3),
+                    "latency_us_p99": h.map(|h| h.latency_ns_p99 as f64 / 1e3),
+                    "rejected": h.map(|h| h.rejected),
+                    "waiting_for": h.and_then(|h| services::stack::client::Status::waiting_for(&h)),
+                })
+            })
+            .collect();
+        let hb = st
+            .processes
+            .iter()
+            .find(|p| p.name == "hal")
+            .and_then(|p| p.heartbeat);
+        let out = serde_json::json!({
+            "domain": st.domain,
+            "tick": a.map(|a| a.tick),
+            "stage": stage,
+            "models": a.map(|a| a.models),
+            "goal": a.map(|a| a.goal),
+            "pose": a.map(|a| a.pose),
+            "awaiting_model": a.map(|a| a.awaiting_model == 1),
+            "world_model_crc": a.map(|a| format!("{:08x}", a.world_model_crc)),
+            "command_digest": a.map(|a| format!("{:016x}", a.command_digest)),
+            "hal": {
+                "state": hal,
+                "estop_flag": st.estop_flag,
+                "last_command_tick": hb.map(|h| h.last_command_tick),
+                "hold_tick": hb.and_then(|h| (h.hold_tick != u64::MAX).then_some(h.hold_tick)),
+                "hold_last_command_tick": hb.and_then(|h| (h.hold_tick != u64::MAX).then_some(h.hold_last_command_tick)),
+            },
+            "processes": procs,
+        });
+        println!("{out}");
+        return Ok(());
+    }
+    println!("domain {}  state {}", st.domain, s.state_dir().display());
+    println!(
+        "tick {}  stage {}  models {}  goal {}  hal {}{}",
+        a.map_or("-".into(), |a| a.tick.to_string()),
+        stage.unwrap_or_else(|| "-".into()),
+        a.map_or("-".into(), |a| a.models.to_string()),
+        a.map_or("-".into(), |a| format!(
+            "({:.2}, {:.2})",
+            a.goal[0], a.goal[1]
+        )),
+        hal.unwrap_or_else(|| "-".into()),
+        if st.estop_flag { " (e-stop set)" } else { "" }
+    );
+    println!(
+        "{:<8} {:>7} {:>5} {:>8} {:>10} {:>8} {:>8} {:>9} {:>9} {:>8}  waiting for",
+        "process",
+        "pid",
+        "alive",
+        "restarts",
+        "last tick",
+        "ticks/s",
+        "misses",
+        "p50 µs",
+        "p99 µs",
+        "rejected"
+    );
+    for p in &st.processes {
+        let h = p.heartbeat;
+        let f = |v: Option<String>| v.unwrap_or_else(|| "-".into());
+        println!(
+            "{:<8} {:>7} {:>5} {:>8} {:>10} {:>8} {:>8} {:>9} {:>9} {:>8}  {}",
+            p.name,
+            p.pid,
+            if p.alive { "yes" } else { "no" },
+            p.restarts,
+            f(h.map(|h| h.last_tick.to_string())),
+            f(h.map(|h| format!("{:.0}", h.tick_rate_hz))),
+            f(h.map(|h| h.deadline_misses.to_string())),
+            f(h.map(|h| format!("{:.1}", h.latency_ns_p50 as f64 / 1e3))),
+            f(h.map(|h| format!("{:.1}", h.latency_ns_p99 as f64 / 1e3))),
+            f(h.map(|h| h.rejected.to_string())),
+            h.and_then(|h| services::stack::client::Status::waiting_for(&h))
+                .unwrap_or("")
+        );
+    }
+    Ok(())
+}
+
+/// `gaitctl learner status`.
+pub fn learner_status(args: StatusArgs) -> Result<(), CliError> {
+    let s = args.domain.stack()?;
+    let json = args.json;
+    let (l, a) = s.learner_status(Duration::from_millis(1500))?;
+    let sup = s.supervisor_state();
+    let proc_ = sup.processes.iter().find(|p| p.name == "learner");
+    let wm_path = services::process::learner::world_model_path(s.state_dir());
+    let wm = services::files::read_world_model(&wm_path);
+    let samples: Vec<usize> = match &wm {
+        Ok((w, _)) => w
+            .provenance
+            .as_ref()
+            .map(|p| p.samples_per_model.clone())
+            .unwrap_or_default(),
+        Err(_) => Vec::new(),
+    };
+    use ipc_schema::supervision::JournalState;
+    let journal = match l.map(|l| JournalState::from_u32(l.journal_state)) {
+        Some(Some(JournalState::Ok)) => "ok",
+        Some(Some(JournalState::NoSpace)) => "disk full: samples wait in memory",
+        Some(_) => "failing (see the learner's log)",
+        None => "-",
+    };
+    let stage = a.map(|a| stage_text(&a, false));
+    if json {
+        let out = serde_json::json!({
+            "alive": proc_.map(|p| p.alive),
+            "pid": proc_.map(|p| p.pid),
+            "restarts": proc_.map(|p| p.restarts),
+            "increment": l.map(|l| l.increment),
+            "stage": stage,
+            "collected": l.map(|l| l.collected),
+            "journaled": l.map(|l| l.journaled),
+            "backlog": l.map(|l| l.backlog),
+            "journal": journal,
+            "last_fit_ms": l.map(|l| l.last_fit_us as f64 / 1e3),
+            "dropped_bytes": l.map(|l| l.dropped_bytes),
+            "world_model_refused": l.map(|l| l.world_model_refused == 1),
+            "world_model": wm_path,
+            "models": wm.as_ref().map(|(w, _)| w.models.len()).ok(),
+            "samples_per_model": samples,
+            "world_model_error": wm.as_ref().err().map(|e| e.to_string()),
+        });
+        println!("{out}");
+        return Ok(());
+    }
+    match proc_ {
+        Some(p) => println!(
+            "learner: {}, pid {}, restarts {}",
+            if p.alive { "alive" } else { "not running" },
+            p.pid,
+            p.restarts
+        ),
+        None => println!("learner: not started"),
+    }
+    let Some(l) = l else {
+        println!("no status from the learner yet");
+        return Ok(());
+    };
+    println!(
+        "increment {} (stage {}): {} samples collected; journal: {} records, backlog {}, {journal}",
+        l.increment,
+        stage.unwrap_or_else(|| "-".into()),
+        l.collected,
+        l.journaled,
+        l.backlog
+    );
+    if l.last_fit_us > 0 {
+        println!("last fit: {:.1} ms", l.last_fit_us as f64 / 1e3);
+    }
+    match &wm {
+        Ok((w, _)) => {
+            println!(
+                "world model {}: {} model(s)",
+                wm_path.display(),
+                w.models.len()
+            );
+            for (i, n) in samples.iter().enumerate() {
+                println!("  model {}: fitted on {n} babbling periods", i + 1);
+            }
+        }
+        Err(_) if !wm_path.exists() => println!("world model: none yet (no increment fitted)"),
+        Err(e) => println!("world model: {e}"),
+    }
+    if l.dropped_bytes > 0 {
+        println!(
+            "at start: cut {} bytes (a torn or damaged tail) off the journal's end",
+            l.dropped_bytes
+        );
+    }
+    if l.world_model_refused == 1 {
+        println!(
+            "at start: the world-model file was damaged: refused, kept as world_model.json.refused, rebuilt from the journal"
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,204 @@
+//! `gaitctl up` and `gaitctl down`: a stack's life, and the hidden `gaitctl process NAME` that
+//! the supervisor runs for each of its processes.
+
+use crate::args::{BootstrapArgs, DomainArg, RobotArg, StrategyArg, parse_xy};
+use crate::error::CliError;
+use clap::{Args, ValueEnum};
+use gait::Ablation;
+use ipc_schema::Process;
+use services::stack::client::{Stack, stop_live_processes};
+use services::stack::config::{ClockMode, StackConfig};
+use services::stack::supervisor::{describe, is_alive};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// `gaitctl up`.
+#[derive(Args)]
+pub struct UpArgs {
+    /// Run against the simulated hexapod (the only backend in this build).
+    #[arg(long)]
+    pub sim: bool,
+    /// Realtime (10 ms ticks) or lockstep (as fast as the machine allows, deterministic).
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub clock: ClockArg,
+    #[command(flatten)]
+    pub domain: DomainArg,
+    /// Checkpoint, world model, logs (default: /tmp/aicgait-<domain>).
+    #[arg(long)]
+    pub state_dir: Option<PathBuf>,
+    /// Preset name or file (default: the walking preset).
+    #[arg(long)]
+    pub preset: Option<String>,
+    #[command(flatten)]
+    pub robot: RobotArg,
+    /// Deploy from this checkpoint instead of bootstrapping from the zero gait.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Seeds the babbling and the camera's noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Goal in the robot's frame at start, m.
+    #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
+    pub goal: (f64, f64),
+    #[arg(long, value_enum, default_value = "turngo")]
+    pub strategy: StrategyArg,
+    /// Table I ablation: closed-multi, closed-single, open-multi, open-single, open-loop-literal-multi.
+    #[arg(long, default_value = "closed-multi")]
+    pub ablation: Ablation,
+    #[command(flatten)]
+    pub bootstrap: BootstrapArgs,
+    /// Stop the stack when the clock reaches this tick.
+    #[arg(long)]
+    pub until_tick: Option<u64>,
+    /// Keep the learner's babbling journal here (default: the state directory).
+    #[arg(long)]
+    pub journal_dir: Option<PathBuf>,
+}
+
+/// `--clock`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ClockArg {
+    /// Ticks at absolute 10 ms deadlines; overruns are skipped and counted.
+    Realtime,
+    /// The next tick starts when the last one is done (simulator only): deterministic.
+    Lockstep,
+}
+
+/// `gaitctl process NAME` (hidden: what the supervisor starts).
+#[derive(Args)]
+pub struct ProcessArgs {
+    /// clock, hal, pose, aic, learner or sim.
+    pub name: String,
+    /// The stack's state directory (its `stack.json` says what to run).
+    #[arg(long)]
+    pub state_dir: PathBuf,
+}
+
+/// Processes resolve paths on their own: hand them absolute ones.
+fn absolute(p: &Path) -> PathBuf {
+    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+/// A shipped name as it is, a file made absolute.
+fn name_or_absolute(spec: &str) -> String {
+    if Path::new(spec).is_file() {
+        absolute(Path::new(spec)).to_string_lossy().into_owned()
+    } else {
+        spec.to_string()
+    }
+}
+
+impl UpArgs {
+    /// The stack's configuration; a bad preset, robot or checkpoint is refused here, not in
+    /// six logs.
+    fn config(&self) -> Result<StackConfig, CliError> {
+        let d = self.domain.domain()?;
+        let preset = self.preset.as_deref().unwrap_or(services::presets::WALKING);
+        let state_dir = self
+            .state_dir
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("/tmp/aicgait-{}", d.name())));
+        std::fs::create_dir_all(&state_dir)
+            .map_err(|e| CliError::other(format!("cannot create {}: {e}", state_dir.display())))?;
+        let cfg = StackConfig {
+            domain: d.name().into(),
+            state_dir: absolute(&state_dir),
+            clock: match self.clock {
+                ClockArg::Realtime => ClockMode::Realtime,
+                ClockArg::Lockstep => ClockMode::Lockstep,
+            },
+            preset: name_or_absolute(preset),
+            robot: name_or_absolute(&self.robot.robot),
+            checkpoint: self.checkpoint.as_deref().map(absolute),
+            seed: self.seed,
+            goal: self.goal,
+            strategy: self.strategy.strategy(),
+            ablation: self.ablation,
+            increments: self.bootstrap.increments,
+            babble_periods: self.bootstrap.babble_periods,
+            track_periods: self.bootstrap.track_periods,
+            until_tick: self.until_tick,
+            terrain: sim::Terrain::Flat,
+            patience_ms: 2000,
+            journal_dir: self.journal_dir.as_deref().map(absolute),
+        };
+        cfg.preset()?;
+        self.robot.load()?;
+        if let Some(cp) = &cfg.checkpoint {
+            services::files::read_checkpoint(cp)?;
+        }
+        Ok(cfg)
+    }
+}
+
+/// `gaitctl up`: supervises the stack until Ctrl-C (or `--until-tick`).
+pub fn up(a: UpArgs) -> Result<(), CliError> {
+    if !a.sim {
+        return Err(CliError::input(
+            "this build has no servo or T265 backend: run `gaitctl up --sim`",
+        ));
+    }
+    let cfg = a.config()?;
+    let exe = std::env::current_exe()
+        .map_err(|e| CliError::other(format!("cannot find the gaitctl binary: {e}")))?;
+    eprintln!(
+        "up: domain `{}`, state in {}, logs in {}",
+        cfg.domain,
+        cfg.state_dir.display(),
+        cfg.log_dir().display()
+    );
+    Ok(services::stack::supervisor::up(&cfg, &exe)?)
+}
+
+/// `gaitctl down`: stops the domain's stack (through its supervisor, or, when that is gone,
+/// each live process it finds), then removes the domain's shared memory.
+pub fn down(a: DomainArg) -> Result<(), CliError> {
+    let d = a.domain()?;
+    match Stack::find(&d) {
+        Ok(s) => {
+            let pid = s.registration.supervisor_pid;
+            // SAFETY: signalling the supervisor of this domain.
+            unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+            let t0 = Instant::now();
+            while is_alive(pid) {
+                if t0.elapsed() > Duration::from_secs(30) {
+                    return Err(CliError::other(format!(
+                        "the supervisor (pid {pid}) did not stop within 30 s"
+                    )));
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
+        Err(_) => {
+            let stopped = stop_live_processes(&d, Duration::from_secs(25));
+            if stopped.is_empty() {
+                eprintln!(
+                    "down: no stack is up in domain `{}`; removing what it left",
+                    d.name()
+                );
+            } else {
+                eprintln!(
+                    "down: the supervisor of domain `{}` was gone; stopped {}",
+                    d.name(),
+                    describe(&stopped)
+                );
+            }
+        }
+    }
+    d.cleanup_dead_nodes();
+    d.remove_all()
+        .map_err(|e| CliError::other(format!("cannot remove the domain's files: {e}")))?;
+    Ok(())
+}
+
+/// `gaitctl process NAME`: one process of the stack, until it is stopped.
+pub fn process(a: ProcessArgs) -> Result<(), CliError> {
+    let p = Process::from_name(&a.name).ok_or_else(|| {
+        CliError::input(format!(
+            "unknown process `{}`: expected clock, hal, pose, aic, learner or sim",
+            a.name
+        ))
+    })?;
+    let cfg = StackConfig::load(&a.state_dir)?;
+    services::process::run(p, &cfg).map_err(|e| CliError::other(format!("{}: {e}", a.name)))
+}
