@@ -2,6 +2,7 @@
 
 use gait::Preset;
 use ipc_schema::limits;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -113,4 +114,44 @@ pub fn parse(path: &Path, text: &str) -> Result<Preset, PresetError> {
         }
     }
     Ok(preset)
+}
+
+/// The bootstrap's schedule where it differs from the preset's (`--increments`,
+/// `--babble-periods`, `--track-periods`).
+///
+/// ```
+/// use services::presets::Schedule;
+/// let p = services::presets::load("phantomx-sim").unwrap();
+/// let short = Schedule { increments: Some(1), babble_periods: Some(10), track_periods: None };
+/// let q = short.apply(p.clone()).unwrap();
+/// assert_eq!((q.bootstrap.increments, q.bootstrap.babble_periods), (1, 10));
+/// assert_eq!(q.bootstrap.track_periods, p.bootstrap.track_periods);
+/// assert!(Schedule { babble_periods: Some(0), ..short }.apply(p).is_err());
+/// ```
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Schedule {
+    /// Increments (B).
+    pub increments: Option<u32>,
+    /// Gait periods of babbling per increment.
+    pub babble_periods: Option<u32>,
+    /// Gait periods of tracking per increment.
+    pub track_periods: Option<u32>,
+}
+
+impl Schedule {
+    /// The preset with this schedule, checked.
+    pub fn apply(&self, mut preset: Preset) -> Result<Preset, gait::preset::InvalidParam> {
+        let b = &mut preset.bootstrap;
+        if let Some(v) = self.increments {
+            b.increments = v;
+        }
+        if let Some(v) = self.babble_periods {
+            b.babble_periods = v;
+        }
+        if let Some(v) = self.track_periods {
+            b.track_periods = v;
+        }
+        preset.validate()?;
+        Ok(preset)
+    }
 }

@@ -7,6 +7,7 @@ use clap::{Args, ValueEnum};
 use gait::Preset;
 use gait::reference::{Drive, Strategy};
 use hal::robot::RobotFile;
+use services::presets::Schedule;
 use services::stack::client::Stack;
 use services::stack::domain::Domain;
 
@@ -63,24 +64,22 @@ pub struct BootstrapArgs {
 }
 
 impl BootstrapArgs {
+    /// The schedule these flags give.
+    pub fn schedule(&self) -> Schedule {
+        Schedule {
+            increments: self.increments,
+            babble_periods: self.babble_periods,
+            track_periods: self.track_periods,
+        }
+    }
+
     /// The preset with this schedule, checked.
-    pub fn apply(&self, mut preset: Preset) -> Result<Preset, CliError> {
-        let b = &mut preset.bootstrap;
-        if let Some(v) = self.increments {
-            b.increments = v;
-        }
-        if let Some(v) = self.babble_periods {
-            b.babble_periods = v;
-        }
-        if let Some(v) = self.track_periods {
-            b.track_periods = v;
-        }
-        preset.validate().map_err(|e| {
+    pub fn apply(&self, preset: Preset) -> Result<Preset, CliError> {
+        self.schedule().apply(preset).map_err(|e| {
             CliError::input(format!(
                 "--increments/--babble-periods/--track-periods: {e}"
             ))
-        })?;
-        Ok(preset)
+        })
     }
 }
 

@@ -520,3 +520,21 @@ fn output_into_a_closed_pipe_ends_quietly() {
     );
     assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?}", out.status);
 }
+
+/// The learned fixture (tools/tests/fixtures/short-walk) is what its command makes today.
+#[test]
+fn the_learned_fixture_is_not_stale() {
+    let fixture = root().join("tools/tests/fixtures/short-walk");
+    let command = std::fs::read_to_string(fixture.join("command.txt")).unwrap();
+    let out = TempDir::new("aicgait-fixture");
+    let mut args: Vec<&str> = command.split_whitespace().collect();
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = gaitctl(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for file in ["world_model.json", "checkpoint.json"] {
+        assert!(
+            std::fs::read(fixture.join(file)).unwrap() == std::fs::read(out.join(file)).unwrap(),
+            "{file} is stale: regenerate it with scripts/make-fixture.sh and commit it"
+        );
+    }
+}

@@ -677,3 +677,47 @@ fn a_sigkilled_supervisor_leaves_no_stack_running_and_down_stops_what_it_cannot_
     );
     stack.assert_no_leftovers();
 }
+
+#[test]
+fn a_stack_deployed_from_the_learned_fixture_matches_the_harness_bit_for_bit() {
+    let cp_path = root().join("tools/tests/fixtures/short-walk/checkpoint.json");
+    let (cp, models) = services::files::read_checkpoint(&cp_path).unwrap();
+    let first = cp.state.last_tick.map_or(0, |k| k + 1);
+    let ticks = 600;
+    let until = (first + ticks).to_string();
+    let mut stack = TestStack::start(
+        "deploy",
+        &[
+            "--checkpoint",
+            cp_path.to_str().unwrap(),
+            "--until-tick",
+            &until,
+        ],
+    );
+    let r = stack.wait_finished();
+    // The harness, deployed from the same checkpoint toward the same goal.
+    let preset = services::presets::load(&cp.preset).unwrap();
+    let robot = hal::robot::RobotFile::load(&root().join("robots/phantomx.toml")).unwrap();
+    let ctl = gait::Controller::restore(&preset, cp.ablation, cp.seed, models, cp.state).unwrap();
+    let aic =
+        services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
+    let mut h = Harness::new(
+        &robot,
+        sim::Sim::new(&robot, sim::Terrain::Flat),
+        aic,
+        first,
+        1,
+    );
+    let mut digest = CommandDigest::default();
+    for _ in 0..ticks {
+        h.tick().unwrap();
+        digest.add(h.last_command());
+    }
+    assert_eq!((r.commands, r.models), (ticks, 2));
+    assert_eq!(r.last_tick, Some(first + ticks - 1));
+    assert_eq!(
+        r.command_digest,
+        format!("{:016x}", digest.0),
+        "command streams differ"
+    );
+}

@@ -31,9 +31,9 @@ pub struct StackConfig {
     pub goal: (f64, f64),
     pub strategy: Strategy,
     pub ablation: Ablation,
-    pub increments: Option<u32>,
-    pub babble_periods: Option<u32>,
-    pub track_periods: Option<u32>,
+    /// The bootstrap's schedule, where not the preset's.
+    #[serde(flatten)]
+    pub schedule: crate::presets::Schedule,
     /// The clock stops after this many ticks and the stack shuts down.
     pub until_tick: Option<u64>,
     /// The simulated ground.
@@ -48,17 +48,49 @@ pub struct StackConfig {
 
 pub const FILE: &str = "stack.json";
 
+/// Why a stack's configuration cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
+    /// `stack.json` cannot be read.
     #[error("cannot read {path}: {source}")]
     Read {
+        /// The file.
         path: PathBuf,
+        /// What the OS said.
         source: std::io::Error,
     },
-    #[error("{path}: {message}")]
-    Parse { path: PathBuf, message: String },
-    #[error("cannot load the preset `{preset}`: {message}")]
-    Preset { preset: String, message: String },
+    /// `stack.json` is not a stack's configuration.
+    #[error("{path}: {source}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong in it.
+        source: serde_json::Error,
+    },
+    /// Its domain name is not one.
+    #[error("{path}: {source}")]
+    Domain {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with the name.
+        source: super::domain::DomainNameError,
+    },
+    /// The preset it names cannot be loaded.
+    #[error("cannot load the preset `{preset}`: {source}")]
+    Preset {
+        /// The preset's name or file.
+        preset: String,
+        /// Why.
+        source: crate::presets::PresetError,
+    },
+    /// The preset with the stack's schedule is not one the algorithm runs with.
+    #[error("cannot load the preset `{preset}`: {source}")]
+    Schedule {
+        /// The preset's name or file.
+        preset: String,
+        /// The value refused.
+        source: gait::preset::InvalidParam,
+    },
 }
 
 impl StackConfig {
@@ -72,10 +104,7 @@ impl StackConfig {
             path: path.clone(),
             source,
         })?;
-        serde_json::from_slice(&text).map_err(|e| ConfigError::Parse {
-            path,
-            message: e.to_string(),
-        })
+        serde_json::from_slice(&text).map_err(|source| ConfigError::Parse { path, source })
     }
 
     pub fn save(&self) -> std::io::Result<()> {
@@ -85,30 +114,21 @@ impl StackConfig {
 
     /// The preset with this stack's bootstrap schedule applied.
     pub fn preset(&self) -> Result<gait::Preset, ConfigError> {
-        let fail = |message: String| ConfigError::Preset {
-            preset: self.preset.clone(),
-            message,
-        };
-        let mut p = crate::presets::load(&self.preset).map_err(|e| fail(e.to_string()))?;
-        let b = &mut p.bootstrap;
-        if let Some(v) = self.increments {
-            b.increments = v;
-        }
-        if let Some(v) = self.babble_periods {
-            b.babble_periods = v;
-        }
-        if let Some(v) = self.track_periods {
-            b.track_periods = v;
-        }
-        p.validate().map_err(|e| fail(e.to_string()))?;
-        Ok(p)
+        let preset = self.preset.clone();
+        let p = crate::presets::load(&self.preset).map_err(|source| ConfigError::Preset {
+            preset: preset.clone(),
+            source,
+        })?;
+        self.schedule
+            .apply(p)
+            .map_err(|source| ConfigError::Schedule { preset, source })
     }
 
     /// The stack's iceoryx2 domain.
     pub fn domain(&self) -> Result<super::domain::Domain, ConfigError> {
-        super::domain::Domain::new(&self.domain).map_err(|e| ConfigError::Parse {
+        super::domain::Domain::new(&self.domain).map_err(|source| ConfigError::Domain {
             path: Self::path(&self.state_dir),
-            message: e.to_string(),
+            source,
         })
     }
 
