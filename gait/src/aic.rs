@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 /// gait uᵢ (N·C).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct ModelState {
+    /// The estimate x*ᵢ (M·C).
     pub x_star: Vec<f64>,
+    /// The gait uᵢ (N·C).
     pub u: Vec<f64>,
 }
 
@@ -26,12 +28,19 @@ impl ModelState {
 /// The constants of eqs. (6) and (7), with the ablation's σ_y, σ_u already applied.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AicParams {
+    /// σ_y: the sensory precision's variance (eq. 6).
     pub sigma_y: f64,
+    /// σ_u: the reference's variance (eqs. 6, 7).
     pub sigma_u: f64,
+    /// σ_x: the prior's variance (eq. 6).
     pub sigma_x: f64,
+    /// κ_x: the estimator's step (eq. 6).
     pub kappa_x: f64,
+    /// κ_u: the gait's step (eq. 7).
     pub kappa_u: f64,
+    /// Which form of the update (docs/DESIGN.md §3).
     pub variant: Variant,
+    /// Clamp each model's gait to [−1, 1] after its update.
     pub clip_gait: bool,
     /// s_ref[m], one per modality.
     pub s_ref: Vec<f64>,
@@ -47,6 +56,7 @@ pub struct Scratch {
 }
 
 impl Scratch {
+    /// Room for sizes N·C and M·C.
     pub fn new(nc: usize, mc: usize) -> Self {
         Scratch {
             dx: vec![0.0; nc],

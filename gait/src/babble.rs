@@ -11,11 +11,15 @@ use serde::{Deserialize, Serialize};
 /// Where the noise generator stands: enough to recreate it bit for bit.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RngState {
+    /// The seed.
     pub seed: u64,
+    /// The ChaCha stream (the increment).
     pub stream: u64,
+    /// The position in the stream, in 32-bit words.
     pub word_pos: u128,
 }
 
+/// The babbling noise generator: ChaCha8 from the run's seed, one stream per increment.
 #[derive(Clone, Debug)]
 pub struct Babbler {
     seed: u64,
@@ -23,12 +27,14 @@ pub struct Babbler {
 }
 
 impl Babbler {
+    /// The generator of increment `increment` (its own stream) of a run seeded `seed`.
     pub fn new(seed: u64, increment: u32) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(u64::from(increment));
         Babbler { seed, rng }
     }
 
+    /// Recreates a generator where [`Babbler::state`] left it.
     pub fn restore(state: RngState) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(state.seed);
         rng.set_stream(state.stream);
@@ -39,6 +45,7 @@ impl Babbler {
         }
     }
 
+    /// Where it stands.
     pub fn state(&self) -> RngState {
         RngState {
             seed: self.seed,

@@ -29,9 +29,11 @@ pub enum Start {
 /// What [`Controller::observe`] saw at this tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Observed {
+    /// The CPG's phase at this tick.
     pub phase: Phase,
     /// φ in radians.
     pub angle: f64,
+    /// The phase segment c* changed at this tick (the AIC updates run).
     pub segment_changed: bool,
     /// A period ended at this tick (p = 0); the run's first tick is not one.
     pub period_boundary: bool,
@@ -46,21 +48,32 @@ pub struct Observed {
 /// Input a controller refuses; its state is left as it was.
 #[derive(Clone, Debug, PartialEq)]
 pub enum StepError {
+    /// γ does not have the preset's M entries.
     SensorCount {
+        /// M.
         expected: usize,
+        /// Entries given.
         found: usize,
     },
+    /// The reference does not have M entries.
     ReferenceCount {
+        /// M.
         expected: usize,
+        /// Entries given.
         found: usize,
     },
+    /// A NaN or an infinity in an input.
     NotFinite {
+        /// `gamma` or `y_ref`.
         what: &'static str,
+        /// Its index.
         index: usize,
     },
     /// Ticks must increase; `last` was already seen.
     TickOrder {
+        /// The last tick seen.
         last: u64,
+        /// The tick given.
         found: u64,
     },
 }
@@ -86,10 +99,14 @@ impl fmt::Display for StepError {
 
 impl std::error::Error for StepError {}
 
+/// Why a model cannot join.
 #[derive(Clone, Debug, PartialEq)]
 pub enum JoinError {
+    /// Its sizes are not the controller's.
     Sizes {
+        /// (N, M, C) of the controller.
         expected: (usize, usize, usize),
+        /// (N, M, C) of the model.
         found: (usize, usize, usize),
     },
     /// No babbling stage has ended without its model.
@@ -157,21 +174,33 @@ impl std::error::Error for RestoreError {}
 /// [`crate::embedding`]: y and x* are M·C (m·C + c), ū, u and gaits N·C (n·C + c), v̄ N.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct ControllerState {
+    /// Where the stage machine is.
     pub stage: Stage,
+    /// The last tick observed.
     pub last_tick: Option<u64>,
+    /// The sensor embedding y (M·C).
     pub y: Vec<f64>,
+    /// The motor embedding ū (N·C).
     pub ubar: Vec<f64>,
+    /// The efferent copy v̄ (N).
     pub vbar: Vec<f64>,
+    /// The ensemble's gait u (N·C).
     pub u: Vec<f64>,
+    /// The base gait babbled around (N·C).
     pub base_gait: Vec<f64>,
+    /// This period's babbling noise ε (N·C).
     pub eps: Vec<f64>,
+    /// The tick ε was drawn at.
     pub eps_tick: Option<u64>,
+    /// The babbling generator.
     pub rng: RngState,
+    /// A babbling stage ended without its model.
     pub awaiting_model: bool,
     /// One per model of the world model, in its order.
     pub models: Vec<ModelState>,
 }
 
+/// Algorithm 1 with the stage machine: observe γ_k, then act on the reference; one per robot.
 #[derive(Clone, Debug)]
 pub struct Controller {
     preset: Preset,
@@ -366,6 +395,7 @@ impl Controller {
         Ok(ctl)
     }
 
+    /// The whole dynamic state, for a checkpoint.
     pub fn state(&self) -> ControllerState {
         ControllerState {
             stage: self.stage,
@@ -383,6 +413,7 @@ impl Controller {
         }
     }
 
+    /// Whether `model` could join (its sizes).
     pub fn check_model(&self, model: &ForwardModel) -> Result<(), JoinError> {
         let expected = (self.n, self.m, self.c);
         if model.sizes() != expected {
@@ -632,18 +663,22 @@ impl Controller {
         (&self.sample_ubar, &self.sample_y)
     }
 
+    /// The stage.
     pub fn stage(&self) -> Stage {
         self.stage
     }
 
+    /// The preset it runs.
     pub fn preset(&self) -> &Preset {
         &self.preset
     }
 
+    /// The ablation it runs.
     pub fn ablation(&self) -> Ablation {
         self.ablation
     }
 
+    /// The run's seed.
     pub fn seed(&self) -> u64 {
         self.seed
     }
@@ -653,10 +688,12 @@ impl Controller {
         (self.n, self.m, self.c)
     }
 
+    /// The world model's models, in increment order.
     pub fn models(&self) -> &[ForwardModel] {
         &self.models
     }
 
+    /// Each model's state, in the same order.
     pub fn model_states(&self) -> &[ModelState] {
         &self.states
     }

@@ -24,6 +24,7 @@ pub struct Cpg {
 }
 
 impl Cpg {
+    /// A CPG of `period_ticks` ticks per period and `segments` phase segments (P ≥ C ≥ 1).
     pub fn new(period_ticks: u32, segments: usize) -> Self {
         assert!(
             segments >= 1 && period_ticks as usize >= segments,
@@ -35,14 +36,17 @@ impl Cpg {
         }
     }
 
+    /// Ticks per gait period (P).
     pub fn period_ticks(&self) -> u32 {
         self.period_ticks
     }
 
+    /// Phase segments (C).
     pub fn segments(&self) -> usize {
         self.segments
     }
 
+    /// The phase at tick k.
     pub fn phase(&self, k: u64) -> Phase {
         let big_p = u64::from(self.period_ticks);
         let p = ((k + 1) % big_p) as u32;

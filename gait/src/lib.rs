@@ -38,6 +38,8 @@
 //! assert_eq!((ctl.stage(), ctl.models().len()), (Stage::Deploy, 2));
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod aic;
 pub mod babble;
 pub mod controller;

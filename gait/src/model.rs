@@ -31,6 +31,7 @@ impl std::fmt::Display for ShapeError {
 impl std::error::Error for ShapeError {}
 
 impl ForwardModel {
+    /// A model of sizes (N, M, C) from its base gait, bias and weights, checked.
     pub fn new(
         (n, m, c): (usize, usize, usize),
         base_gait: Vec<f64>,
@@ -85,14 +86,17 @@ impl ForwardModel {
         (self.n, self.m, self.c)
     }
 
+    /// The base gait u' it was babbled around (N·C).
     pub fn base_gait(&self) -> &[f64] {
         &self.base_gait
     }
 
+    /// The bias b (M·C).
     pub fn bias(&self) -> &[f64] {
         &self.bias
     }
 
+    /// The weights W (M·C × N·C).
     pub fn weights(&self) -> &DMatrix<f64> {
         &self.weights
     }

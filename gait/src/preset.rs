@@ -19,8 +19,10 @@ pub enum Variant {
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(deny_unknown_fields)]
 pub struct Sizes {
+    /// Motors (N).
     #[serde(rename = "N")]
     pub n: usize,
+    /// Sensors (M).
     #[serde(rename = "M")]
     pub m: usize,
 }
@@ -30,21 +32,35 @@ pub struct Sizes {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Hyper {
+    /// Phase segments (C).
     #[serde(rename = "C")]
     pub c: usize,
+    /// The CPG period, s.
     #[serde(rename = "T")]
     pub t: f64,
+    /// The tick Δt, s.
     pub dt: f64,
+    /// σ_y (eq. 6).
     pub sigma_y: f64,
+    /// σ_u (eqs. 6, 7).
     pub sigma_u: f64,
+    /// σ_x (eq. 6).
     pub sigma_x: f64,
+    /// κ_x (eq. 6).
     pub kappa_x: f64,
+    /// κ_u (eq. 7).
     pub kappa_u: f64,
+    /// s_ref of the heading velocity.
     pub s_ref_head: f64,
+    /// s_ref of the side velocity.
     pub s_ref_side: f64,
+    /// s_ref of the yaw rate.
     pub s_ref_yaw: f64,
+    /// s_ref of every other modality.
     pub s_ref_other: f64,
+    /// b_planar: bound of the planar velocity references, m/s.
     pub y_bound_planar: f64,
+    /// b_turn: bound of the yaw-rate reference, rad/s.
     pub y_bound_turn: f64,
     /// g of step 3: the embedding's gain (1.0 in the paper's Algorithm 1).
     pub embedding_gain: f64,
@@ -80,12 +96,16 @@ pub enum ControlModalities {
     Pose,
 }
 
+/// A preset: the paper's hyperparameters H, the algorithm variant and the bootstrap schedule.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Preset {
+    /// Its name (a shipped name, or the file's).
     pub name: String,
+    /// Free text: what it is for.
     #[serde(default)]
     pub description: String,
+    /// The algorithm variant.
     pub variant: Variant,
     /// Clamp each model's gait uᵢ to [−1, 1] after its update.
     pub clip_gait: bool,
@@ -97,8 +117,11 @@ pub struct Preset {
     /// where the robot barely moves; a window of 2 retires it at the third join.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ensemble_window: Option<u32>,
+    /// Sizes.
     pub sizes: Sizes,
+    /// The hyperparameters.
     pub hyper: Hyper,
+    /// The bootstrap's schedule.
     pub bootstrap: Bootstrap,
 }
 
@@ -107,7 +130,9 @@ pub struct Preset {
 pub struct InvalidParam {
     /// Dotted key as in the preset file, e.g. `hyper.sigma_y`.
     pub key: &'static str,
+    /// What it must be.
     pub expected: &'static str,
+    /// Its value.
     pub found: String,
 }
 
@@ -244,6 +269,7 @@ pub enum LoopMode {
     OpenLiteral,
 }
 
+/// Which models drive the gait (Table I's rows).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Ensemble {
@@ -254,13 +280,17 @@ pub enum Ensemble {
     Single,
 }
 
+/// Table I's ablation: loop mode × ensemble.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct Ablation {
+    /// Closed, open, or the literal open loop.
     pub loop_mode: LoopMode,
+    /// Multi or single.
     pub ensemble: Ensemble,
 }
 
 impl Ablation {
+    /// Every ablation's name, as the CLI spells it.
     pub const NAMES: [&'static str; 6] = [
         "closed-multi",
         "closed-single",
@@ -295,35 +325,38 @@ impl fmt::Display for Ablation {
     }
 }
 
+/// A name that is not one of [`Ablation::NAMES`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct UnknownAblation(pub String);
+
+impl fmt::Display for UnknownAblation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "unknown ablation `{}`: expected one of {}",
+            self.0,
+            Ablation::NAMES.join(", ")
+        )
+    }
+}
+
+impl std::error::Error for UnknownAblation {}
+
 impl std::str::FromStr for Ablation {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let (l, e) = s.rsplit_once('-').ok_or_else(|| {
-            format!(
-                "unknown ablation `{s}`: expected one of {}",
-                Self::NAMES.join(", ")
-            )
-        })?;
+    type Err = UnknownAblation;
+    fn from_str(s: &str) -> Result<Self, UnknownAblation> {
+        let unknown = || UnknownAblation(s.to_string());
+        let (l, e) = s.rsplit_once('-').ok_or_else(unknown)?;
         let loop_mode = match l {
             "closed" => LoopMode::Closed,
             "open" => LoopMode::Open,
             "open-loop-literal" => LoopMode::OpenLiteral,
-            _ => {
-                return Err(format!(
-                    "unknown ablation `{s}`: expected one of {}",
-                    Self::NAMES.join(", ")
-                ));
-            }
+            _ => return Err(unknown()),
         };
         let ensemble = match e {
             "multi" => Ensemble::Multi,
             "single" => Ensemble::Single,
-            _ => {
-                return Err(format!(
-                    "unknown ablation `{s}`: expected one of {}",
-                    Self::NAMES.join(", ")
-                ));
-            }
+            _ => return Err(unknown()),
         };
         Ok(Ablation {
             loop_mode,

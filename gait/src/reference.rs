@@ -8,19 +8,26 @@ use std::f64::consts::{PI, TAU};
 /// Planar pose in the world frame: position (m) and heading α (rad, counter-clockwise from x).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
 pub struct Pose2 {
+    /// x, m.
     pub x: f64,
+    /// y, m.
     pub y: f64,
+    /// α, rad.
     pub heading: f64,
 }
 
 /// A velocity reference set by hand (teleoperation): heading, side (m/s) and yaw (rad/s).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
 pub struct Drive {
+    /// Heading velocity, m/s.
     pub head: f64,
+    /// Side velocity, m/s.
     pub side: f64,
+    /// Yaw rate, rad/s.
     pub yaw: f64,
 }
 
+/// How the reference is made from the goal and the pose.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
 #[serde(rename_all = "kebab-case")]
 pub enum Strategy {
@@ -35,8 +42,11 @@ pub enum Strategy {
 /// Bounds of the references and the goal tolerance (from the preset's H).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bounds {
+    /// b_planar, m/s.
     pub planar: f64,
+    /// b_turn, rad/s.
     pub turn: f64,
+    /// Distance to the goal within which the robot stands, m.
     pub goal_tolerance: f64,
 }
 

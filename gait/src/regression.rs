@@ -18,6 +18,7 @@ pub struct Dataset {
 }
 
 impl Dataset {
+    /// An empty dataset of samples (ū: N·C, y: M·C).
     pub fn new(nc: usize, mc: usize) -> Self {
         Dataset {
             nc,
@@ -27,6 +28,7 @@ impl Dataset {
         }
     }
 
+    /// The same, with room for `samples`.
     pub fn with_capacity(nc: usize, mc: usize, samples: usize) -> Self {
         Dataset {
             nc,
@@ -36,6 +38,7 @@ impl Dataset {
         }
     }
 
+    /// Adds one sample.
     pub fn push(&mut self, ubar: &[f64], y: &[f64]) {
         assert_eq!(
             (ubar.len(), y.len()),
@@ -46,14 +49,17 @@ impl Dataset {
         self.y.extend_from_slice(y);
     }
 
+    /// Samples held.
     pub fn len(&self) -> usize {
         self.ubar.len() / self.nc.max(1)
     }
 
+    /// Whether it holds none.
     pub fn is_empty(&self) -> bool {
         self.ubar.is_empty()
     }
 
+    /// Sample j: (ū, y).
     pub fn sample(&self, j: usize) -> (&[f64], &[f64]) {
         (
             &self.ubar[j * self.nc..(j + 1) * self.nc],
@@ -62,17 +68,24 @@ impl Dataset {
     }
 }
 
+/// Why a fit failed.
 #[derive(Clone, Debug, PartialEq)]
 pub enum FitError {
+    /// The dataset is empty.
     NoSamples,
     /// The base gait's length is not the dataset's N·C.
     BaseGaitSize {
+        /// N·C.
         expected: usize,
+        /// Its length.
         found: usize,
     },
+    /// A sample holds a NaN or an infinity.
     NotFinite {
+        /// Its index.
         sample: usize,
     },
+    /// λ < 0.
     NegativeRidge(f64),
     /// XcᵀXc + λI is not positive definite: with λ = 0, the samples do not span the gait space.
     Singular,

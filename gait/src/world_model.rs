@@ -11,28 +11,44 @@ use crate::model::ForwardModel;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
+/// `format` of a world-model file.
 pub const WORLD_MODEL_FORMAT: &str = "aicgait-world-model";
+/// `format` of a checkpoint.
 pub const CHECKPOINT_FORMAT: &str = "aicgait-checkpoint";
+/// The files' version.
 pub const FORMAT_VERSION: u32 = 1;
 
+/// A world model's file form (docs/FORMATS.md).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct WorldModel {
+    /// [`WORLD_MODEL_FORMAT`].
     pub format: String,
+    /// [`FORMAT_VERSION`].
     pub version: u32,
+    /// Motors (N).
     pub n: usize,
+    /// Sensors (M).
     pub m: usize,
+    /// Phase segments (C).
     pub c: usize,
+    /// The models, in increment order.
     pub models: Vec<ModelRecord>,
+    /// Where it came from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<Provenance>,
+    /// `crc32:xxxxxxxx` over its numbers.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checksum: Option<String>,
 }
 
+/// One model, as rows.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct ModelRecord {
+    /// u', N rows of C.
     pub base_gait: Vec<Vec<f64>>,
+    /// b, M rows of C.
     pub bias: Vec<Vec<f64>>,
+    /// W, M·C rows of N·C.
     pub weights: Vec<Vec<f64>>,
 }
 
@@ -40,14 +56,23 @@ pub struct ModelRecord {
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
 #[serde(default)]
 pub struct Provenance {
+    /// The preset it was bootstrapped with.
     pub preset: Option<String>,
+    /// The robot (a name or a file).
     pub robot: Option<String>,
+    /// `crc32:…` of the robot file's text.
     pub robot_hash: Option<String>,
+    /// Joint names, in motor order.
     pub joint_names: Vec<String>,
+    /// Sensor names, in modality order.
     pub sensor_names: Vec<String>,
+    /// Their units.
     pub sensor_units: Vec<String>,
+    /// The regression's λ.
     pub ridge: Option<f64>,
+    /// The run's seed.
     pub seed: Option<u64>,
+    /// Babbling periods each model was fitted on.
     pub samples_per_model: Vec<usize>,
     /// Free text: what produced the file.
     pub note: Option<String>,
@@ -56,13 +81,21 @@ pub struct Provenance {
 /// The controller's state together with its world model: enough to continue exactly.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Checkpoint {
+    /// [`CHECKPOINT_FORMAT`].
     pub format: String,
+    /// [`FORMAT_VERSION`].
     pub version: u32,
+    /// The preset's name.
     pub preset: String,
+    /// The ablation it ran.
     pub ablation: crate::preset::Ablation,
+    /// The run's seed.
     pub seed: u64,
+    /// The world model.
     pub world_model: WorldModel,
+    /// The controller's state.
     pub state: ControllerState,
+    /// `crc32:xxxxxxxx` over the state's JSON and the world model's numbers.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checksum: Option<String>,
 }

@@ -10,5 +10,7 @@
 //! assert_eq!(targets[1], 0.2); // L1 femur at its standing pose
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod robot;
 pub mod t265;

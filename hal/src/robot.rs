@@ -4,30 +4,43 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
+/// The body: a box.
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Body {
     /// Box size (x, y, z), m.
     pub size: [f64; 3],
+    /// Mass, kg.
     pub mass: f64,
 }
 
+/// The links of each leg (all legs alike).
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Links {
+    /// Coxa length, m.
     pub coxa_length: f64,
+    /// Coxa mass, kg.
     pub coxa_mass: f64,
+    /// Femur length, m.
     pub femur_length: f64,
+    /// Femur mass, kg.
     pub femur_mass: f64,
+    /// Tibia length, m.
     pub tibia_length: f64,
+    /// Tibia mass, kg.
     pub tibia_mass: f64,
+    /// Radius of the foot's sphere, m.
     pub foot_radius: f64,
+    /// Friction coefficient of the foot on the ground.
     pub friction: f64,
 }
 
+/// One leg: its name and where it is mounted.
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Leg {
+    /// L1 … R3 (left/right, front to hind).
     pub name: String,
     /// Mount point on the body (x, y), m.
     pub mount: [f64; 2],
@@ -35,31 +48,43 @@ pub struct Leg {
     pub yaw: f64,
 }
 
+/// One joint of every leg: limits, standing angle and command scale.
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Joint {
+    /// Lower and upper limit, rad.
     pub limits: [f64; 2],
+    /// The standing pose's angle, rad (command 0).
     pub stand: f64,
     /// rad per unit of normalised command.
     pub scale: f64,
 }
 
+/// The three joints of a leg.
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Joints {
+    /// Body–coxa (yaw of the leg).
     pub coxa: Joint,
+    /// Coxa–femur (lift).
     pub femur: Joint,
+    /// Femur–tibia (knee).
     pub tibia: Joint,
 }
 
+/// The servo model: a PD position loop with a torque limit.
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Servo {
+    /// Proportional gain, N·m/rad.
     pub kp: f64,
+    /// Derivative gain, N·m·s/rad.
     pub kd: f64,
+    /// Torque limit, N·m.
     pub max_torque: f64,
 }
 
+/// Where the tracking camera sits.
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct T265Mount {
@@ -67,17 +92,26 @@ pub struct T265Mount {
     pub mount: [f64; 3],
 }
 
+/// A robot file (docs/FORMATS.md), checked on load.
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RobotFile {
+    /// The robot's name.
     pub name: String,
+    /// Free text: what the robot is, where its numbers come from.
     #[serde(default)]
     pub description: String,
+    /// The body.
     pub body: Body,
+    /// The legs' links.
     pub links: Links,
+    /// The legs, in joint order.
     pub legs: Vec<Leg>,
+    /// The joints of every leg.
     pub joints: Joints,
+    /// The servos.
     pub servo: Servo,
+    /// The tracking camera.
     pub t265: T265Mount,
 }
 
@@ -87,22 +121,43 @@ pub const BUILTIN: [(&str, &str); 1] = [("phantomx", include_str!("../../robots/
 /// The robot the commands use unless told otherwise.
 pub const DEFAULT: &str = "phantomx";
 
+/// Why a robot file cannot be used.
 #[derive(Debug, Error)]
 pub enum RobotError {
+    /// Neither a shipped robot nor a file.
     #[error("unknown robot `{name}`: expected one of {known} or a path to a .toml file")]
-    UnknownName { name: String, known: String },
+    UnknownName {
+        /// The name given.
+        name: String,
+        /// The shipped robots.
+        known: String,
+    },
+    /// The file cannot be read.
     #[error("cannot read robot file {path}: {source}")]
     Read {
+        /// The file.
         path: PathBuf,
+        /// What the OS said.
         source: std::io::Error,
     },
+    /// Not TOML of this format.
     #[error("robot file {path}: {message}")]
-    Parse { path: PathBuf, message: String },
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What the parser said.
+        message: String,
+    },
+    /// A value outside what the robot can be.
     #[error("robot file {path}: `{field}` is {found}, expected {expected}")]
     Invalid {
+        /// The file.
         path: PathBuf,
+        /// The key, dotted.
         field: String,
+        /// Its value.
         found: String,
+        /// What it must be.
         expected: &'static str,
     },
 }
@@ -134,6 +189,7 @@ impl RobotFile {
         }
     }
 
+    /// Reads and checks a robot file.
     pub fn load(path: &Path) -> Result<Self, RobotError> {
         let text = std::fs::read_to_string(path).map_err(|source| RobotError::Read {
             path: path.into(),
@@ -234,6 +290,7 @@ impl RobotFile {
         self.joint_types()[n % 3].1
     }
 
+    /// Joints in command order (legs × 3).
     pub fn joint_count(&self) -> usize {
         3 * self.legs.len()
     }
@@ -261,6 +318,7 @@ impl RobotFile {
         }
     }
 
+    /// The whole robot's mass, kg.
     pub fn total_mass(&self) -> f64 {
         let l = &self.links;
         self.body.mass + self.legs.len() as f64 * (l.coxa_mass + l.femur_mass + l.tibia_mass)

@@ -10,15 +10,19 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 /// Tracker confidence as the T265 reports it.
 pub const CONFIDENCE_FAILED: u8 = 0;
+/// Tracker confidence when tracking is good.
 pub const CONFIDENCE_HIGH: u8 = 3;
 
 /// One sample of the pose stream.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PoseSample {
+    /// Position in the T265's world frame, m.
     pub translation: [f64; 3],
     /// Quaternion (x, y, z, w).
     pub rotation: [f64; 4],
+    /// Velocity in the T265's world frame, m/s.
     pub velocity: [f64; 3],
+    /// Angular velocity in the T265's world frame, rad/s.
     pub angular_velocity: [f64; 3],
     /// 0 failed, 1 low, 2 medium, 3 high.
     pub tracker_confidence: u8,
@@ -30,17 +34,25 @@ pub struct PoseSample {
 pub struct BodyOdometry {
     /// Velocity along body x (forward), y (left), z (up), m/s.
     pub head: f64,
+    /// Velocity along body y (left), m/s.
     pub side: f64,
+    /// Velocity along body z (up), m/s.
     pub up: f64,
     /// Angular velocity about body x, y, z, rad/s.
     pub roll_rate: f64,
+    /// Angular velocity about body y, rad/s.
     pub pitch_rate: f64,
+    /// Angular velocity about body z, rad/s.
     pub yaw_rate: f64,
     /// Position (m) and heading (rad) in the odometry frame.
     pub x: f64,
+    /// Position y in the odometry frame, m.
     pub y: f64,
+    /// Height in the odometry frame, m.
     pub z: f64,
+    /// Heading in the odometry frame, rad.
     pub heading: f64,
+    /// Tracker confidence, 0 (failed) to 3 (high).
     pub confidence: u8,
 }
 

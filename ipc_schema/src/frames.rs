@@ -10,8 +10,11 @@ use iceoryx2::prelude::ZeroCopySend;
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
 #[type_name("aicgait_Tick_v1")]
 pub struct Tick {
+    /// The tick's index, from 0 at the stack's first tick.
     pub k: u64,
+    /// Its due time, k·Δt, ns.
     pub t_ns: u64,
+    /// The CPG counter p_k = (k + 1) mod T: 0 starts a gait period.
     pub p: u32,
     /// Ticks the clock skipped before this one (realtime overruns).
     pub skipped: u32,
@@ -22,12 +25,17 @@ pub struct Tick {
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 #[type_name("aicgait_ServoFeedback_v1")]
 pub struct ServoFeedback {
+    /// The tick this state belongs to (it becomes γ of that tick).
     pub tick: u64,
+    /// Joints in use (N).
     pub n: u32,
     /// The HAL's state (see [`HalState`]).
     pub hal_state: u32,
+    /// Joint angles, rad.
     pub position: [f64; N_MAX],
+    /// Joint velocities, rad/s.
     pub velocity: [f64; N_MAX],
+    /// Joint efforts, N·m.
     pub effort: [f64; N_MAX],
 }
 
@@ -48,14 +56,20 @@ impl Default for ServoFeedback {
 #[repr(u32)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum HalState {
+    /// Ramping from the measured pose to the standing pose.
     SoftStart = 0,
+    /// Applying the aic's commands.
     Running = 1,
+    /// Holding the standing pose: commands stopped for 3 ticks.
     SafeHold = 2,
+    /// Emergency stop: holding the standing pose until `resume`.
     EStop = 3,
+    /// Tilted beyond the fall limit: holding until `resume`.
     Fall = 4,
 }
 
 impl HalState {
+    /// The state a frame's number stands for.
     pub fn from_u32(v: u32) -> Option<Self> {
         Some(match v {
             0 => HalState::SoftStart,
@@ -74,17 +88,27 @@ impl HalState {
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
 #[type_name("aicgait_Odometry_v1")]
 pub struct Odometry {
+    /// The tick of the camera sample this comes from.
     pub tick: u64,
+    /// Velocity along body x (forward), m/s.
     pub head: f64,
+    /// Velocity along body y (left), m/s.
     pub side: f64,
+    /// Angular velocity about body x, rad/s.
     pub roll_rate: f64,
+    /// Angular velocity about body y, rad/s.
     pub pitch_rate: f64,
+    /// Angular velocity about body z, rad/s.
     pub yaw_rate: f64,
+    /// Position in the odometry frame (x along the heading at start), m.
     pub x: f64,
+    /// Position in the odometry frame (y to the left at start), m.
     pub y: f64,
+    /// Heading in the odometry frame, rad.
     pub heading: f64,
     /// Tracker confidence, 0 (failed) to 3 (high).
     pub confidence: u32,
+    /// Padding (no implicit padding anywhere).
     pub _pad: u32,
 }
 
@@ -93,10 +117,13 @@ pub struct Odometry {
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 #[type_name("aicgait_MotorCommand_v1")]
 pub struct MotorCommand {
+    /// The tick this command is for.
     pub tick: u64,
+    /// Joints in use (N).
     pub n: u32,
     /// The pid of the aic that sent it (0 in one process): the HAL notices its death by it.
     pub sender: u32,
+    /// The normalised command per joint, |v| ≤ 1.
     pub v: [f64; N_MAX],
 }
 
@@ -116,17 +143,25 @@ impl Default for MotorCommand {
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 #[type_name("aicgait_PeriodSample_v1")]
 pub struct PeriodSample {
+    /// The tick at which the sample was recorded (a period boundary).
     pub tick: u64,
+    /// The increment it belongs to, from 1.
     pub increment: u32,
     /// 0-based index of this sample within the increment.
     pub index: u32,
     /// 1 if this sample ends the babbling stage (the learner fits now).
     pub last: u32,
+    /// Motors (N).
     pub n: u32,
+    /// Sensors (M).
     pub m: u32,
+    /// Phase segments (C).
     pub c: u32,
+    /// The period's motor embedding ū (N·C, motor-major).
     pub ubar: [f64; N_MAX * C_MAX],
+    /// The period's sensor embedding y (M·C, sensor-major).
     pub y: [f64; M_MAX * C_MAX],
+    /// The base gait babbled around (N·C).
     pub base_gait: [f64; N_MAX * C_MAX],
 }
 
@@ -152,19 +187,28 @@ impl Default for PeriodSample {
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 #[type_name("aicgait_ModelFrame_v1")]
 pub struct ModelFrame {
+    /// The increment this model ends, from 1.
     pub increment: u32,
+    /// Motors (N).
     pub n: u32,
+    /// Sensors (M).
     pub m: u32,
+    /// Phase segments (C).
     pub c: u32,
+    /// Babbling periods it was fitted on.
     pub samples: u32,
+    /// Padding.
     pub _pad: u32,
+    /// The base gait u' the model was babbled around (N·C).
     pub base_gait: [f64; N_MAX * C_MAX],
+    /// The bias b (M·C).
     pub bias: [f64; M_MAX * C_MAX],
     /// Row-major, M·C rows of N·C (row m·C + c, column n·C + d), packed at the live sizes.
     pub weights: [f64; M_MAX * C_MAX * N_MAX * C_MAX],
 }
 
 impl ModelFrame {
+    /// An empty frame on the heap (it is too large for a thread's stack).
     pub fn boxed_zero() -> Box<Self> {
         Box::new(ModelFrame {
             increment: 0,
@@ -199,9 +243,11 @@ const _: () = assert!(
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
 #[type_name("aicgait_TickDone_v1")]
 pub struct TickDone {
+    /// The tick the sender is ready for.
     pub k: u64,
     /// [`crate::Process`] index of the sender.
     pub source: u32,
+    /// Padding.
     pub _pad: u32,
 }
 

@@ -15,6 +15,7 @@
 //! ```
 
 // The ZeroCopySend derive emits `unsafe impl`; this crate writes no unsafe of its own.
+#![warn(missing_docs)]
 #![deny(unsafe_code)]
 
 pub mod frames;
@@ -96,21 +97,37 @@ pub mod limits {
 /// Service names, one per frame stream (shared/DESIGN.md §2). A domain prefix keeps parallel
 /// stacks apart; these are the names inside it.
 pub mod service {
+    /// Ticks, clock → aic, HAL.
     pub const TICK: &str = "aicgait/tick";
+    /// "Ready for tick k", HAL and pose reader → clock.
     pub const TICK_DONE: &str = "aicgait/tick_done";
+    /// Joint state, HAL → aic.
     pub const SERVO_FEEDBACK: &str = "aicgait/servo_feedback";
+    /// Body odometry, pose reader → aic.
     pub const ODOMETRY: &str = "aicgait/odometry";
+    /// Commands, aic → HAL.
     pub const MOTOR_COMMAND: &str = "aicgait/motor_command";
+    /// The aic's status.
     pub const AIC_STATE: &str = "aicgait/aic_state";
+    /// The learner's status.
     pub const LEARNER_STATE: &str = "aicgait/learner_state";
+    /// Babbling samples, aic → learner.
     pub const PERIOD_SAMPLE: &str = "aicgait/period_sample";
+    /// Fitted models, learner → aic.
     pub const WORLD_MODEL: &str = "aicgait/world_model";
+    /// Reserved: goals (operators use `CONTROL`).
     pub const GOAL: &str = "aicgait/goal";
+    /// Reserved: fault injection.
     pub const FAULTS: &str = "aicgait/faults";
+    /// Joint targets, HAL → simulator.
     pub const JOINT_TARGETS: &str = "aicgait/sim/joint_targets";
+    /// Joint state, simulator → HAL.
     pub const SIM_JOINTS: &str = "aicgait/sim/joints";
+    /// Camera samples, simulator → pose reader.
     pub const CAMERA: &str = "aicgait/sim/camera";
+    /// Every process's heartbeat.
     pub const HEARTBEAT: &str = "aicgait/heartbeat";
+    /// Operators' commands, tools → HAL, aic.
     pub const CONTROL: &str = "aicgait/control";
     /// Event service `aicgait/wake/<process>`: everything sent to a process also wakes it.
     pub const WAKE_PREFIX: &str = "aicgait/wake/";

@@ -14,12 +14,15 @@ pub struct JointTargets {
     pub tick: u64,
     /// Numbers the HAL's requests; the simulator's answer carries it back.
     pub seq: u64,
+    /// Joints in use (N).
     pub n: u32,
     /// A [`TargetsKind`].
     pub kind: u32,
+    /// Joint targets, rad.
     pub targets: [f64; N_MAX],
 }
 
+/// What a [`JointTargets`] request asks of the simulator.
 #[repr(u32)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TargetsKind {
@@ -50,14 +53,21 @@ impl Default for JointTargets {
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 #[type_name("aicgait_SimJoints_v1")]
 pub struct SimJoints {
+    /// The tick this state belongs to.
     pub tick: u64,
     /// The [`JointTargets::seq`] this answers (0: the state at the simulator's start).
     pub seq: u64,
+    /// Joints in use (N).
     pub n: u32,
+    /// Padding.
     pub _pad: u32,
+    /// The body's tilt from upright, rad.
     pub tilt: f64,
+    /// Joint angles, rad.
     pub position: [f64; N_MAX],
+    /// Joint velocities, rad/s.
     pub velocity: [f64; N_MAX],
+    /// Joint efforts, N·m.
     pub effort: [f64; N_MAX],
 }
 
@@ -81,13 +91,19 @@ impl Default for SimJoints {
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
 #[type_name("aicgait_CameraSample_v1")]
 pub struct CameraSample {
+    /// The tick this sample belongs to.
     pub tick: u64,
+    /// Position in the T265's world frame, m.
     pub translation: [f64; 3],
     /// Quaternion (x, y, z, w).
     pub rotation: [f64; 4],
+    /// Velocity in the T265's world frame, m/s.
     pub velocity: [f64; 3],
+    /// Angular velocity in the T265's world frame, rad/s.
     pub angular_velocity: [f64; 3],
+    /// Tracker confidence, 0 (failed) to 3 (high).
     pub tracker_confidence: u32,
+    /// Padding.
     pub _pad: u32,
 }
 

@@ -11,6 +11,7 @@ use iceoryx2::prelude::ZeroCopySend;
 pub struct Heartbeat {
     /// [`crate::Process`] index.
     pub process: u32,
+    /// Its pid.
     pub pid: u32,
     /// The last tick this process handled.
     pub last_tick: u64,
@@ -22,6 +23,7 @@ pub struct Heartbeat {
     pub rejected: u64,
     /// From receiving the tick to publishing the result, over the last 1000 ticks, ns.
     pub latency_ns_p50: u64,
+    /// The same, 99th percentile.
     pub latency_ns_p99: u64,
     /// Process specific: the HAL's [`crate::frames::HalState`]; 0 elsewhere.
     pub state: u32,
@@ -49,21 +51,28 @@ pub const NO_PEER: u32 = u32::MAX;
 pub struct Control {
     /// A [`ControlKind`].
     pub kind: u32,
+    /// Padding.
     pub _pad: u32,
     /// Goal: x, y (m, odometry frame). Drive: head (m/s), side (m/s), yaw (rad/s).
     pub args: [f64; 3],
 }
 
+/// What an operator's [`Control`] asks.
 #[repr(u32)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ControlKind {
+    /// A new goal (aic).
     Goal = 1,
+    /// A reference by hand (aic).
     Drive = 2,
+    /// Emergency stop (HAL).
     EStop = 3,
+    /// Leave e-stop through the soft start (HAL).
     Resume = 4,
 }
 
 impl ControlKind {
+    /// The kind a frame's number stands for.
     pub fn from_u32(k: u32) -> Option<Self> {
         Some(match k {
             1 => ControlKind::Goal,
@@ -80,13 +89,17 @@ impl ControlKind {
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
 #[type_name("aicgait_AicStatus_v1")]
 pub struct AicStatus {
+    /// The last tick it commanded.
     pub tick: u64,
     /// 0 babble, 1 track, 2 deploy.
     pub stage: u32,
+    /// The increment of the stage.
     pub increment: u32,
     /// Samples (babble) or periods (track) so far in the stage.
     pub stage_count: u32,
+    /// Models in the ensemble.
     pub models: u32,
+    /// The goal, x, y (m) in the odometry frame.
     pub goal: [f64; 2],
     /// x, y (m), heading (rad) in the odometry frame.
     pub pose: [f64; 3],
@@ -131,9 +144,11 @@ pub struct LearnerStatus {
     pub last_sample_tick: u64,
 }
 
+/// How the learner's journal writes.
 #[repr(u32)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum JournalState {
+    /// Every sample is journaled.
     Ok = 0,
     /// The disk is full: samples wait in memory and are journaled when space returns.
     NoSpace = 1,
@@ -142,6 +157,7 @@ pub enum JournalState {
 }
 
 impl JournalState {
+    /// The state a frame's number stands for.
     pub fn from_u32(v: u32) -> Option<Self> {
         Some(match v {
             0 => JournalState::Ok,

@@ -31,6 +31,7 @@ pub struct AtomicFile {
 }
 
 impl AtomicFile {
+    /// Starts writing `path` (into a temporary file beside it).
     pub fn create(path: &Path) -> io::Result<Self> {
         let tmp = temp_path(path);
         let file = File::create(&tmp)?;
@@ -41,10 +42,12 @@ impl AtomicFile {
         })
     }
 
+    /// Where to write.
     pub fn writer(&mut self) -> &mut impl Write {
         self.file.as_mut().expect("not finished")
     }
 
+    /// Flushes, fsyncs and renames the file into place.
     pub fn finish(mut self) -> io::Result<()> {
         let file = self
             .file

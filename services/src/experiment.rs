@@ -11,45 +11,62 @@ use sim::faults::{Fault, LegFault};
 use sim::{Sim, Terrain};
 use std::time::Instant;
 
+/// What `experiment walk` runs.
 #[derive(Clone, Debug)]
 pub struct WalkConfig {
     /// With the bootstrap schedule (increments, stage lengths) as it should run.
     pub preset: Preset,
+    /// The robot.
     pub robot: RobotFile,
+    /// The ground.
     pub terrain: Terrain,
     /// In the robot's frame (x forward, y left), re-anchored at each tracking stage's start.
     pub goal: (f64, f64),
+    /// Seeds the babbling, the camera's noise and rough ground.
     pub seed: u64,
 }
 
+/// One increment of a bootstrap.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct IncrementReport {
+    /// The increment, from 1.
     pub index: u32,
+    /// Its babbling periods.
     pub babble_periods: u32,
+    /// Its tracking periods.
     pub track_periods: u32,
     /// Reduction of the distance to the goal during the tracking stage (ground truth).
     pub distance_toward_goal_m: f64,
+    /// How long its fit took, ms.
     pub fit_ms: f64,
     /// Heading velocity, period mean, 5-fold cross-validated over babbling periods.
     pub heading_r2: f64,
+    /// Heading velocity, period mean, R² in-sample.
     pub heading_r2_in_sample: f64,
 }
 
+/// What `experiment walk` reports.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct WalkReport {
+    /// Every increment.
     pub increments: Vec<IncrementReport>,
     /// The last increment's distance toward the goal.
     pub final_distance_toward_goal_m: f64,
+    /// Simulated time, s.
     pub sim_seconds: f64,
+    /// Wall time, s.
     pub wall_seconds: f64,
 }
 
 /// Where the run is, for a progress display.
 pub struct Progress {
+    /// The stage.
     pub stage: Stage,
+    /// The tick.
     pub tick: u64,
     /// Gait periods so far.
     pub period: u64,
+    /// This tracking stage's progress toward its goal, m.
     pub distance_toward_goal_m: f64,
 }
 
@@ -167,29 +184,41 @@ pub fn walk(
     Ok((report, h))
 }
 
+/// What `experiment navigate` runs.
 #[derive(Clone, Debug)]
 pub struct NavigateConfig {
+    /// The preset (the checkpoint's).
     pub preset: Preset,
+    /// The robot.
     pub robot: RobotFile,
+    /// The ground.
     pub terrain: Terrain,
     /// In the frame of the robot's start: at the origin, facing +x.
     pub goal: (f64, f64),
+    /// Duration, minutes.
     pub minutes: f64,
+    /// How the reference is made.
     pub strategy: Strategy,
+    /// Table I's ablation.
     pub ablation: Ablation,
     /// (leg, from, to) in seconds from the start of the navigation.
     pub paralyse: Option<(usize, f64, f64)>,
+    /// Seeds the camera's noise and rough ground.
     pub seed: u64,
 }
 
+/// What `experiment navigate` reports.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct NavigateReport {
     /// Initial minus final distance to the goal (Table I's metric).
     pub distance_toward_goal_m: f64,
+    /// Distance to the goal at the end, m.
     pub final_distance_m: f64,
     /// Ground-truth path, sampled once per gait period.
     pub path_length_m: f64,
+    /// Duration, minutes.
     pub minutes: f64,
+    /// Wall time, s.
     pub wall_seconds: f64,
 }
 

@@ -14,32 +14,56 @@ use gait::{Controller, ForwardModel};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
+/// Why a world model or checkpoint cannot be read.
 #[derive(Debug, Error)]
 pub enum ReadError {
+    /// The file cannot be read.
     #[error("cannot read {path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the OS said.
         source: std::io::Error,
     },
+    /// Not JSON of this format.
     #[error("{path} is not valid JSON for this format: {message}")]
-    Json { path: PathBuf, message: String },
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// What the parser said.
+        message: String,
+    },
+    /// JSON of this format whose content is wrong (sizes, format, version).
     #[error("{path}: {message}")]
-    Content { path: PathBuf, message: String },
+    Content {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     #[error(
         "{path}: checksum {found} does not match the contents ({computed}); the file is damaged"
     )]
+    /// The numbers do not match the stored checksum.
     Checksum {
+        /// The file.
         path: PathBuf,
+        /// The stored checksum.
         found: String,
+        /// The checksum of the contents.
         computed: String,
     },
 }
 
+/// Why a file cannot be written.
 #[derive(Debug, Error)]
 pub enum WriteError {
+    /// The OS refused.
     #[error("cannot write {path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the OS said.
         source: std::io::Error,
     },
 }
@@ -61,12 +85,14 @@ pub fn crc32_label(bytes: &[u8]) -> String {
     crc_label(h)
 }
 
+/// `crc32:xxxxxxxx` of a world model's numbers.
 pub fn world_model_checksum(wm: &WorldModel) -> String {
     let mut h = crc32fast::Hasher::new();
     hash_numbers(&mut h, wm);
     crc_label(h)
 }
 
+/// `crc32:xxxxxxxx` of a checkpoint (its state's JSON, then its world model's numbers).
 pub fn checkpoint_checksum(cp: &Checkpoint) -> String {
     let mut h = crc32fast::Hasher::new();
     h.update(&serde_json::to_vec(&cp.state).expect("state serialises"));
@@ -148,6 +174,7 @@ pub fn checkpoint_of(
     }
 }
 
+/// Writes a checkpoint atomically, with its checksum.
 pub fn write_checkpoint(path: &Path, cp: &Checkpoint) -> Result<(), WriteError> {
     let mut cp = cp.clone();
     cp.world_model.checksum = Some(world_model_checksum(&cp.world_model));

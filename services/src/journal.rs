@@ -29,14 +29,19 @@ use std::path::{Path, PathBuf};
 /// One babbling sample: (ū, y) over a whole period, with the gait it was babbled around.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Record {
+    /// The increment, from 1.
     pub increment: u32,
     /// 0-based within the increment.
     pub index: u32,
     /// The increment's last sample (its model is fitted now).
     pub last: bool,
+    /// The tick at which it was recorded.
     pub tick: u64,
+    /// The base gait babbled around (N·C).
     pub base_gait: Vec<f64>,
+    /// The period's ū (N·C).
     pub ubar: Vec<f64>,
+    /// The period's y (M·C).
     pub y: Vec<f64>,
 }
 
@@ -50,18 +55,33 @@ struct Line {
 /// What opening found.
 #[derive(Debug, Default, PartialEq)]
 pub struct Recovered {
+    /// The whole records, in order.
     pub records: Vec<Record>,
     /// Bytes cut off the end, and why (None: the journal was whole).
     pub dropped_bytes: u64,
+    /// Why the end was cut.
     pub dropped_reason: Option<String>,
 }
 
+/// Why the journal cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum JournalError {
+    /// It cannot be opened.
     #[error("cannot open the journal {path}: {source}")]
-    Open { path: PathBuf, source: io::Error },
+    Open {
+        /// The journal.
+        path: PathBuf,
+        /// What the OS said.
+        source: io::Error,
+    },
+    /// A record cannot be appended (a full disk, say: see [`JournalError::is_no_space`]).
     #[error("cannot append to the journal {path}: {source}")]
-    Append { path: PathBuf, source: io::Error },
+    Append {
+        /// The journal.
+        path: PathBuf,
+        /// What the OS said.
+        source: io::Error,
+    },
 }
 
 impl JournalError {
@@ -83,6 +103,7 @@ fn crc(record: &Record) -> String {
     crate::files::crc32_label(&serde_json::to_vec(record).expect("record serialises"))
 }
 
+/// The babbling journal: one fsynced JSON line per sample, each with its CRC.
 pub struct Journal {
     path: PathBuf,
     file: File,
@@ -91,6 +112,7 @@ pub struct Journal {
 }
 
 impl Journal {
+    /// Opens (or creates) the journal, cutting a torn or damaged tail.
     pub fn open(path: &Path) -> Result<(Journal, Recovered), JournalError> {
         let err = |source| JournalError::Open {
             path: path.into(),
@@ -182,6 +204,7 @@ impl Journal {
         }
     }
 
+    /// The file's length, bytes.
     pub fn len_bytes(&self) -> u64 {
         self.len
     }

@@ -8,6 +8,8 @@
 //! assert_eq!((preset.sizes.n, preset.sizes.m, preset.hyper.c), (18, 23, 4));
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod atomic;
 pub mod experiment;
 pub mod files;

@@ -35,27 +35,51 @@ pub const BUILTIN: [(&str, &str); 6] = [
 /// (docs/RESULTS.md; `phantomx-sim` is the literal paper).
 pub const WALKING: &str = "phantomx-sim-meanref-clip-window2";
 
+/// Why a preset cannot be used.
 #[derive(Debug, Error)]
 pub enum PresetError {
+    /// Neither a shipped preset nor a file.
     #[error("unknown preset `{name}`: expected one of {known} or a path to a .toml file")]
-    UnknownName { name: String, known: String },
+    UnknownName {
+        /// The name given.
+        name: String,
+        /// The shipped presets.
+        known: String,
+    },
+    /// The file cannot be read.
     #[error("cannot read preset {path}: {source}")]
     Read {
+        /// The file.
         path: PathBuf,
+        /// What the OS said.
         source: std::io::Error,
     },
+    /// Not TOML of the preset format.
     #[error("preset {path}: {message}")]
-    Parse { path: PathBuf, message: String },
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What the parser said.
+        message: String,
+    },
+    /// A value the algorithm cannot run with.
     #[error("preset {path}: {source}")]
     Invalid {
+        /// The file.
         path: PathBuf,
+        /// The value refused.
         source: gait::preset::InvalidParam,
     },
+    /// A size beyond what the frames carry.
     #[error("preset {path}: key `{key}` is {found}, but frames carry at most {max}")]
     TooLarge {
+        /// The file.
         path: PathBuf,
+        /// The key.
         key: &'static str,
+        /// Its value.
         found: usize,
+        /// The limit (`ipc_schema::limits`).
         max: usize,
     },
 }

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 pub struct TempDir(PathBuf);
 
 impl TempDir {
+    /// A new directory `<tmp>/<name>-<n>`.
     pub fn new(name: &str) -> TempDir {
         let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);

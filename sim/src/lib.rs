@@ -16,6 +16,8 @@
 //! println!("walked {:.2} m", sim.body_state().position[0]);
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod contacts;
 mod effort;
 pub mod faults;

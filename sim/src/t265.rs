@@ -11,6 +11,7 @@ use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use std::collections::VecDeque;
 
+/// The emulated T265: the body's ground truth as the camera would report it, with its noise and the pose faults.
 pub struct T265Emulator {
     /// The odometry frame: the camera's position and heading when the emulator started.
     origin: Vector3<f64>,

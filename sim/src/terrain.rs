@@ -6,23 +6,46 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The simulated ground.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Terrain {
+    /// A flat floor at height 0.
     Flat,
     /// Heights uniform in ±`amplitude` (m) at the corners of `cell` × `cell` (m) cells, from `seed`.
     Rough {
+        /// Seed of the heights.
         seed: u64,
+        /// Heights within ±amplitude, m.
         amplitude: f64,
+        /// Cell size, m.
         cell: f64,
     },
     /// Steps of `height` (m) every `length` (m) along x, up then down, so the ground stays
     /// bounded; flat for `length` either side of the start.
     Steps {
+        /// Step height, m.
         height: f64,
+        /// Step length, m.
         length: f64,
     },
 }
+
+/// A terrain name that is not one.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct UnknownTerrain(pub String);
+
+impl std::fmt::Display for UnknownTerrain {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "unknown terrain `{}`: expected flat, rough or steps",
+            self.0
+        )
+    }
+}
+
+impl std::error::Error for UnknownTerrain {}
 
 impl Terrain {
     /// The default rough ground: ±1.5 cm per 5 cm cell.
@@ -43,14 +66,12 @@ impl Terrain {
     }
 
     /// Parses `flat`, `rough` or `steps` (the CLI's names); `seed` seeds rough ground.
-    pub fn named(name: &str, seed: u64) -> Result<Self, String> {
+    pub fn named(name: &str, seed: u64) -> Result<Self, UnknownTerrain> {
         match name {
             "flat" => Ok(Terrain::Flat),
             "rough" => Ok(Terrain::rough(seed)),
             "steps" => Ok(Terrain::steps()),
-            other => Err(format!(
-                "unknown terrain `{other}`: expected flat, rough or steps"
-            )),
+            other => Err(UnknownTerrain(other.to_string())),
         }
     }
 

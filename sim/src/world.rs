@@ -19,8 +19,11 @@ pub const DT: f64 = 0.01;
 /// What a joint reports, as a servo does: angle (rad), rate (rad/s), effort (N·m).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JointState {
+    /// Angle, rad.
     pub position: f64,
+    /// Rate, rad/s.
     pub velocity: f64,
+    /// Effort, N·m.
     pub effort: f64,
 }
 
@@ -28,9 +31,13 @@ pub struct JointState {
 /// rotation (quaternion x, y, z, w), velocities, and velocities in the body frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BodyState {
+    /// Position of the body's centre, m, world frame.
     pub position: [f64; 3],
+    /// Rotation, quaternion (x, y, z, w).
     pub rotation: [f64; 4],
+    /// Velocity, m/s, world frame.
     pub linvel: [f64; 3],
+    /// Angular velocity, rad/s, world frame.
     pub angvel: [f64; 3],
     /// Velocity in the body frame: forward, left, up (m/s).
     pub body_linvel: [f64; 3],
@@ -38,6 +45,7 @@ pub struct BodyState {
     pub body_angvel: [f64; 3],
     /// Heading (rad, counter-clockwise from world x) and tilt from upright (rad).
     pub heading: f64,
+    /// Tilt from upright, rad.
     pub tilt: f64,
 }
 
@@ -61,6 +69,7 @@ pub(crate) struct ServoLaw {
     pub max_torque: f64,
 }
 
+/// The simulated hexapod: a rapier3d multibody on a terrain, its servos and faults; stepped Δt = 10 ms at a time.
 pub struct Sim {
     robot: RobotFile,
     terrain: Terrain,
@@ -146,10 +155,12 @@ impl Sim {
         sim
     }
 
+    /// The robot it was built from.
     pub fn robot(&self) -> &RobotFile {
         &self.robot
     }
 
+    /// The ground.
     pub fn terrain(&self) -> Terrain {
         self.terrain
     }
@@ -159,14 +170,17 @@ impl Sim {
         self.tick
     }
 
+    /// Simulated time, s.
     pub fn time(&self) -> f64 {
         self.tick as f64 * DT
     }
 
+    /// The fault schedule, to add faults.
     pub fn faults_mut(&mut self) -> &mut Faults {
         &mut self.faults
     }
 
+    /// The fault schedule.
     pub fn faults(&self) -> &Faults {
         &self.faults
     }
@@ -509,6 +523,7 @@ impl Sim {
         }
     }
 
+    /// Every joint's state, in command order.
     pub fn joint_states(&self, out: &mut [JointState]) {
         for (n, s) in out.iter_mut().enumerate() {
             *s = self.joint_state(n);
@@ -520,6 +535,7 @@ impl Sim {
         &self.applied
     }
 
+    /// Joints (legs × 3).
     pub fn joint_count(&self) -> usize {
         self.joints.len()
     }

@@ -637,10 +637,11 @@ fn a_sigkilled_supervisor_leaves_no_stack_running_and_down_stops_what_it_cannot_
     assert!(hal.contains("is gone: stopping"), "{hal}");
     // A process of the domain that runs without a supervisor (started by hand, say) is found
     // from its own record, not the supervisor's.
+    let log = std::fs::File::create(stack.dir.join("logs/stray.log")).unwrap();
     let mut stray = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
-        .args(["service", "learner", "--state-dir"])
+        .args(["process", "learner", "--state-dir"])
         .arg(&stack.dir)
-        .stderr(Stdio::null())
+        .stderr(log)
         .spawn()
         .unwrap();
     let t0 = Instant::now();

@@ -20,8 +20,13 @@ use ipc_schema::supervision::Control;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// How often the shell gets [`Event::Interval`] and the heartbeat is considered.
+/// How often the shell gets [`Event::Interval`] and the heartbeat is considered: at the first
+/// wake-up this long after the last, or after twice this long with no wake-up at all (a
+/// process whose frames flow never wakes for housekeeping alone).
 pub const HOUSEKEEPING: Duration = Duration::from_millis(20);
+
+/// Housekeeping passes between two checks that the supervisor still lives.
+const PARENT_CHECK_EVERY: u32 = 5;
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -67,26 +72,31 @@ impl Context {
         self.health.waiting_for(None);
     }
 
-    /// Starts or continues the patience for `wait`; the peer that just became overdue, if any.
-    fn track(&mut self, wait: Wait) -> Option<Process> {
-        let Wait::For(peer) = wait else {
-            return None;
-        };
-        let now = Instant::now();
-        match &mut self.waiting {
-            Some((p, since, reported)) if *p == peer => {
-                if !*reported && now.duration_since(*since) > self.patience {
-                    *reported = true;
-                    self.health.waiting_for(Some(peer));
-                    return Some(peer);
-                }
-                None
-            }
-            _ => {
-                self.waiting = Some((peer, now, false));
-                None
-            }
+    /// Starts the patience for `wait` if it waits for a new peer (the same peer: it goes on).
+    fn begin(&mut self, wait: Wait) {
+        match (wait, &self.waiting) {
+            (Wait::For(peer), Some((p, _, _))) if *p == peer => {}
+            (Wait::For(peer), _) => self.waiting = Some((peer, Instant::now(), false)),
+            _ => {}
         }
+    }
+
+    /// Since when it waits for the peer it waits for, if any.
+    fn waiting_since(&self) -> Option<Instant> {
+        self.waiting.map(|(_, since, _)| since)
+    }
+
+    /// The peer waited for that has just become overdue (once per wait), said in the heartbeat.
+    fn overdue(&mut self, wait: Wait) -> Option<Process> {
+        self.begin(wait);
+        let (peer, since, reported) = self.waiting.as_mut()?;
+        if *reported || since.elapsed() <= self.patience || wait != Wait::For(*peer) {
+            return None;
+        }
+        *reported = true;
+        let peer = *peer;
+        self.health.waiting_for(Some(peer));
+        Some(peer)
     }
 }
 
@@ -112,7 +122,8 @@ pub fn run<S: Lifecycle>(
         .map_err(ProcessError::Attach)?;
     let mut flow = shell.start(&mut cx)?;
     let mut event = Event::Wake; // look at the inboxes once before the first wait
-    let mut housekeeping = Instant::now() + HOUSEKEEPING;
+    let mut last_housekeeping = Instant::now();
+    let mut passes: u32 = 0;
     let why = loop {
         if stopping() {
             break StopReason::Signal;
@@ -121,9 +132,10 @@ pub fn run<S: Lifecycle>(
             break StopReason::Finished;
         }
         flow = dispatch(&mut shell, &mut cx, controls.as_ref(), event)?;
-        if flow == Flow::Continue && Instant::now() >= housekeeping {
-            housekeeping = Instant::now() + HOUSEKEEPING;
-            if parent_pid() != parent {
+        if flow == Flow::Continue && last_housekeeping.elapsed() >= HOUSEKEEPING {
+            last_housekeeping = Instant::now();
+            passes = passes.wrapping_add(1);
+            if passes.is_multiple_of(PARENT_CHECK_EVERY) && parent_pid() != parent {
                 eprintln!(
                     "{}: the process that started it (pid {parent}) is gone: stopping",
                     S::PROCESS.name()
@@ -132,7 +144,7 @@ pub fn run<S: Lifecycle>(
             }
             shell.refresh();
             flow = shell.on(Event::Interval, &mut cx)?;
-            if let Some(peer) = cx.track(shell.wait())
+            if let Some(peer) = cx.overdue(shell.wait())
                 && flow == Flow::Continue
             {
                 flow = shell.on(Event::Overdue(peer), &mut cx)?;
@@ -144,12 +156,31 @@ pub fn run<S: Lifecycle>(
             continue;
         }
         let wait = shell.wait();
-        cx.track(wait);
-        event = block(&waitset, &wake, wait, housekeeping)?;
+        cx.begin(wait);
+        event = block(
+            &waitset,
+            &wake,
+            wait,
+            next_housekeeping(&cx, last_housekeeping),
+        )?;
     };
     shell.stop(&mut cx, why)?;
     cx.health.publish();
     Ok(())
+}
+
+/// When to wake for housekeeping if nothing else comes: after twice [`HOUSEKEEPING`] (a process
+/// whose frames flow does it at a wake-up it has anyway), but [`HOUSEKEEPING`] after a wait for a
+/// peer began, and every [`HOUSEKEEPING`] while it goes on, so that a dead peer is noticed as
+/// soon as before (the HAL holds within 3 ticks of the aic's death).
+fn next_housekeeping(cx: &Context, last: Instant) -> Instant {
+    match cx.waiting_since() {
+        Some(since) if since + HOUSEKEEPING > Instant::now() => {
+            (last + 2 * HOUSEKEEPING).min(since + HOUSEKEEPING)
+        }
+        Some(_) => last + HOUSEKEEPING,
+        None => last + 2 * HOUSEKEEPING,
+    }
 }
 
 /// The operators' controls first (an e-stop acts before anything else), then the event.
@@ -169,19 +200,20 @@ fn dispatch<S: Lifecycle>(
     shell.on(event, cx)
 }
 
-/// Waits once: for a wake-up (or the next housekeeping), or until an absolute deadline.
+/// Waits once: for a wake-up (at the latest until `until`, for housekeeping), or until an
+/// absolute deadline. After a deadline nothing is drained: nobody wakes a process that sleeps
+/// to deadlines (the housekeeping's wait takes whatever did).
 fn block(
     waitset: &WaitSet<ipc::Service>,
     wake: &Wake,
     wait: Wait,
-    housekeeping: Instant,
+    until: Instant,
 ) -> Result<Event, ProcessError> {
     if let Wait::Until(t_ns) = wait {
         sleep_until(t_ns);
-        wake.drain();
         return Ok(Event::Due);
     }
-    let timeout = housekeeping.saturating_duration_since(Instant::now());
+    let timeout = until.saturating_duration_since(Instant::now());
     if !timeout.is_zero() {
         waitset
             .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)

@@ -37,12 +37,15 @@ use std::time::Duration;
 /// A frame type and the service that carries it, with its quality of service. Every process
 /// opens a service with these same settings, so opening never fails on a mismatch of ours.
 pub trait Stream: Debug + Copy + ZeroCopySend + 'static {
+    /// The service's name.
     const SERVICE: &'static str;
     /// Frames a subscriber that connects late receives at once.
     const HISTORY: usize = 1;
     /// Frames a subscriber holds before the oldest is overwritten.
     const BUFFER: usize = 4;
+    /// Publishers at most.
     const PUBLISHERS: usize = 2;
+    /// Subscribers at most.
     const SUBSCRIBERS: usize = 4;
 }
 
@@ -92,39 +95,71 @@ stream!(
     SUBSCRIBERS = 8
 );
 
+/// What iceoryx2 said, kept as the error's source.
+pub type Source = Box<dyn std::error::Error + Send + Sync>;
+
+/// Why a port, a send or a receive on the bus failed.
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
-    #[error("cannot create the iceoryx2 node of `{process}` in domain `{domain}`: {reason}")]
+    /// The process's node cannot be created.
+    #[error("cannot create the iceoryx2 node of `{process}` in domain `{domain}`: {source}")]
     Node {
+        /// The process.
         process: &'static str,
+        /// Its domain.
         domain: String,
-        reason: String,
+        /// What iceoryx2 said.
+        source: Source,
     },
     #[error(
         "service `{service}` speaks schema version {theirs} (type `{their_type}`), this build speaks version {ours}: rebuild and restart every process of the stack together"
     )]
+    /// The service exists with another schema version.
     SchemaMismatch {
+        /// The service.
         service: &'static str,
+        /// This build's version.
         ours: u32,
+        /// The version the service was created with.
         theirs: String,
+        /// Its payload's type name.
         their_type: String,
     },
-    #[error("cannot open service `{service}`: {reason}")]
-    Open { service: String, reason: String },
-    #[error("cannot create a port on `{service}`: {reason}")]
-    Port { service: String, reason: String },
-    #[error("cannot send on `{service}`: {reason}")]
-    Send {
-        service: &'static str,
-        reason: String,
+    /// The service cannot be opened or created.
+    #[error("cannot open service `{service}`: {source}")]
+    Open {
+        /// The service.
+        service: String,
+        /// What iceoryx2 said.
+        source: Source,
     },
-    #[error("cannot receive on `{service}`: {reason}")]
-    Receive {
+    /// A publisher, subscriber, notifier or listener cannot be created.
+    #[error("cannot create a port on `{service}`: {source}")]
+    Port {
+        /// The service.
+        service: String,
+        /// What iceoryx2 said.
+        source: Source,
+    },
+    /// A frame cannot be sent.
+    #[error("cannot send on `{service}`: {source}")]
+    Send {
+        /// The service.
         service: &'static str,
-        reason: String,
+        /// What iceoryx2 said.
+        source: Source,
+    },
+    /// A frame cannot be received.
+    #[error("cannot receive on `{service}`: {source}")]
+    Receive {
+        /// The service.
+        service: &'static str,
+        /// What iceoryx2 said.
+        source: Source,
     },
 }
 
+/// One process's node in its domain: where its inboxes, outboxes and wake-up come from.
 pub struct Bus {
     node: Node<ipc::Service>,
     domain: Domain,
@@ -133,7 +168,7 @@ pub struct Bus {
 fn service_name(name: &str) -> Result<ServiceName, BusError> {
     ServiceName::new(name).map_err(|e| BusError::Open {
         service: name.into(),
-        reason: format!("{e:?}"),
+        source: Box::new(e),
     })
 }
 
@@ -146,25 +181,26 @@ impl Bus {
 
     /// A node for a tool (`gaitctl status`, a test) rather than a process of the stack.
     pub fn open_named(domain: &Domain, name: &'static str) -> Result<Bus, BusError> {
-        let fail = |reason: String| BusError::Node {
+        let fail = |source: Source| BusError::Node {
             process: name,
             domain: domain.name().into(),
-            reason,
+            source,
         };
-        let node_name = NodeName::new(name).map_err(|e| fail(format!("{e:?}")))?;
+        let node_name = NodeName::new(name).map_err(|e| fail(Box::new(e)))?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&domain.iceoryx2_config())
             // ctrlc owns SIGINT/SIGTERM (shared/notes/iceoryx2.md, "Signals").
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| fail(format!("{e:?}")))?;
+            .map_err(|e| fail(Box::new(e)))?;
         Ok(Bus {
             node,
             domain: domain.clone(),
         })
     }
 
+    /// Its domain.
     pub fn domain(&self) -> &Domain {
         &self.domain
     }
@@ -191,7 +227,7 @@ impl Bus {
                 ) => self.schema_mismatch::<T>(&name),
                 e => BusError::Open {
                     service: T::SERVICE.into(),
-                    reason: format!("{e:?}"),
+                    source: Box::new(e),
                 },
             })
     }
@@ -247,7 +283,7 @@ impl Bus {
             .open_or_create()
             .map_err(|e| BusError::Port {
                 service: wake.clone(),
-                reason: format!("{e:?}"),
+                source: Box::new(e),
             })?;
         Ok((factory, wake))
     }
@@ -259,7 +295,7 @@ impl Bus {
             .create()
             .map_err(|e| BusError::Port {
                 service: wake,
-                reason: format!("{e:?}"),
+                source: Box::new(e),
             })
     }
 
@@ -276,7 +312,7 @@ impl Bus {
             .create()
             .map_err(|e| BusError::Port {
                 service: T::SERVICE.into(),
-                reason: format!("{e:?}"),
+                source: Box::new(e),
             })?;
         let notifiers = wakes
             .iter()
@@ -288,6 +324,7 @@ impl Bus {
         })
     }
 
+    /// A subscriber of `T`.
     pub fn inbox<T: Stream>(&self) -> Result<Inbox<T>, BusError> {
         let subscriber = self
             .service::<T>()?
@@ -296,7 +333,7 @@ impl Bus {
             .create()
             .map_err(|e| BusError::Port {
                 service: T::SERVICE.into(),
-                reason: format!("{e:?}"),
+                source: Box::new(e),
             })?;
         Ok(Inbox { subscriber })
     }
@@ -309,12 +346,13 @@ impl Bus {
             .create()
             .map_err(|e| BusError::Port {
                 service: wake,
-                reason: format!("{e:?}"),
+                source: Box::new(e),
             })?;
         Ok(Wake { listener })
     }
 }
 
+/// A publisher of `T` and the wake-ups of its readers.
 pub struct Outbox<T: Stream> {
     publisher: Publisher<ipc::Service, T, ()>,
     notifiers: Vec<Notifier<ipc::Service>>,
@@ -324,13 +362,13 @@ impl<T: Stream> Outbox<T> {
     /// Publishes a copy of `frame` and wakes its readers. A reader that is not there (dead,
     /// restarting) is not an error: the frame waits in the service for its successor.
     pub fn send(&self, frame: &T) -> Result<(), BusError> {
-        let fail = |reason: String| BusError::Send {
+        let fail = |source: Source| BusError::Send {
             service: T::SERVICE,
-            reason,
+            source,
         };
         self.publisher
             .send_copy(*frame)
-            .map_err(|e| fail(format!("{e:?}")))?;
+            .map_err(|e| fail(Box::new(e)))?;
         for n in &self.notifiers {
             let _ = n.notify();
         }
@@ -347,6 +385,7 @@ impl<T: Stream> Outbox<T> {
     }
 }
 
+/// A subscriber of `T`.
 pub struct Inbox<T: Stream> {
     subscriber: Subscriber<ipc::Service, T, ()>,
 }
@@ -359,7 +398,7 @@ impl<T: Stream> Inbox<T> {
             Ok(None) => Ok(None),
             Err(e) => Err(BusError::Receive {
                 service: T::SERVICE,
-                reason: format!("{e:?}"),
+                source: Box::new(e),
             }),
         }
     }
@@ -375,7 +414,7 @@ impl<T: Stream> Inbox<T> {
             Ok(None) => Ok(false),
             Err(e) => Err(BusError::Receive {
                 service: T::SERVICE,
-                reason: format!("{e:?}"),
+                source: Box::new(e),
             }),
         }
     }
@@ -390,6 +429,7 @@ impl<T: Stream> Inbox<T> {
     }
 }
 
+/// A process's wake-up event (`aicgait/wake/<process>`).
 pub struct Wake {
     listener: Listener<ipc::Service>,
 }

@@ -13,25 +13,40 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// Why a tool cannot talk to a stack.
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
+    /// No supervisor and no process runs in the domain.
     #[error("no stack is up in domain `{0}` (start one with `gaitctl up --sim`)")]
     NotUp(String),
     #[error(
         "the supervisor of domain `{domain}` is gone, but {processes} still run: `gaitctl down --domain {domain}` stops them"
     )]
-    Orphaned { domain: String, processes: String },
+    /// The supervisor is gone but processes still run.
+    Orphaned {
+        /// The domain.
+        domain: String,
+        /// What still runs, with pids.
+        processes: String,
+    },
+    /// No such process.
     #[error("unknown process `{0}`: expected one of clock, hal, pose, aic, learner, sim")]
     UnknownProcess(String),
+    /// The process is not running now.
     #[error("`{0}` is not running")]
     NotRunning(String),
+    /// A file of the state directory cannot be written.
     #[error("cannot write {path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the OS said.
         source: std::io::Error,
     },
+    /// The bus.
     #[error(transparent)]
     Bus(#[from] BusError),
+    /// The stack did not confirm in time.
     #[error("{0}")]
     Timeout(String),
 }
@@ -50,6 +65,7 @@ fn send_control(
     Ok(())
 }
 
+/// The e-stop flag's file in a state directory.
 pub fn estop_flag(state_dir: &Path) -> PathBuf {
     state_dir.join("estop")
 }
@@ -57,7 +73,9 @@ pub fn estop_flag(state_dir: &Path) -> PathBuf {
 /// The operator's goal and drive (`operator.json`), read by the aic when it starts.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
 pub struct Operator {
+    /// The goal, odometry frame, m.
     pub goal: Option<(f64, f64)>,
+    /// The reference by hand.
     pub drive: Option<Drive>,
 }
 
@@ -66,6 +84,7 @@ impl Operator {
         state_dir.join("operator.json")
     }
 
+    /// What the operator last set (nothing, if the file is missing or damaged).
     pub fn load(state_dir: &Path) -> Operator {
         std::fs::read(Self::path(state_dir))
             .ok()
@@ -105,11 +124,14 @@ pub fn stop_live_processes(domain: &Domain, grace: Duration) -> Vec<(Process, u3
 
 /// A running stack, found by its domain.
 pub struct Stack {
+    /// Its domain.
     pub domain: Domain,
+    /// Its supervisor's registration.
     pub registration: Registration,
 }
 
 impl Stack {
+    /// The stack running in `domain`.
     pub fn find(domain: &Domain) -> Result<Stack, ClientError> {
         let reg: Option<Registration> = std::fs::read(registration_path(domain))
             .ok()
@@ -132,10 +154,12 @@ impl Stack {
         })
     }
 
+    /// Its state directory.
     pub fn state_dir(&self) -> &Path {
         &self.registration.state_dir
     }
 
+    /// The supervisor's view (`supervisor.json`).
     pub fn supervisor_state(&self) -> SupervisorState {
         std::fs::read(self.state_dir().join(STATE_FILE))
             .ok()
@@ -206,6 +230,7 @@ impl Stack {
         ))
     }
 
+    /// A new goal: kept on disk, then told to the aic.
     pub fn set_goal(&self, goal: (f64, f64)) -> Result<(), ClientError> {
         let mut op = Operator::load(self.state_dir());
         op.goal = Some(goal);
@@ -214,6 +239,7 @@ impl Stack {
         self.control(ControlKind::Goal, [goal.0, goal.1, 0.0])
     }
 
+    /// A reference by hand: kept on disk, then told to the aic.
     pub fn drive(&self, d: Drive) -> Result<(), ClientError> {
         let mut op = Operator::load(self.state_dir());
         op.drive = Some(d);
@@ -296,23 +322,36 @@ impl Stack {
     }
 }
 
+/// One process as `gaitctl status` shows it.
 pub struct ProcessStatus {
+    /// Its name.
     pub name: String,
+    /// Its pid.
     pub pid: u32,
+    /// Whether it runs.
     pub alive: bool,
+    /// Restarts so far.
     pub restarts: u32,
+    /// How its last instance ended.
     pub last_exit: Option<String>,
+    /// Its last heartbeat.
     pub heartbeat: Option<Heartbeat>,
 }
 
+/// What `gaitctl status` shows.
 pub struct Status {
+    /// The domain.
     pub domain: String,
+    /// Every process.
     pub processes: Vec<ProcessStatus>,
+    /// The aic's status.
     pub aic: Option<AicStatus>,
+    /// Whether the e-stop flag is set.
     pub estop_flag: bool,
 }
 
 impl Status {
+    /// The HAL's state, from its heartbeat.
     pub fn hal_state(&self) -> Option<HalState> {
         let h = self.processes.iter().find(|p| p.name == "hal")?.heartbeat?;
         HalState::from_u32(h.state)

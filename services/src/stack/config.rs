@@ -6,6 +6,7 @@ use gait::reference::Strategy;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// How the clock ticks.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
 pub enum ClockMode {
@@ -15,10 +16,14 @@ pub enum ClockMode {
     Lockstep,
 }
 
+/// What a stack runs (`stack.json`).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct StackConfig {
+    /// Its iceoryx2 domain.
     pub domain: String,
+    /// Its state directory.
     pub state_dir: PathBuf,
+    /// How the clock ticks.
     pub clock: ClockMode,
     /// A shipped preset's name or a preset file.
     pub preset: String,
@@ -26,10 +31,13 @@ pub struct StackConfig {
     pub robot: String,
     /// Deploy from this checkpoint instead of bootstrapping from the zero gait.
     pub checkpoint: Option<PathBuf>,
+    /// Seeds the babbling and the camera's noise.
     pub seed: u64,
     /// In the odometry frame (the robot's frame at start).
     pub goal: (f64, f64),
+    /// How the reference is made from the goal.
     pub strategy: Strategy,
+    /// Table I's ablation.
     pub ablation: Ablation,
     /// The bootstrap's schedule, where not the preset's.
     #[serde(flatten)]
@@ -46,6 +54,7 @@ pub struct StackConfig {
     pub journal_dir: Option<PathBuf>,
 }
 
+/// The configuration's file in a state directory.
 pub const FILE: &str = "stack.json";
 
 /// Why a stack's configuration cannot be used.
@@ -94,10 +103,12 @@ pub enum ConfigError {
 }
 
 impl StackConfig {
+    /// Where a state directory keeps it.
     pub fn path(state_dir: &Path) -> PathBuf {
         state_dir.join(FILE)
     }
 
+    /// Reads it from a state directory.
     pub fn load(state_dir: &Path) -> Result<StackConfig, ConfigError> {
         let path = Self::path(state_dir);
         let text = std::fs::read(&path).map_err(|source| ConfigError::Read {
@@ -107,6 +118,7 @@ impl StackConfig {
         serde_json::from_slice(&text).map_err(|source| ConfigError::Parse { path, source })
     }
 
+    /// Writes it into its state directory, atomically.
     pub fn save(&self) -> std::io::Result<()> {
         let text = serde_json::to_vec_pretty(self).expect("config serialises");
         crate::atomic::write(&Self::path(&self.state_dir), &text)
@@ -132,10 +144,12 @@ impl StackConfig {
         })
     }
 
+    /// The aic's checkpoint.
     pub fn checkpoint_path(&self) -> PathBuf {
         self.state_dir.join("checkpoint.json")
     }
 
+    /// The processes' logs.
     pub fn log_dir(&self) -> PathBuf {
         self.state_dir.join("logs")
     }

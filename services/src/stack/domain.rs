@@ -7,16 +7,19 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use std::path::PathBuf;
 
+/// An iceoryx2 domain of one stack.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Domain {
     name: String,
 }
 
+/// A name that cannot be a domain's.
 #[derive(Debug, thiserror::Error, PartialEq)]
 #[error("domain name `{0}`: expected 1 to 32 of a-z, 0-9, '-' and '_'")]
 pub struct DomainNameError(pub String);
 
 impl Domain {
+    /// The domain of this name (1 to 32 of a-z, 0-9, '-' and '_').
     pub fn new(name: &str) -> Result<Self, DomainNameError> {
         let ok = !name.is_empty()
             && name.len() <= 32
@@ -30,6 +33,7 @@ impl Domain {
         }
     }
 
+    /// Its name.
     pub fn name(&self) -> &str {
         &self.name
     }
@@ -44,6 +48,7 @@ impl Domain {
         PathBuf::from(format!("/tmp/aicgait-iox2/{}/", self.name))
     }
 
+    /// iceoryx2's configuration for it: its prefix and root path.
     pub fn iceoryx2_config(&self) -> Config {
         let mut cfg = Config::default();
         cfg.global.prefix =

@@ -20,11 +20,15 @@ use std::time::{Duration, Instant};
 /// Where `gaitctl` finds a running stack by its domain name.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct Registration {
+    /// The domain.
     pub domain: String,
+    /// Its state directory.
     pub state_dir: PathBuf,
+    /// The supervisor's pid.
     pub supervisor_pid: u32,
 }
 
+/// Where a domain's registration is.
 pub fn registration_path(domain: &Domain) -> PathBuf {
     PathBuf::from(format!("/tmp/aicgait-iox2/{}.stack.json", domain.name()))
 }
@@ -32,47 +36,75 @@ pub fn registration_path(domain: &Domain) -> PathBuf {
 /// The supervisor's view, rewritten in the state directory (`supervisor.json`) on every change.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
 pub struct SupervisorState {
+    /// Every process.
     pub processes: Vec<ProcessState>,
 }
 
+/// One process as the supervisor sees it.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct ProcessState {
+    /// Its name.
     pub name: String,
+    /// The pid of its current (or last) instance.
     pub pid: u32,
+    /// Whether that instance runs.
     pub alive: bool,
+    /// Restarts so far.
     pub restarts: u32,
     /// How the last instance ended, e.g. "signal 9" or "exit 1".
     pub last_exit: Option<String>,
 }
 
+/// The supervisor's file in the state directory.
 pub const STATE_FILE: &str = "supervisor.json";
 
+/// Why `gaitctl up` cannot run the stack.
 #[derive(Debug, thiserror::Error)]
 pub enum UpError {
+    /// A supervisor already runs in the domain.
     #[error("domain `{domain}` is already up (supervisor pid {pid}, state in {state_dir})")]
     AlreadyUp {
+        /// The domain.
         domain: String,
+        /// Its pid.
         pid: u32,
+        /// Its state directory.
         state_dir: PathBuf,
     },
     #[error(
         "domain `{domain}` still has live processes without a supervisor ({processes}): `gaitctl down --domain {domain}` stops them"
     )]
-    LiveProcesses { domain: String, processes: String },
+    /// Processes of the domain run without a supervisor.
+    LiveProcesses {
+        /// The domain.
+        domain: String,
+        /// What runs, with pids.
+        processes: String,
+    },
+    /// A file or directory cannot be prepared.
     #[error("cannot prepare {path}: {source}")]
     Io {
+        /// The path.
         path: PathBuf,
+        /// What the OS said.
         source: std::io::Error,
     },
+    /// A process cannot be started.
     #[error("cannot start `{process}`: {source}")]
     Spawn {
+        /// The process.
         process: &'static str,
+        /// What the OS said.
         source: std::io::Error,
     },
+    /// A process keeps dying.
     #[error("gave up on `{process}`: {restarts} restarts within a minute (see {log})")]
     GaveUp {
+        /// The process.
         process: &'static str,
+        /// Its restarts within the last minute.
         restarts: usize,
+        /// Its log.
         log: PathBuf,
     },
 }

@@ -54,9 +54,10 @@ pub struct AicShell {
     last: Option<u64>,
     status: AicStatus,
     last_status: Instant,
-    /// Work for the post-processing step: a checkpoint, a model's join.
+    /// Work for the post-processing step: a checkpoint, a model's join, the status.
     checkpoint_due: bool,
     joined_at: Option<u64>,
+    status_due: bool,
     final_report: PathBuf,
 }
 
@@ -103,6 +104,7 @@ impl AicShell {
             last_status: Instant::now() - Duration::from_secs(1),
             checkpoint_due: false,
             joined_at: None,
+            status_due: false,
             final_report: cfg.state_dir.join("aic-final.json"),
             task,
         })
@@ -238,9 +240,9 @@ impl AicShell {
         }
         // Every gait period (1.25 s): a restarted aic repeats at most one period.
         self.checkpoint_due |= observed.period_boundary || self.joined_at.is_some();
-        if observed.period_boundary || self.last_status.elapsed() >= Duration::from_millis(100) {
-            self.publish_status(false)?;
-        }
+        self.status_due |= observed.period_boundary
+            || self.joined_at.is_some()
+            || self.last_status.elapsed() >= Duration::from_millis(100);
         Ok(())
     }
 
@@ -301,7 +303,7 @@ impl Lifecycle for AicShell {
         }
     }
 
-    /// A model's join and the checkpoint, after the command has gone out.
+    /// A model's join, the checkpoint and the status, after the command has gone out.
     fn postprocess(&mut self, _cx: &mut Context) -> Result<(), ProcessError> {
         if let Some(k) = self.joined_at.take() {
             let c = self.task.controller();
@@ -314,6 +316,9 @@ impl Lifecycle for AicShell {
         if std::mem::take(&mut self.checkpoint_due) {
             self.writer
                 .send(Snapshot::State(self.task.controller().state()));
+        }
+        if std::mem::take(&mut self.status_due) {
+            self.publish_status(false)?;
         }
         Ok(())
     }

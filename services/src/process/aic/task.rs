@@ -141,6 +141,7 @@ pub struct AicTask {
 }
 
 impl AicTask {
+    /// The task of `ctl`, heading for `goal` (odometry frame) by `strategy`.
     pub fn new(ctl: Controller, strategy: Strategy, goal: (f64, f64)) -> Self {
         let h = &ctl.preset().hyper;
         let bounds = Bounds {

@@ -28,6 +28,15 @@ pub struct ClockShell {
     overrun: Option<(u64, u64, f64)>,
 }
 
+/// Whom a `tick_done` wakes: the clock in lockstep (it waits for both), nobody in realtime (it
+/// sleeps to deadlines).
+pub fn lockstep_clock(cfg: &StackConfig) -> &'static [Process] {
+    match cfg.clock {
+        ClockMode::Lockstep => &[Process::Clock],
+        ClockMode::Realtime => &[],
+    }
+}
+
 impl ClockShell {
     /// Ports and the preset's period.
     pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {

@@ -7,6 +7,7 @@
 //! deterministic even while the aic waits for a model.
 
 use super::task::{CommandVerdict, CommandWait, HalConfig, HalTask, ServoLink, SimAnswer};
+use crate::process::clock::shell::lockstep_clock;
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
@@ -83,8 +84,10 @@ impl HalShell {
             phase: Phase::PowerUp,
             ticks: bus.inbox()?,
             commands: bus.inbox()?,
-            feedback_out: bus.outbox(&[Process::Aic])?,
-            done_out: bus.outbox(&[Process::Clock])?,
+            // The aic reads feedback at its tick: a frame that woke it would wake it for
+            // nothing. The clock sleeps to deadlines in realtime.
+            feedback_out: bus.outbox(&[])?,
+            done_out: bus.outbox(lockstep_clock(cfg))?,
             targets_out: bus.outbox(&[Process::Sim])?,
             joints_in: bus.inbox()?,
             last: SimJoints::default(),

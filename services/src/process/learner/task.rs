@@ -46,7 +46,17 @@ pub struct FitReport {
 /// let mut task = LearnerTask::new((18, 23, 4), 1e-3);
 /// let wrong = PeriodSample { n: 12, m: 23, c: 4, ..PeriodSample::default() };
 /// assert!(task.on_sample(&wrong).is_err(), "sizes not the preset's");
-/// assert!(task.models().is_empty());
+/// // An increment of 10 babbling periods: the last one fits its model.
+/// let mut s = PeriodSample { n: 18, m: 23, c: 4, increment: 1, ..PeriodSample::default() };
+/// for i in 0..10 {
+///     s.index = i;
+///     s.last = u32::from(i == 9);
+///     s.ubar[i as usize] = 0.1;
+///     s.y[0] = 0.02 * f64::from(i);
+///     let fitted = task.on_sample(&s).unwrap().map(|(frame, report)| (frame.increment, report.samples));
+///     assert_eq!(fitted, (i == 9).then_some((1, 10)));
+/// }
+/// assert_eq!(task.models().len(), 1);
 /// ```
 pub struct LearnerTask {
     sizes: (usize, usize, usize),

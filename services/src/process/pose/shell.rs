@@ -2,6 +2,7 @@
 //! out.
 
 use super::task::{CameraVerdict, PoseTask};
+use crate::process::clock::shell::lockstep_clock;
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, Wait};
@@ -27,8 +28,9 @@ impl PoseShell {
         Ok(PoseShell {
             task: PoseTask::new(robot.t265.mount),
             camera: bus.inbox()?,
-            odometry_out: bus.outbox(&[Process::Aic])?,
-            done_out: bus.outbox(&[Process::Clock])?,
+            // As the HAL's feedback: read at the aic's tick, waking nobody.
+            odometry_out: bus.outbox(&[])?,
+            done_out: bus.outbox(lockstep_clock(cfg))?,
         })
     }
 
