@@ -70,6 +70,7 @@ pub fn resume(a: DomainArg) -> Result<(), CliError> {
 /// `gaitctl kill` (SIGKILL) and `gaitctl restart` (SIGTERM).
 pub fn signal(a: ProcessArg, signal: i32) -> Result<(), CliError> {
     let pid = a.domain.stack()?.signal(&a.process, signal)?;
-    eprintln!("sent signal {signal} to `{}` (pid {pid})", a.process);
+    let name = ipc_schema::Process::from_name(&a.process).map_or(a.process.as_str(), |p| p.name());
+    eprintln!("sent signal {signal} to `{name}` (pid {pid})");
     Ok(())
 }
