@@ -5,11 +5,12 @@ calls per tick (strace -c, over --strace-seconds, one process at a time), for on
 gaitctl binaries, alternating in rounds within one run so that they are compared on the same
 machine at the same time.
 
-    scripts/loop-cost.py [--seconds 10] [--strace-seconds 5] [--rounds 2] BIN [BIN ...]
+    scripts/loop-cost.py [--seconds 10] [--strace-seconds 5] [--rounds 2] [--pin CPU] BIN [BIN ...]
 
 Prints one table per binary (medians over the rounds), the clock's tick lateness over each run
 (clock-report.json; --strace-seconds 0 leaves strace out, for lateness), and the ratio of the
-last binary's CPU per tick to the first's.
+last binary's CPU per tick to the first's. --pin CPU moves the loop's processes and the
+simulator onto one CPU (taskset) once the stack runs, the learner staying where it was.
 Needs strace (apt-get install strace); run it as the user that owns the stack.
 """
 import argparse
@@ -23,6 +24,7 @@ import tempfile
 import time
 
 LOOP = ["clock", "hal", "pose", "aic"]
+PIN = None
 
 
 def status(binary, domain):
@@ -83,6 +85,9 @@ def measure(binary, seconds, strace_seconds):
             time.sleep(0.2)
         time.sleep(2)  # past the soft start and the first fits' warm-up
         ps = pids(binary, domain)
+        if PIN is not None:
+            for p in LOOP + ["sim"]:
+                subprocess.run(["taskset", "-pc", str(PIN), str(ps[p])], capture_output=True)
         k0, c0, w0 = clock_tick(binary, domain), {p: cpu_ns(ps[p]) for p in LOOP}, time.time()
         time.sleep(seconds)
         k1, c1, w1 = clock_tick(binary, domain), {p: cpu_ns(ps[p]) for p in LOOP}, time.time()
@@ -115,8 +120,11 @@ def main():
     ap.add_argument("--seconds", type=float, default=10)
     ap.add_argument("--strace-seconds", type=float, default=5)
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--pin", type=int, help="pin the loop's processes and the simulator to this CPU")
     ap.add_argument("binaries", nargs="+")
     a = ap.parse_args()
+    global PIN
+    PIN = a.pin
     results = {b: [] for b in a.binaries}
     for r in range(a.rounds):
         for b in a.binaries:
