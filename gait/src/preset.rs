@@ -188,6 +188,16 @@ impl Preset {
                 return Err(bad(key, "a finite number >= 0", value));
             }
         }
+        // Eq. 6 as written is an explicit step: it diverges unless
+        // κ_x · (1/σ_y + 1/σ_u + 1/σ_x) < 2 (the ablations only drop terms).
+        let estimator_step = h.kappa_x * (1.0 / h.sigma_y + 1.0 / h.sigma_u + 1.0 / h.sigma_x);
+        if estimator_step >= 2.0 {
+            return Err(bad(
+                "hyper.kappa_x",
+                "kappa_x * (1/sigma_y + 1/sigma_u + 1/sigma_x) < 2 (eq. 6's step must not diverge)",
+                h.kappa_x,
+            ));
+        }
         if h.embedding_gain * h.dt > 1.0 {
             return Err(bad(
                 "hyper.embedding_gain",

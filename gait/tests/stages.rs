@@ -356,3 +356,22 @@ fn an_ensemble_window_of_zero_is_refused() {
     let err = preset.validate().unwrap_err();
     assert_eq!(err.key, "ensemble_window");
 }
+
+#[test]
+fn a_preset_whose_estimator_step_diverges_is_refused() {
+    let mut preset = small_preset();
+    let h = &preset.hyper;
+    let step = h.kappa_x * (1.0 / h.sigma_y + 1.0 / h.sigma_u + 1.0 / h.sigma_x);
+    assert!(
+        step < 2.0 && preset.validate().is_ok(),
+        "the shipped values are stable"
+    );
+    preset.hyper.kappa_x = 5.0;
+    let err = preset.validate().unwrap_err();
+    assert_eq!(err.key, "hyper.kappa_x");
+    assert!(err.expected.contains("< 2"), "{err:?}");
+    // Just inside the bound is accepted.
+    let h = &preset.hyper;
+    preset.hyper.kappa_x = 1.99 / (1.0 / h.sigma_y + 1.0 / h.sigma_u + 1.0 / h.sigma_x);
+    assert!(preset.validate().is_ok());
+}

@@ -4,8 +4,15 @@
 use std::io::{self, Write};
 
 /// Writes `x` in its shortest round-trip form when that has 9 or more significant digits,
-/// otherwise with 9 (trailing zeros added; the value is unchanged). Zero is written `0`.
+/// otherwise with 9 (trailing zeros added; the value is unchanged). Zero is written `0`. A NaN
+/// or an infinity is refused (`InvalidData`): output never turns one into a number.
 pub fn write_f64(out: &mut impl Write, x: f64) -> io::Result<()> {
+    if !x.is_finite() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("{x} is not a finite number"),
+        ));
+    }
     if x == 0.0 {
         return out.write_all(if x.is_sign_negative() { b"-0" } else { b"0" });
     }
@@ -65,5 +72,15 @@ mod tests {
         }
         assert_eq!(fmt(0.5), "5.00000000e-1");
         assert_eq!(fmt(0.0), "0");
+    }
+
+    #[test]
+    fn a_non_finite_value_is_refused_not_written() {
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut v = Vec::new();
+            let e = write_f64(&mut v, x).unwrap_err();
+            assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
+            assert!(v.is_empty(), "nothing written for {x}");
+        }
     }
 }

@@ -142,6 +142,13 @@ pub fn run(a: OfflineArgs) -> Result<(), CliError> {
         let (observed, v) = ctl
             .step(k, &gamma, &y_ref)
             .map_err(|e| CliError::input(format!("{}: {e}", here(line))))?;
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(CliError::input(format!(
+                "{}: the command for tick {k} is not finite (v_{i} = {}): the world model or the trace drives the controller out of range; nothing was written",
+                here(line),
+                v[i]
+            )));
+        }
         write!(w, "{k},").map_err(write_err)?;
         write_f64(w, observed.angle).map_err(write_err)?;
         write!(w, ",{}", observed.phase.segment).map_err(write_err)?;

@@ -5,6 +5,7 @@ use crate::args::{DomainArg, parse_xy};
 use crate::error::CliError;
 use clap::Args;
 use gait::reference::Drive;
+use services::stack::config::StackConfig;
 
 /// `gaitctl goal X,Y`.
 #[derive(Args)]
@@ -47,14 +48,31 @@ pub fn goal(a: GoalArgs) -> Result<(), CliError> {
     Ok(a.domain.stack()?.set_goal(a.goal)?)
 }
 
-/// `gaitctl drive`.
+/// `gaitctl drive`: a NaN or an infinity is refused; a value beyond the running preset's
+/// reference bounds (b_planar, b_turn) is clamped to them, and said so.
 pub fn drive(a: DriveArgs) -> Result<(), CliError> {
-    let d = Drive {
-        head: a.head,
-        side: a.side,
-        yaw: a.yaw,
+    for (flag, v) in [("--head", a.head), ("--side", a.side), ("--yaw", a.yaw)] {
+        if !v.is_finite() {
+            return Err(CliError::input(format!(
+                "{flag} {v}: expected a finite number"
+            )));
+        }
+    }
+    let stack = a.domain.stack()?;
+    let h = StackConfig::load(stack.state_dir())?.preset()?.hyper;
+    let clamp = |flag: &str, v: f64, bound: f64, name: &str| {
+        let c = v.clamp(-bound, bound);
+        if c != v {
+            eprintln!("drive: {flag} {v:?} clamped to {c:?} (the preset's {name})");
+        }
+        c
     };
-    Ok(a.domain.stack()?.drive(d)?)
+    let d = Drive {
+        head: clamp("--head", a.head, h.y_bound_planar, "y_bound_planar"),
+        side: clamp("--side", a.side, h.y_bound_planar, "y_bound_planar"),
+        yaw: clamp("--yaw", a.yaw, h.y_bound_turn, "y_bound_turn"),
+    };
+    Ok(stack.drive(d)?)
 }
 
 /// `gaitctl estop`.

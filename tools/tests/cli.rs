@@ -538,3 +538,35 @@ fn the_learned_fixture_is_not_stale() {
         );
     }
 }
+
+/// A world model that parses and has no checksum, but one weight of 1e308: the controller's
+/// commands overflow. The output never turns them into numbers (issue 12 adds refusing such a
+/// model before it runs).
+#[test]
+fn offline_never_writes_a_non_finite_command() {
+    let dir = temp_dir("overflow");
+    let mut wm: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(root().join("examples/world_model.json")).unwrap())
+            .unwrap();
+    wm["models"][0]["weights"][0][0] = serde_json::json!(1e308);
+    wm.as_object_mut().unwrap().remove("checksum");
+    let wm_path = dir.join("wm.json");
+    std::fs::write(&wm_path, serde_json::to_vec(&wm).unwrap()).unwrap();
+    let out = dir.join("out.csv");
+    let o = gaitctl(&[
+        "offline",
+        "--world-model",
+        wm_path.to_str().unwrap(),
+        "--trace",
+        "examples/trace.csv",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("is not finite") && err.contains("trace.csv, line"),
+        "{err}"
+    );
+    assert!(!out.exists(), "no output file");
+}

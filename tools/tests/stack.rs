@@ -722,3 +722,25 @@ fn a_stack_deployed_from_the_learned_fixture_matches_the_harness_bit_for_bit() {
         "command streams differ"
     );
 }
+
+#[test]
+fn drive_refuses_a_non_finite_reference_and_clamps_one_beyond_the_bounds() {
+    let nan = gaitctl(&["drive", "--head", "NaN", "--domain", "t-no-such-stack"]);
+    assert_eq!(nan.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&nan.stderr).contains("--head NaN: expected a finite number"));
+    let stack = TestStack::start(
+        "drive",
+        &["--strategy", "manual", "--babble-periods", "100000"],
+    );
+    stack.wait_for("a running HAL", |s| hal_state(s) == "Running");
+    let o = stack.cmd(&["drive", "--head", "1e308", "--yaw", "-0.05"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--head 1e308 clamped to 0.03"), "{err}");
+    let op: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(stack.dir.join("operator.json")).unwrap()).unwrap();
+    assert_eq!(
+        (op["drive"]["head"].as_f64(), op["drive"]["yaw"].as_f64()),
+        (Some(0.03), Some(-0.05))
+    );
+}
