@@ -8,7 +8,7 @@ use gait::Ablation;
 use ipc_schema::Process;
 use services::stack::client::{Stack, stop_live_processes};
 use services::stack::config::{ClockMode, StackConfig};
-use services::stack::supervisor::{describe, is_alive};
+use services::stack::supervisor::{describe, is_alive, registration_path};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -168,6 +168,8 @@ pub fn down(a: DomainArg) -> Result<(), CliError> {
             }
         }
         Err(_) => {
+            // A supervisor that was SIGKILLed left its registration behind.
+            let _ = std::fs::remove_file(registration_path(&d));
             let stopped = stop_live_processes(&d, Duration::from_secs(25));
             if stopped.is_empty() {
                 eprintln!(

@@ -677,6 +677,12 @@ fn a_sigkilled_supervisor_leaves_no_stack_running_and_down_stops_what_it_cannot_
         "stopped by SIGTERM, cleanly"
     );
     stack.assert_no_leftovers();
+    let d = services::stack::domain::Domain::new(&stack.domain).unwrap();
+    let registration = services::stack::supervisor::registration_path(&d);
+    assert!(
+        !registration.exists(),
+        "the dead supervisor's registration is removed"
+    );
 }
 
 #[test]
