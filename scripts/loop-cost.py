@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """What the 10 ms loop costs a robot's computer: per loop process (clock, HAL, pose reader, aic)
-of a realtime stack at 100 Hz, its CPU time per tick (/proc schedstat, over --seconds) and its system
+of a realtime stack at 100 Hz, its CPU time and context switches per tick (/proc schedstat and
+status, over --seconds) and its system
 calls per tick (strace -c, over --strace-seconds, one process at a time), for one or more
 gaitctl binaries, alternating in rounds within one run so that they are compared on the same
 machine at the same time.
@@ -54,6 +55,17 @@ def cpu_ns(pid):
     return total
 
 
+def switches(pid):
+    """Context switches so far, voluntary and not, threads included (/proc/PID/task/*/status)."""
+    total = 0
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{tid}/status") as f:
+            for line in f:
+                if line.startswith(("voluntary_ctxt_switches:", "nonvoluntary_ctxt_switches:")):
+                    total += int(line.split()[1])
+    return total
+
+
 def strace_calls(pid, seconds):
     with tempfile.NamedTemporaryFile("r", suffix=".strace") as out:
         p = subprocess.Popen(["strace", "-c", "-f", "-q", "-p", str(pid), "-o", out.name],
@@ -89,13 +101,16 @@ def measure(binary, seconds, strace_seconds):
             for p in LOOP + ["sim"]:
                 subprocess.run(["taskset", "-pc", str(PIN), str(ps[p])], capture_output=True)
         k0, c0, w0 = clock_tick(binary, domain), {p: cpu_ns(ps[p]) for p in LOOP}, time.time()
+        s0 = {p: switches(ps[p]) for p in LOOP}
         time.sleep(seconds)
         k1, c1, w1 = clock_tick(binary, domain), {p: cpu_ns(ps[p]) for p in LOOP}, time.time()
+        s1 = {p: switches(ps[p]) for p in LOOP}
         ticks = k1 - k0
         row = {}
         for p in LOOP:
             cpu_s = (c1[p] - c0[p]) / 1e9
-            row[p] = {"cpu_pct": 100 * cpu_s / (w1 - w0), "cpu_us_per_tick": 1e6 * cpu_s / ticks}
+            row[p] = {"cpu_pct": 100 * cpu_s / (w1 - w0), "cpu_us_per_tick": 1e6 * cpu_s / ticks,
+                      "switches_per_tick": (s1[p] - s0[p]) / ticks}
         for p in LOOP:
             if strace_seconds <= 0:
                 row[p]["syscalls_per_tick"], row[p]["top"] = float("nan"), "-"
@@ -133,15 +148,16 @@ def main():
     totals = {}
     for b in a.binaries:
         print(f"\n{b} (median of {a.rounds} rounds; syscalls from the last)")
-        print(f"{'process':<8} {'CPU %':>7} {'CPU µs/tick':>12} {'syscalls/tick':>14}  top calls per tick")
-        total = 0.0
+        print(f"{'process':<8} {'CPU %':>7} {'CPU µs/tick':>12} {'switches/tick':>14} {'syscalls/tick':>14}  top calls per tick")
+        total, total_sw = 0.0, 0.0
         for p in LOOP:
             pct = statistics.median(r[p]["cpu_pct"] for r in results[b])
             us = statistics.median(r[p]["cpu_us_per_tick"] for r in results[b])
+            sw = statistics.median(r[p]["switches_per_tick"] for r in results[b])
             sc = statistics.median(r[p]["syscalls_per_tick"] for r in results[b])
-            total += us
-            print(f"{p:<8} {pct:>7.1f} {us:>12.1f} {sc:>14.1f}  {results[b][-1][p]['top']}")
-        print(f"{'total':<8} {'':>7} {total:>12.1f}")
+            total, total_sw = total + us, total_sw + sw
+            print(f"{p:<8} {pct:>7.1f} {us:>12.1f} {sw:>14.2f} {sc:>14.1f}  {results[b][-1][p]['top']}")
+        print(f"{'total':<8} {'':>7} {total:>12.1f} {total_sw:>14.2f}")
         p50 = statistics.median(r["lateness"]["lateness_us_p50"] for r in results[b])
         p99 = statistics.median(r["lateness"]["lateness_us_p99"] for r in results[b])
         print(f"tick lateness (whole run{', strace phases included' if a.strace_seconds > 0 else ''}): p50 {p50} µs, p99 {p99} µs")

@@ -107,10 +107,15 @@ fn assert_refused(o: &Output, dir: &Path, needles: &[&str]) {
 }
 
 fn offline(trace: &Path, out: &Path, extra: &[&str]) -> Output {
+    offline_with(Path::new("examples/world_model.json"), trace, out, extra)
+}
+
+/// `gaitctl offline` with world model `wm`.
+fn offline_with(wm: &Path, trace: &Path, out: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
         "offline",
         "--world-model",
-        "examples/world_model.json",
+        wm.to_str().unwrap(),
         "--trace",
         trace.to_str().unwrap(),
         "--out",
@@ -212,15 +217,7 @@ fn offline_refuses_a_damaged_world_model() {
     let wm = dir.join("wm.json");
     std::fs::write(&wm, text).unwrap();
     let out = dir.join("out.csv");
-    let o = gaitctl(&[
-        "offline",
-        "--world-model",
-        wm.to_str().unwrap(),
-        "--trace",
-        "examples/trace.csv",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = offline_with(&wm, Path::new("examples/trace.csv"), &out, &[]);
     assert_refused(&o, &dir, &["wm.json", "checksum"]);
 }
 
@@ -553,15 +550,7 @@ fn offline_never_writes_a_non_finite_command() {
     let wm_path = dir.join("wm.json");
     std::fs::write(&wm_path, serde_json::to_vec(&wm).unwrap()).unwrap();
     let out = dir.join("out.csv");
-    let o = gaitctl(&[
-        "offline",
-        "--world-model",
-        wm_path.to_str().unwrap(),
-        "--trace",
-        "examples/trace.csv",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = offline_with(&wm_path, Path::new("examples/trace.csv"), &out, &[]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let err = stderr(&o);
     assert!(

@@ -159,29 +159,40 @@ fn harness_run(seed: u64, ticks: u64) -> (CommandDigest, u32) {
     preset.bootstrap.increments = 2;
     preset.bootstrap.babble_periods = 10;
     preset.bootstrap.track_periods = 5;
-    let robot = hal::robot::RobotFile::load(&root().join("robots/phantomx.toml")).unwrap();
-    let sim = sim::Sim::new(&robot, sim::Terrain::Flat);
     let ctl = gait::Controller::new(
         &preset,
         gait::Ablation::default(),
         seed,
         gait::Start::Bootstrap,
     );
-    let aic =
-        services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
-    let mut h = Harness::new(&robot, sim, aic, 0, seed);
-    let mut digest = CommandDigest::default();
-    for _ in 0..ticks {
-        h.tick().unwrap();
-        digest.add(h.last_command());
-    }
-    let c = h.aic.controller();
+    let (digest, c) = harness_commands(ctl, 0, seed, ticks);
     let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
     let crc = services::files::world_model_checksum(&wm);
     (
         digest,
         u32::from_str_radix(crc.trim_start_matches("crc32:"), 16).unwrap(),
     )
+}
+
+/// `ctl` in the in-process harness from tick `first`, heading for (20, 0) as `gaitctl up` does
+/// by default: the digest of its commands over `ticks` ticks, and the controller at the end.
+fn harness_commands(
+    ctl: gait::Controller,
+    first: u64,
+    seed: u64,
+    ticks: u64,
+) -> (CommandDigest, gait::Controller) {
+    let robot = hal::robot::RobotFile::load(&root().join("robots/phantomx.toml")).unwrap();
+    let sim = sim::Sim::new(&robot, sim::Terrain::Flat);
+    let aic =
+        services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
+    let mut h = Harness::new(&robot, sim, aic, first, seed);
+    let mut digest = CommandDigest::default();
+    for _ in 0..ticks {
+        h.tick().unwrap();
+        digest.add(h.last_command());
+    }
+    (digest, h.aic.controller().clone())
 }
 
 #[test]
@@ -704,22 +715,8 @@ fn a_stack_deployed_from_the_learned_fixture_matches_the_harness_bit_for_bit() {
     let r = stack.wait_finished();
     // The harness, deployed from the same checkpoint toward the same goal.
     let preset = services::presets::load(&cp.preset).unwrap();
-    let robot = hal::robot::RobotFile::load(&root().join("robots/phantomx.toml")).unwrap();
     let ctl = gait::Controller::restore(&preset, cp.ablation, cp.seed, models, cp.state).unwrap();
-    let aic =
-        services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
-    let mut h = Harness::new(
-        &robot,
-        sim::Sim::new(&robot, sim::Terrain::Flat),
-        aic,
-        first,
-        1,
-    );
-    let mut digest = CommandDigest::default();
-    for _ in 0..ticks {
-        h.tick().unwrap();
-        digest.add(h.last_command());
-    }
+    let (digest, _) = harness_commands(ctl, first, 1, ticks);
     assert_eq!((r.commands, r.models), (ticks, 2));
     assert_eq!(r.last_tick, Some(first + ticks - 1));
     assert_eq!(

@@ -3,6 +3,7 @@
 
 use super::checkpoint::{self, CommandDigest, FinalReport, Snapshot, Writer, world_model_crc};
 use super::task::{AicTask, SampleLag};
+use crate::process::clock::shell::newest_tick;
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
@@ -143,17 +144,6 @@ impl AicShell {
         Ok(())
     }
 
-    /// The newest tick after the last one (realtime may have skipped some).
-    fn newest_tick(&mut self) -> Result<Option<Tick>, ProcessError> {
-        let mut tick = None;
-        while let Some(t) = self.ticks.try_recv()? {
-            if self.last.is_none_or(|l| t.k > l) {
-                tick = Some(t);
-            }
-        }
-        Ok(tick)
-    }
-
     /// The sensor frames up to tick `k`, validated by the task.
     fn take_sensors(&mut self, k: u64, cx: &mut Context) -> Result<(), ProcessError> {
         while let Some(f) = self.feedback_in.try_recv()? {
@@ -182,7 +172,7 @@ impl AicShell {
             }
             Phase::Idle => {
                 self.take_models(cx)?;
-                let Some(tick) = self.newest_tick()? else {
+                let Some(tick) = newest_tick(&self.ticks, self.last)? else {
                     return Ok(false);
                 };
                 self.take_sensors(tick.k, cx)?;

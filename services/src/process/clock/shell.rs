@@ -6,7 +6,7 @@ use super::task::{Readiness, RealtimeGrid, tick_at};
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
-use crate::stack::bus::{Bus, Inbox, Outbox};
+use crate::stack::bus::{Bus, BusError, Inbox, Outbox};
 use crate::stack::config::{ClockMode, StackConfig};
 use ipc_schema::Process;
 use ipc_schema::frames::{Tick, TickDone};
@@ -35,6 +35,18 @@ pub fn lockstep_clock(cfg: &StackConfig) -> &'static [Process] {
         ClockMode::Lockstep => &[Process::Clock],
         ClockMode::Realtime => &[],
     }
+}
+
+/// The newest tick in `ticks` after `after` (all of them with None), draining the inbox: a
+/// reader that fell behind in realtime skips to it (the clock counts the skipped ticks).
+pub fn newest_tick(ticks: &Inbox<Tick>, after: Option<u64>) -> Result<Option<Tick>, BusError> {
+    let mut newest = None;
+    while let Some(t) = ticks.try_recv()? {
+        if after.is_none_or(|a| t.k > a) {
+            newest = Some(t);
+        }
+    }
+    Ok(newest)
 }
 
 impl ClockShell {

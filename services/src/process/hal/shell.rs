@@ -7,7 +7,7 @@
 //! deterministic even while the aic waits for a model.
 
 use super::task::{CommandVerdict, CommandWait, HalConfig, HalTask, ServoLink, SimAnswer};
-use crate::process::clock::shell::lockstep_clock;
+use crate::process::clock::shell::{lockstep_clock, newest_tick};
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
@@ -20,6 +20,10 @@ use ipc_schema::sim_frames::{JointTargets, SimJoints, TargetsKind};
 use ipc_schema::supervision::ControlKind;
 use sim::JointState;
 use std::time::{Duration, Instant};
+
+/// A command this late makes the HAL check that the aic which sent the last one still lives
+/// (in realtime a command follows its tick within about 0.1 ms).
+const LATE_COMMAND: Duration = Duration::from_millis(5);
 
 /// Where the HAL is in its work.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -213,18 +217,6 @@ impl HalShell {
         Ok(())
     }
 
-    /// The newest tick after the last handled one (realtime ticks the HAL could not keep up
-    /// with are skipped; the clock counts them).
-    fn newest_tick(&mut self, after: Option<u64>) -> Result<Option<Tick>, ProcessError> {
-        let mut newest = None;
-        while let Some(t) = self.ticks.try_recv()? {
-            if after.is_none_or(|a| t.k > a) {
-                newest = Some(t);
-            }
-        }
-        Ok(newest)
-    }
-
     /// Tick `tick`'s command, if it came; rejected frames are counted.
     fn command_for(
         &mut self,
@@ -296,7 +288,7 @@ impl HalShell {
                 }
                 let tick = match self.pending_tick.take() {
                     Some(t) => Some(t),
-                    None => self.newest_tick(self.handled)?,
+                    None => newest_tick(&self.ticks, self.handled)?,
                 };
                 Ok(tick.is_some_and(|t| {
                     self.t0 = monotonic_ns();
@@ -307,7 +299,7 @@ impl HalShell {
             Phase::Command(tick, since) => {
                 let command = self.command_for(tick.k, cx)?;
                 if command.is_none() {
-                    if let Some(t) = self.newest_tick(Some(tick.k))? {
+                    if let Some(t) = newest_tick(&self.ticks, Some(tick.k))? {
                         self.pending_tick = Some(t);
                     } else if self.wait.waits_for_aic()
                         && !self
@@ -362,7 +354,10 @@ impl Lifecycle for HalShell {
                 self.run(cx)
             }
             Event::Interval => {
-                if let Phase::Command(..) = self.phase
+                // Checking reads /proc: only for a command that is late, never on a tick whose
+                // command is on its way.
+                if let Phase::Command(_, since) = self.phase
+                    && since.elapsed() >= LATE_COMMAND
                     && let Some(pid) = self.wait.aic_pid()
                     && !crate::stack::supervisor::is_alive(pid)
                 {
