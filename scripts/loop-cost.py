@@ -8,6 +8,10 @@ machine at the same time.
 
     scripts/loop-cost.py [--seconds 10] [--strace-seconds 5] [--rounds 2] [--pin CPU] BIN [BIN ...]
 
+A BIN may carry a fault drill to set once its stack runs, after `::`, e.g.
+`target/release/gaitctl::paralyse --leg L2`: the same binary with and without a fault active,
+compared in one run.
+
 Prints one table per binary (medians over the rounds), the clock's tick lateness over each run
 (clock-report.json; --strace-seconds 0 leaves strace out, for lateness), and the ratio of the
 last binary's CPU per tick to the first's. --pin CPU moves the loop's processes and the
@@ -15,6 +19,7 @@ simulator onto one CPU (taskset) once the stack runs, the learner staying where 
 Needs strace (apt-get install strace); run it as the user that owns the stack.
 """
 import argparse
+import shlex
 import json
 import os
 import signal
@@ -81,7 +86,8 @@ def strace_calls(pid, seconds):
         return calls
 
 
-def measure(binary, seconds, strace_seconds):
+def measure(spec, seconds, strace_seconds):
+    binary, _, drill = spec.partition("::")
     domain = f"cost-{os.getpid()}"
     state = tempfile.mkdtemp(prefix="aicgait-cost-")
     up = subprocess.Popen([binary, "up", "--sim", "--clock", "realtime", "--domain", domain,
@@ -95,6 +101,9 @@ def measure(binary, seconds, strace_seconds):
             if time.time() - t0 > 60:
                 sys.exit(f"{binary}: the stack did not come up")
             time.sleep(0.2)
+        if drill:
+            subprocess.run([binary, "fault", *shlex.split(drill), "--domain", domain],
+                           check=True, capture_output=True)
         time.sleep(2)  # past the soft start and the first fits' warm-up
         ps = pids(binary, domain)
         if PIN is not None:

@@ -65,20 +65,41 @@ impl Scratch {
             step: vec![0.0; nc],
         }
     }
+
+    /// f(ū) of the last [`estimate`] (M·C).
+    pub fn prediction(&self) -> &[f64] {
+        &self.prediction
+    }
 }
 
 /// Eq. (6): x* ← x* + κ_x[(y − x*)/σ_y + (f(ū) − x*)/σ_u − (x* − b)/σ_x], elementwise.
 /// (Divisions as multiplications by 1/σ: a division costs as much as a pass over the row.)
+/// A modality whose bit is set in `absent` has no good reading (odometry stale or dropped):
+/// its sensory precision 1/σ_y is zero, so its estimate leans on the prediction and the prior.
 pub fn estimate(
     p: &AicParams,
     model: &ForwardModel,
     state: &mut ModelState,
     y: &[f64],
     ubar: &[f64],
+    absent: u64,
     s: &mut Scratch,
 ) {
     model.predict(ubar, &mut s.dx, &mut s.prediction);
     let (iy, iu, ix) = (1.0 / p.sigma_y, 1.0 / p.sigma_u, 1.0 / p.sigma_x);
+    if absent != 0 {
+        let c = model.c;
+        for (i, x) in state.x_star.iter_mut().enumerate() {
+            let iy = if absent & (1 << (i / c)) != 0 {
+                0.0
+            } else {
+                iy
+            };
+            let (yv, f, b) = (y[i], s.prediction[i], model.bias()[i]);
+            *x += p.kappa_x * ((yv - *x) * iy + (f - *x) * iu - (*x - b) * ix);
+        }
+        return;
+    }
     for (((x, &yv), &f), &b) in state
         .x_star
         .iter_mut()

@@ -9,7 +9,7 @@
 use crate::aic::{self, AicParams, ModelState, Scratch};
 use crate::babble::{Babbler, RngState};
 use crate::cpg::{Cpg, Phase};
-use crate::embedding::{de_embed, embed};
+use crate::embedding::{de_embed, embed, embed_present};
 use crate::model::ForwardModel;
 use crate::preset::{Ablation, Ensemble, Preset};
 use crate::stage::Stage;
@@ -238,6 +238,12 @@ pub struct Controller {
     sample_ubar: Vec<f64>,
     sample_y: Vec<f64>,
     scratch: Scratch,
+    /// Bit m: modality m has no good reading this tick (eq. 6 leans on the prediction).
+    absent: u64,
+    /// Times a model's state became non-finite and was reset to the prior.
+    resets: u32,
+    /// Per modality, RMS over the segments of y − f(ū) at the last update (newest model).
+    prediction_error: Vec<f64>,
 }
 
 impl Controller {
@@ -309,6 +315,9 @@ impl Controller {
             sample_ubar: vec![0.0; nc],
             sample_y: vec![0.0; mc],
             scratch: Scratch::new(nc, mc),
+            absent: 0,
+            resets: 0,
+            prediction_error: vec![0.0; m],
         };
         if let Start::Deploy(models) = start {
             ctl.stage = Stage::Deploy;
@@ -462,7 +471,17 @@ impl Controller {
         let phase = self.cpg.phase(k);
         let last = self.last_tick.map(|l| self.cpg.phase(l));
         self.cpg.activations(&phase, &mut self.activations);
-        embed(&mut self.y, gamma, &self.activations, self.gain_dt);
+        if self.absent == 0 {
+            embed(&mut self.y, gamma, &self.activations, self.gain_dt);
+        } else {
+            embed_present(
+                &mut self.y,
+                gamma,
+                &self.activations,
+                self.gain_dt,
+                self.absent,
+            );
+        }
         embed(&mut self.ubar, &self.vbar, &self.activations, self.gain_dt);
 
         let first = last.is_none();
@@ -558,6 +577,7 @@ impl Controller {
                     &mut self.states[i],
                     &self.y,
                     &self.ubar,
+                    self.absent,
                     &mut self.scratch,
                 );
                 aic::control(
@@ -568,6 +588,8 @@ impl Controller {
                     &mut self.scratch,
                 );
             }
+            self.note_prediction_error();
+            self.reset_non_finite_states(first);
             self.average_gaits();
         }
         let drive: &[f64] = if self.stage.is_babbling() {
@@ -630,6 +652,61 @@ impl Controller {
             for s in &mut self.states[first..] {
                 s.u.copy_from_slice(&self.u);
             }
+        }
+    }
+
+    /// The modalities with no good reading from this tick on (bit m: modality m), until
+    /// changed: their readings stay out of the embedding and their sensory precision in eq. 6
+    /// is zero, so the estimate leans on the prediction (docs/DESIGN.md §3, "Missing readings").
+    pub fn set_absent(&mut self, absent: u64) {
+        self.absent = absent;
+    }
+
+    /// The modalities set absent.
+    pub fn absent(&self) -> u64 {
+        self.absent
+    }
+
+    /// Times a model's estimate or gait became non-finite and was reset.
+    pub fn resets(&self) -> u32 {
+        self.resets
+    }
+
+    /// Per modality, the RMS over the segments of y − f(ū) at the last update, for the
+    /// newest model (zeros before the first update).
+    pub fn prediction_error(&self) -> &[f64] {
+        &self.prediction_error
+    }
+
+    fn note_prediction_error(&mut self) {
+        let c = self.c;
+        let pred = self.scratch.prediction();
+        for (m, e) in self.prediction_error.iter_mut().enumerate() {
+            let sq: f64 = (0..c)
+                .map(|d| (self.y[m * c + d] - pred[m * c + d]).powi(2))
+                .sum();
+            *e = (sq / c as f64).sqrt();
+        }
+    }
+
+    /// A model whose estimate or gait became non-finite (a model that passed validation but
+    /// overflows on this input) starts again from the prior: x* = b, and the gait being run
+    /// (its base gait if that is not finite either). It never commands a NaN.
+    fn reset_non_finite_states(&mut self, first: usize) {
+        for i in first..self.models.len() {
+            let s = &self.states[i];
+            if s.x_star.iter().chain(&s.u).all(|v| v.is_finite()) {
+                continue;
+            }
+            let model = &self.models[i];
+            let s = &mut self.states[i];
+            s.x_star.copy_from_slice(model.bias());
+            if self.u.iter().all(|v| v.is_finite()) {
+                s.u.copy_from_slice(&self.u);
+            } else {
+                s.u.copy_from_slice(model.base_gait());
+            }
+            self.resets += 1;
         }
     }
 

@@ -14,6 +14,26 @@ pub fn embed(state: &mut [f64], signal: &[f64], activations: &[f64], gain_dt: f6
     }
 }
 
+/// As [`embed`], but the rows whose bit is set in `absent` (no good reading this tick) are left
+/// as they are: a stale or missing value never enters the embedding.
+pub fn embed_present(
+    state: &mut [f64],
+    signal: &[f64],
+    activations: &[f64],
+    gain_dt: f64,
+    absent: u64,
+) {
+    let c = activations.len();
+    for (m, (row, &s)) in state.chunks_exact_mut(c).zip(signal).enumerate() {
+        if absent & (1 << m) != 0 {
+            continue;
+        }
+        for (x, &a) in row.iter_mut().zip(activations) {
+            *x += gain_dt * a * (s - *x);
+        }
+    }
+}
+
 /// v[n] = clamp(Σ_c a_c u[n,c], −1, 1).
 pub fn de_embed(gait: &[f64], activations: &[f64], out: &mut [f64]) {
     let c = activations.len();

@@ -18,7 +18,10 @@ pub struct ForwardModel {
     weights_t: Vec<f64>,
 }
 
-/// Sizes that do not fit together.
+/// The largest magnitude a model's number may have: fitted models hold numbers below 1.
+pub const PLAUSIBLE: f64 = 1e6;
+
+/// Sizes that do not fit together, or numbers no fitted model holds.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ShapeError(pub String);
 
@@ -68,6 +71,27 @@ impl ForwardModel {
             .all(|x| x.is_finite());
         if !finite {
             return Err(ShapeError("the model holds a NaN or an infinity".into()));
+        }
+        // Fitted models hold numbers below 1 in magnitude; a finite 1e308 would overflow
+        // eq. (6) and poison the estimate for good.
+        let implausible = |what: &str, v: &[f64]| {
+            v.iter().position(|x| x.abs() > PLAUSIBLE).map(|i| {
+                ShapeError(format!(
+                    "{what}[{i}] = {:e} is beyond ±{PLAUSIBLE:e}, more than any fitted model holds",
+                    v[i]
+                ))
+            })
+        };
+        if let Some(e) = implausible("base_gait", &base_gait).or_else(|| implausible("bias", &bias))
+        {
+            return Err(e);
+        }
+        if let Some(i) = weights.iter().position(|x| x.abs() > PLAUSIBLE) {
+            let (r, k) = (i % weights.nrows(), i / weights.nrows());
+            return Err(ShapeError(format!(
+                "weights[{r}][{k}] = {:e} is beyond ±{PLAUSIBLE:e}, more than any fitted model holds",
+                weights[(r, k)]
+            )));
         }
         let weights_t = weights.transpose().as_slice().to_vec();
         Ok(ForwardModel {

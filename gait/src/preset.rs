@@ -198,6 +198,16 @@ impl Preset {
                 h.kappa_x,
             ));
         }
+        // Eq. 7 moves the gait by κ_u · wᵀe: with κ_u ≥ 1 one segment's update can cross the whole
+        // command range (|u| ≤ 1) for a reference error of one s_ref (the shipped presets use
+        // 0.01 and 0.02), and 1e308 overflows it.
+        if h.kappa_u >= 1.0 {
+            return Err(bad(
+                "hyper.kappa_u",
+                "kappa_u < 1 (eq. 7's step must stay within the command range)",
+                h.kappa_u,
+            ));
+        }
         if h.embedding_gain * h.dt > 1.0 {
             return Err(bad(
                 "hyper.embedding_gain",

@@ -115,6 +115,7 @@ fn estimate_eq6_by_hand() {
         &mut st,
         &y,
         &[0.1; 8],
+        0,
         &mut Scratch::new(8, 8),
     );
     // Δx*[m,c] = 0.02·[(1 − 0)/0.1 + (b − 0)/100 − (0 − b)/100] = 0.02·(10 + 0.02·b).
@@ -129,9 +130,26 @@ fn estimate_eq6_by_hand() {
         &mut st,
         &y,
         &[0.1; 8],
+        0,
         &mut Scratch::new(8, 8),
     );
     close(st.x_star[1], 0.5 + 0.02 * (5.0 - 0.004 - 0.004));
+    // Modality 0 absent (its reading stale): no sensory term, the prior and prediction only.
+    st.x_star = vec![0.5; 8];
+    aic::estimate(
+        &params(Variant::Paper),
+        &f,
+        &mut st,
+        &y,
+        &[0.1; 8],
+        0b01,
+        &mut Scratch::new(8, 8),
+    );
+    close(st.x_star[1], 0.5 + 0.02 * (-0.004 - 0.004));
+    close(
+        st.x_star[5],
+        0.5 + 0.02 * (5.0 + (f.bias()[5] - 0.5) / 100.0 - (0.5 - f.bias()[5]) / 100.0),
+    );
 }
 
 #[test]

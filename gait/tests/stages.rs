@@ -374,4 +374,10 @@ fn a_preset_whose_estimator_step_diverges_is_refused() {
     let h = &preset.hyper;
     preset.hyper.kappa_x = 1.99 / (1.0 / h.sigma_y + 1.0 / h.sigma_u + 1.0 / h.sigma_x);
     assert!(preset.validate().is_ok());
+    // And eq. 7's: κ_u = 1e308 is finite, and overflows the gait.
+    preset.hyper.kappa_u = 1e308;
+    let err = preset.validate().unwrap_err();
+    assert_eq!(err.key, "hyper.kappa_u");
+    preset.hyper.kappa_u = 0.99;
+    assert!(preset.validate().is_ok());
 }

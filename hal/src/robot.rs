@@ -92,6 +92,46 @@ pub struct T265Mount {
     pub mount: [f64; 3],
 }
 
+/// What a reading can be, and how old it may be when used. A reading outside these ranges is a
+/// broken sensor or a bad frame: it is rejected and counted, never fed into the estimate (a
+/// finite 1e308 would overflow it for good). The defaults are far beyond anything the robot
+/// can do, so a good reading is never refused.
+#[derive(Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sensors {
+    /// |heading| and |side| velocity at most, m/s.
+    pub max_speed: f64,
+    /// |roll|, |pitch| and |yaw| rate at most, rad/s.
+    pub max_angular_rate: f64,
+    /// |x| and |y| of the odometry frame at most, m.
+    pub max_travel: f64,
+    /// |effort| of a joint at most, N·m.
+    pub max_effort: f64,
+    /// |velocity| of a joint at most, rad/s.
+    pub max_joint_velocity: f64,
+    /// A joint's angle at most this far outside its limits, rad.
+    pub position_margin: f64,
+    /// Servo feedback older than this is stale, ms.
+    pub feedback_max_age_ms: f64,
+    /// Odometry older than this is stale, ms.
+    pub odometry_max_age_ms: f64,
+}
+
+impl Default for Sensors {
+    fn default() -> Self {
+        Sensors {
+            max_speed: 5.0,
+            max_angular_rate: 50.0,
+            max_travel: 10_000.0,
+            max_effort: 50.0,
+            max_joint_velocity: 200.0,
+            position_margin: 1.0,
+            feedback_max_age_ms: 30.0,
+            odometry_max_age_ms: 50.0,
+        }
+    }
+}
+
 /// A robot file (docs/FORMATS.md), checked on load.
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -113,6 +153,9 @@ pub struct RobotFile {
     pub servo: Servo,
     /// The tracking camera.
     pub t265: T265Mount,
+    /// Plausible readings and their maximum age (absent: [`Sensors::default`]).
+    #[serde(default)]
+    pub sensors: Sensors,
 }
 
 /// The robot files shipped under `robots/`, built into the binary, by name.
@@ -160,6 +203,18 @@ pub enum RobotError {
         /// What it must be.
         expected: &'static str,
     },
+}
+
+/// A leg or joint name the robot file does not have.
+#[derive(Clone, Debug, PartialEq, Eq, Error)]
+#[error("unknown {what} `{name}`: expected one of {known}")]
+pub struct UnknownName {
+    /// "leg" or "joint".
+    pub what: &'static str,
+    /// The name given.
+    pub name: String,
+    /// What the robot has.
+    pub known: String,
 }
 
 /// The joint types of a leg, in joint order.
@@ -249,6 +304,19 @@ impl RobotFile {
                 "a finite number >= 0",
             ));
         }
+        let sn = &self.sensors;
+        for (f, v) in [
+            ("sensors.max_speed", sn.max_speed),
+            ("sensors.max_angular_rate", sn.max_angular_rate),
+            ("sensors.max_travel", sn.max_travel),
+            ("sensors.max_effort", sn.max_effort),
+            ("sensors.max_joint_velocity", sn.max_joint_velocity),
+            ("sensors.position_margin", sn.position_margin),
+            ("sensors.feedback_max_age_ms", sn.feedback_max_age_ms),
+            ("sensors.odometry_max_age_ms", sn.odometry_max_age_ms),
+        ] {
+            positive(f, v)?;
+        }
         if self.legs.len() != 6 {
             return Err((
                 "legs".into(),
@@ -300,6 +368,37 @@ impl RobotFile {
         (0..self.joint_count())
             .map(|n| format!("{} {}", self.legs[n / 3].name, JOINT_TYPES[n % 3]))
             .collect()
+    }
+
+    /// A leg's index from its name (`L1` … `R3`, any case).
+    pub fn leg_index(&self, name: &str) -> Result<usize, UnknownName> {
+        self.legs
+            .iter()
+            .position(|l| l.name.eq_ignore_ascii_case(name))
+            .ok_or_else(|| UnknownName {
+                what: "leg",
+                name: name.into(),
+                known: self
+                    .legs
+                    .iter()
+                    .map(|l| l.name.clone())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    }
+
+    /// A joint's index from its name: `L2 femur`, `L2.femur` or `L2-femur`, any case.
+    pub fn joint_index(&self, name: &str) -> Result<usize, UnknownName> {
+        let wanted = name.replace(['.', '-', '_'], " ").to_ascii_lowercase();
+        let names = self.joint_names();
+        names
+            .iter()
+            .position(|n| n.to_ascii_lowercase() == wanted)
+            .ok_or_else(|| UnknownName {
+                what: "joint",
+                name: name.into(),
+                known: format!("{} … {}", names[0], names[names.len() - 1]),
+            })
     }
 
     /// The standing pose, joint by joint.

@@ -18,6 +18,7 @@
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
 
+pub mod faults;
 pub mod frames;
 pub mod sim_frames;
 pub mod supervision;
@@ -80,7 +81,7 @@ impl Process {
 
 /// Bumped whenever a frame's layout or meaning changes; carried in every type name, so a
 /// process built against another version fails to connect instead of misreading bytes.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// Upper bounds on the live sizes a frame can carry.
 pub mod limits {
@@ -117,8 +118,10 @@ pub mod service {
     pub const WORLD_MODEL: &str = "aicgait/world_model";
     /// Reserved: goals (operators use `CONTROL`).
     pub const GOAL: &str = "aicgait/goal";
-    /// Reserved: fault injection.
+    /// The clock's fault table, clock → HAL, pose reader, simulator, tools.
     pub const FAULTS: &str = "aicgait/faults";
+    /// Fault requests, tools → clock.
+    pub const FAULT_REQUEST: &str = "aicgait/fault_request";
     /// Joint targets, HAL → simulator.
     pub const JOINT_TARGETS: &str = "aicgait/sim/joint_targets";
     /// Joint state, simulator → HAL.
@@ -163,6 +166,9 @@ mod tests {
             name::<supervision::Control>(),
             name::<supervision::AicStatus>(),
             name::<supervision::LearnerStatus>(),
+            name::<faults::FaultTable>(),
+            name::<faults::FaultRequest>(),
+            name::<faults::FaultEntry>(),
         ];
         for n in names {
             assert!(n.starts_with("aicgait_") && n.ends_with(&suffix), "{n}");

@@ -8,7 +8,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// The HAL's joint targets (rad), and what the simulator is to do with them.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_JointTargets_v1")]
+#[type_name("aicgait_JointTargets_v2")]
 pub struct JointTargets {
     /// The tick whose command these targets carry.
     pub tick: u64,
@@ -18,6 +18,10 @@ pub struct JointTargets {
     pub n: u32,
     /// A [`TargetsKind`].
     pub kind: u32,
+    /// Bit j set: joint j's torque off (a limp leg), its target ignored.
+    pub torque_off: u32,
+    /// Padding.
+    pub _pad: u32,
     /// Joint targets, rad.
     pub targets: [f64; N_MAX],
 }
@@ -42,6 +46,8 @@ impl Default for JointTargets {
             seq: 0,
             n: 0,
             kind: 0,
+            torque_off: 0,
+            _pad: 0,
             targets: [0.0; N_MAX],
         }
     }
@@ -51,7 +57,7 @@ impl Default for JointTargets {
 /// tilt (rad from upright, the HAL's fall detection).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_SimJoints_v1")]
+#[type_name("aicgait_SimJoints_v2")]
 pub struct SimJoints {
     /// The tick this state belongs to.
     pub tick: u64,
@@ -89,7 +95,7 @@ impl Default for SimJoints {
 /// One T265 sample in the camera's own conventions (`hal::t265::PoseSample`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_CameraSample_v1")]
+#[type_name("aicgait_CameraSample_v2")]
 pub struct CameraSample {
     /// The tick this sample belongs to.
     pub tick: u64,
@@ -107,6 +113,6 @@ pub struct CameraSample {
     pub _pad: u32,
 }
 
-const _: () = assert!(std::mem::size_of::<JointTargets>() == 24 + 8 * N_MAX);
+const _: () = assert!(std::mem::size_of::<JointTargets>() == 32 + 8 * N_MAX);
 const _: () = assert!(std::mem::size_of::<SimJoints>() == 32 + 3 * 8 * N_MAX);
 const _: () = assert!(std::mem::size_of::<CameraSample>() == 8 + 13 * 8 + 8);

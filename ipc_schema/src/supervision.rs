@@ -7,7 +7,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// changes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Heartbeat_v1")]
+#[type_name("aicgait_Heartbeat_v2")]
 pub struct Heartbeat {
     /// [`crate::Process`] index.
     pub process: u32,
@@ -47,7 +47,7 @@ pub const NO_PEER: u32 = u32::MAX;
 /// An operator's command (`gaitctl goal`, `drive`, `estop`, `resume`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Control_v1")]
+#[type_name("aicgait_Control_v2")]
 pub struct Control {
     /// A [`ControlKind`].
     pub kind: u32,
@@ -86,8 +86,8 @@ impl ControlKind {
 
 /// The aic's view of the run, published with its heartbeat.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_AicStatus_v1")]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("aicgait_AicStatus_v2")]
 pub struct AicStatus {
     /// The last tick it commanded.
     pub tick: u64,
@@ -109,17 +109,64 @@ pub struct AicStatus {
     pub world_model_crc: u32,
     /// FNV-1a over every command sent since tick 0 (or since the checkpoint it started from).
     pub command_digest: u64,
+    /// Feedback frames rejected (wrong size, NaN, implausible).
+    pub rejected_feedback: u64,
+    /// Odometry frames rejected.
+    pub rejected_odometry: u64,
+    /// Ticks whose feedback was stale (older than its stream's maximum age).
+    pub stale_feedback: u64,
+    /// Ticks whose odometry was stale or missing.
+    pub stale_odometry: u64,
+    /// Times the estimate became non-finite and was reset to the prior.
+    pub resets: u32,
+    /// Bit 0: the pose modalities lean on the prediction (odometry stale); bit 1: the efforts.
+    pub leaning: u32,
+    /// Modalities in `prediction_error` (M).
+    pub m: u32,
+    /// Padding.
+    pub _pad: u32,
+    /// Per modality, RMS over the segments of y − f(ū) at the last update (newest model).
+    pub prediction_error: [f64; crate::limits::M_MAX],
 }
 
 const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 32);
 const _: () = assert!(std::mem::size_of::<Control>() == 8 + 24);
-const _: () = assert!(std::mem::size_of::<AicStatus>() == 8 + 16 + 16 + 24 + 8 + 8);
+const _: () = assert!(
+    std::mem::size_of::<AicStatus>()
+        == 8 + 16 + 16 + 24 + 8 + 8 + 32 + 16 + 8 * crate::limits::M_MAX
+);
+
+impl Default for AicStatus {
+    fn default() -> Self {
+        AicStatus {
+            tick: 0,
+            stage: 0,
+            increment: 0,
+            stage_count: 0,
+            models: 0,
+            goal: [0.0; 2],
+            pose: [0.0; 3],
+            awaiting_model: 0,
+            world_model_crc: 0,
+            command_digest: 0,
+            rejected_feedback: 0,
+            rejected_odometry: 0,
+            stale_feedback: 0,
+            stale_odometry: 0,
+            resets: 0,
+            leaning: 0,
+            m: 0,
+            _pad: 0,
+            prediction_error: [0.0; crate::limits::M_MAX],
+        }
+    }
+}
 
 /// The learner's view (`gaitctl learner status`), published with its heartbeat and at once on
 /// any change.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_LearnerStatus_v1")]
+#[type_name("aicgait_LearnerStatus_v2")]
 pub struct LearnerStatus {
     /// The increment it collects (or last fitted).
     pub increment: u32,

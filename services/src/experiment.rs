@@ -7,7 +7,6 @@ use gait::reference::{Pose2, Strategy};
 use gait::{Ablation, Controller, Preset, Stage, Start};
 use hal::robot::RobotFile;
 use serde::Serialize;
-use sim::faults::{Fault, LegFault};
 use sim::{Sim, Terrain};
 use std::time::Instant;
 
@@ -201,8 +200,8 @@ pub struct NavigateConfig {
     pub strategy: Strategy,
     /// Table I's ablation.
     pub ablation: Ablation,
-    /// (leg, from, to) in seconds from the start of the navigation.
-    pub paralyse: Option<(usize, f64, f64)>,
+    /// Faults, goal and strategy changes, e-stops, from the navigation's first tick.
+    pub scenario: crate::scenario::Scenario,
     /// Seeds the camera's noise and rough ground.
     pub seed: u64,
 }
@@ -220,6 +219,29 @@ pub struct NavigateReport {
     pub minutes: f64,
     /// Wall time, s.
     pub wall_seconds: f64,
+    /// Each turn by hand the scenario made, and how the controller came back from it.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub turns: Vec<TurnRecovery>,
+}
+
+/// How the robot came back from a turn by hand (the paper's Fig. 5a).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct TurnRecovery {
+    /// The tick of the turn.
+    pub tick: u64,
+    /// The heading error toward the goal just after it (ground truth), degrees.
+    pub heading_error_deg: f64,
+    /// Gait periods until the heading error is below 20° again (None: not within the run).
+    pub periods_to_recover: Option<f64>,
+    /// Distance to the goal at the turn, m.
+    pub distance_at_turn_m: f64,
+    /// Distance to the goal 60 periods after it (or at the end), m.
+    pub distance_60_periods_later_m: f64,
+}
+
+/// The angle from the heading to the goal, ground truth, rad.
+fn heading_error(p: Pose2, g: (f64, f64)) -> f64 {
+    gait::reference::wrap_angle((g.1 - p.y).atan2(g.0 - p.x) - p.heading)
 }
 
 /// Deploys a checkpoint's controller (state and world model) in a fresh world.
@@ -249,17 +271,7 @@ pub fn navigate(
         o.x + turn.cos() * dx - turn.sin() * dy,
         o.y + turn.sin() * dx + turn.cos() * dy,
     ));
-    let t0 = h.sim.time();
-    if let Some((leg, from, to)) = cfg.paralyse {
-        h.sim.faults_mut().add(
-            t0 + from,
-            t0 + to,
-            Fault::Paralyse {
-                leg,
-                mode: LegFault::Hold,
-            },
-        );
-    }
+    h.play(&cfg.scenario)?;
     let d0 = distance(w0, cfg.goal);
     // The path is sampled once per gait period, so it measures travel, not the body's sway
     // within a stride.
@@ -267,9 +279,34 @@ pub fn navigate(
     let mut path = 0.0;
     let (mut last, mut sampled) = (w0, w0);
     let ticks = (cfg.minutes * 60.0 / sim::DT).round() as u64;
+    let mut turns: Vec<TurnRecovery> = cfg
+        .scenario
+        .events
+        .iter()
+        .filter(|e| {
+            matches!(
+                e.action,
+                crate::scenario::Action::Fault {
+                    fault: crate::faults::Fault::Turn { .. },
+                    ..
+                }
+            )
+        })
+        .map(|e| TurnRecovery {
+            tick: first_tick + e.tick,
+            heading_error_deg: f64::NAN,
+            periods_to_recover: None,
+            distance_at_turn_m: f64::NAN,
+            distance_60_periods_later_m: f64::NAN,
+        })
+        .collect();
     for i in 1..=ticks {
+        let k = first_tick + i - 1;
         h.tick()?;
         last = truth(&h.sim);
+        for t in &mut turns {
+            follow_turn(t, k, last, cfg.goal, period);
+        }
         if i % period == 0 || i == ticks {
             path += (last.x - sampled.x).hypot(last.y - sampled.y);
             sampled = last;
@@ -283,5 +320,25 @@ pub fn navigate(
         path_length_m: path,
         minutes: cfg.minutes,
         wall_seconds: wall.elapsed().as_secs_f64(),
+        turns,
     })
+}
+
+/// One tick `k` after the turn `t` (the pose after the tick's step).
+fn follow_turn(t: &mut TurnRecovery, k: u64, pose: Pose2, goal: (f64, f64), period: u64) {
+    if k < t.tick {
+        return;
+    }
+    let err = heading_error(pose, goal).abs().to_degrees();
+    let after = k - t.tick;
+    if after == 0 {
+        t.heading_error_deg = err;
+        t.distance_at_turn_m = distance(pose, goal);
+    }
+    if after > 0 && t.periods_to_recover.is_none() && err < 20.0 {
+        t.periods_to_recover = Some(after as f64 / period as f64);
+    }
+    if after <= 60 * period {
+        t.distance_60_periods_later_m = distance(pose, goal);
+    }
 }

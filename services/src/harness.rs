@@ -9,6 +9,7 @@
 //! Frames pass the same checks as in the stack: the aic's task validates every feedback and
 //! odometry frame ([`Harness::deliver_feedback`]), the pose reader every camera sample.
 
+use crate::faults::{FaultBook, hal_faults, pose_faults, sim_faults};
 use crate::process::aic::{AicTask, OfferError};
 use crate::process::clock::Clock;
 use crate::process::hal::{HalConfig, HalTask};
@@ -33,8 +34,12 @@ pub struct Harness {
     pub aic: AicTask,
     /// The learner's task.
     pub learner: LearnerTask,
+    /// The faults of the run, as the clock's book in the stack: each process's task reads
+    /// them off its table at its tick.
+    pub faults: FaultBook,
     joints: Vec<JointState>,
     last_command: MotorCommand,
+    first_tick: u64,
 }
 
 /// What happened in one tick.
@@ -56,6 +61,11 @@ pub enum HarnessError {
     /// The aic refused the learner's model.
     #[error("aic: {0}")]
     Offer(#[from] OfferError),
+    /// A scenario kills a process: the harness runs none.
+    #[error(
+        "the scenario kills `{0}` at tick {1}: the in-process harness has no processes to kill (play it on a stack: `gaitctl up --scenario`)"
+    )]
+    Kill(&'static str, u64),
 }
 
 impl Harness {
@@ -77,7 +87,9 @@ impl Harness {
             let targets = hal.step(None, sim.body_state().tilt).to_vec();
             sim.step(&targets);
         }
-        let camera = T265Emulator::new(&sim, camera_seed);
+        let camera = T265Emulator::new(&sim);
+        let dt = aic.controller().preset().hyper.dt;
+        let aic = aic.with_limits(crate::process::aic::SensorLimits::of(robot, dt));
         let (sizes, ridge, period) = {
             let c = aic.controller();
             (
@@ -91,11 +103,13 @@ impl Harness {
             camera,
             clock: Clock::new(first_tick, period),
             hal,
-            pose: PoseTask::new(robot.t265.mount),
+            pose: PoseTask::new(robot.t265.mount, camera_seed),
             aic,
             learner: LearnerTask::new(sizes, ridge),
+            faults: FaultBook::default(),
             joints,
             last_command: MotorCommand::default(),
+            first_tick,
         };
         h.read_sensors(first_tick);
         h
@@ -103,8 +117,11 @@ impl Harness {
 
     fn read_sensors(&mut self, tick: u64) {
         self.sim.joint_states(&mut self.joints);
-        let feedback = self.hal.feedback(tick, &self.joints);
+        let table = self.faults.table();
+        let delay = hal_faults(table, tick).feedback_delay;
+        let feedback = self.hal.feedback(tick, &self.joints, delay);
         self.deliver_feedback(&feedback, tick);
+        self.pose.set_faults(pose_faults(self.faults.table(), tick));
         let sample = self.camera.sample(&self.sim);
         // A rejected pose sample leaves the last good odometry in place.
         if let Some(o) = self.pose.step(tick, &sample) {
@@ -141,7 +158,17 @@ impl Harness {
         }
         before_act(&mut self.aic, &observed, &self.sim);
         self.last_command = *self.aic.act(&tick);
+        self.hal.at_tick(tick.k, &self.joints);
+        let table = self.faults.table();
+        self.hal.set_faults(hal_faults(table, tick.k), &self.joints);
+        // The tilt the HAL judges is the servos' last answer, from before the simulator's own
+        // faults act (as in the stack).
         let tilt = self.sim.body_state().tilt;
+        crate::process::sim::apply_faults(
+            &mut self.sim,
+            &sim_faults(table, tick.k),
+            self.hal.torque_off(),
+        );
         let targets = self.hal.step(Some(&self.last_command), tilt);
         self.sim.step(targets);
         self.read_sensors(tick.k + 1);
@@ -150,6 +177,20 @@ impl Harness {
             observed,
             fit,
         })
+    }
+
+    /// Plays `scenario` from the harness's first tick: its faults into the book, its goal and
+    /// strategy changes into the aic's task, its e-stops into the HAL's, as the stack does.
+    /// Kills need processes: refused.
+    pub fn play(&mut self, scenario: &crate::scenario::Scenario) -> Result<(), HarnessError> {
+        if let Some((k, p)) = scenario.kills(0).first() {
+            return Err(HarnessError::Kill(p.name(), *k));
+        }
+        let first = self.first_tick;
+        self.faults = scenario.fault_book(first);
+        self.aic.set_aim_changes(scenario.aim_changes(first));
+        self.hal.set_estops(&scenario.estops(first));
+        Ok(())
     }
 
     /// The aic's command of the last tick.

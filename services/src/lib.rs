@@ -12,10 +12,12 @@
 
 pub mod atomic;
 pub mod experiment;
+pub mod faults;
 pub mod files;
 pub mod harness;
 pub mod journal;
 pub mod presets;
 pub mod process;
+pub mod scenario;
 pub mod stack;
 pub mod testing;

@@ -156,7 +156,7 @@ fn the_harness_stage_machine_freezes_joins_at_a_boundary_and_keeps_the_gait_cont
 }
 
 #[test]
-fn navigate_overrides_the_paralysed_leg_exactly_inside_its_window() {
+fn navigate_holds_the_paralysed_leg_at_the_hal_exactly_inside_its_window() {
     let cfg = short(1, 80, 10, 2);
     let (_, h) = experiment::walk(&cfg, |_| {}).unwrap();
     let cp = services::files::checkpoint_of(h.aic.controller(), None);
@@ -169,13 +169,15 @@ fn navigate_overrides_the_paralysed_leg_exactly_inside_its_window() {
         minutes: 0.15, // 9 s
         strategy: gait::reference::Strategy::Turngo,
         ablation: gait::Ablation::default(),
-        paralyse: Some((4, 3.0, 6.0)), // R2, from 3 s to 6 s
+        // R2, from 3 s to 6 s.
+        scenario: services::scenario::Scenario::paralysis(4, 3.0, 6.0, sim::DT),
         seed: 2,
     };
     let stand = cfg.robot.standing_pose();
-    let (mut inside, mut outside) = (0, 0);
+    let (mut held, mut outside) = (0, 0);
     let mut t0 = None;
     let mut mapped = vec![0.0; 18];
+    let mut last = cfg.robot.standing_pose();
     experiment::navigate(&nav, &cp, models, |h| {
         let start = *t0.get_or_insert(h.sim.time() - sim::DT);
         let t = h.sim.time() - sim::DT - start; // the step just taken began at t
@@ -183,16 +185,32 @@ fn navigate_overrides_the_paralysed_leg_exactly_inside_its_window() {
         cfg.robot
             .joint_targets(&h.last_command().v[..18], &mut mapped);
         for j in 12..15 {
+            // The HAL's hold goes through its slew limit: toward the standing pose, 0.1 rad
+            // a tick at most, then there.
+            assert!(
+                (applied[j] - last[j]).abs() <= 0.1 + 1e-12,
+                "t = {t}: jumped"
+            );
             if (3.0..6.0).contains(&t) {
-                assert_eq!(applied[j], stand[j], "R2 held at stand at t = {t}");
-                inside += 1;
+                let (now, before) = ((applied[j] - stand[j]).abs(), (last[j] - stand[j]).abs());
+                assert!(
+                    now <= before + 1e-12,
+                    "t = {t}: R2 moves toward its standing pose"
+                );
+                if now < 1e-12 {
+                    held += 1;
+                }
             } else if (mapped[j] - applied[j]).abs() < 1e-12 {
                 outside += 1;
             }
         }
+        last.copy_from_slice(applied);
     })
     .unwrap();
-    assert_eq!(inside, 3 * 300, "exactly the 300 ticks of the window");
+    assert!(
+        held >= 3 * 290,
+        "held from within 10 ticks of the window's start ({held})"
+    );
     assert!(
         outside > 3 * 200,
         "outside the window R2 follows its commands ({outside})"

@@ -1,9 +1,10 @@
 //! A simulated PhantomX-like hexapod: the default robot wherever there is no real one.
 //!
 //! rapier3d multibody legs with servo-like position motors ([`world`]), terrains that never run
-//! out ([`terrain`]), faults over time ([`faults`]), the T265 pose stream in its own conventions
+//! out ([`terrain`]), the servo-side faults and the operator's hand ([`Sim::set_servo_faults`],
+//! [`Sim::displace`]), the T265 pose stream in its own conventions
 //! ([`t265`]), and the hand-tuned tripod baseline ([`tripod`]). Bitwise deterministic: a run is
-//! fully described by (robot file, terrain, seed, fault schedule, commands).
+//! fully described by (robot file, terrain, seed, faults, commands).
 //!
 //! ```no_run
 //! let robot = hal::robot::RobotFile::load(std::path::Path::new("robots/phantomx.toml")).unwrap();
@@ -20,7 +21,6 @@
 
 pub mod contacts;
 mod effort;
-pub mod faults;
 pub mod t265;
 pub mod terrain;
 pub mod tripod;

@@ -8,7 +8,6 @@
 //! that one function; all state is in plain sets addressed by handles.
 
 use crate::effort::LinkVelocity;
-use crate::faults::{Faults, LegFault};
 use crate::terrain::Terrain;
 use hal::robot::RobotFile;
 use rapier3d::prelude::*;
@@ -97,7 +96,10 @@ pub struct Sim {
     before: Vec<LinkVelocity>,
     /// The targets the servos held during the last step, after fault overrides.
     applied: Vec<f64>,
-    faults: Faults,
+    /// Bit n: joint n's torque off (limp).
+    torque_off: u32,
+    /// Per joint, a torque limit below the servo's (infinity: none).
+    torque_limit: Vec<f64>,
     tick: u64,
 }
 
@@ -141,7 +143,8 @@ impl Sim {
             efforts: Vec::new(),
             before: Vec::new(),
             applied: Vec::new(),
-            faults: Faults::default(),
+            torque_off: 0,
+            torque_limit: vec![f64::INFINITY; robot.joint_count()],
             tick: 0,
         };
         let ground_z = sim.highest_ground_near_origin();
@@ -175,14 +178,36 @@ impl Sim {
         self.tick as f64 * DT
     }
 
-    /// The fault schedule, to add faults.
-    pub fn faults_mut(&mut self) -> &mut Faults {
-        &mut self.faults
+    /// The servo-side faults from this step on: joints whose bit is set in `torque_off` have
+    /// no stiffness and a little damping (a limp leg); `torque_limit[n]` caps joint n's torque
+    /// below the servo's (infinity: no cap).
+    pub fn set_servo_faults(&mut self, torque_off: u32, torque_limit: &[f64]) {
+        self.torque_off = torque_off;
+        for (l, &t) in self.torque_limit.iter_mut().zip(torque_limit) {
+            *l = t;
+        }
     }
 
-    /// The fault schedule.
-    pub fn faults(&self) -> &Faults {
-        &self.faults
+    /// Lifts the robot, turns it by `turn` rad about the vertical through its body and moves
+    /// it by `shift` (m, world x, y), as the paper's operator did by hand (Fig. 5a); its
+    /// joints and velocities (turned with it) stay as they were.
+    pub fn displace(&mut self, turn: f64, shift: (f64, f64)) {
+        let q = Rotation::from_rotation_z(turn as Real);
+        let rb = &mut self.bodies[self.body];
+        let mut pose = *rb.position();
+        pose.rotation = q * pose.rotation;
+        pose.translation += v3(shift.0, shift.1, 0.0);
+        let (lin, ang) = (q * rb.linvel(), q * rb.angvel());
+        rb.set_position(pose, true);
+        rb.set_linvel(lin, true);
+        rb.set_angvel(ang, true);
+        let (mb, _) = self
+            .multibody_joints
+            .get_mut(self.joints[0].handle)
+            .expect("the robot's multibody");
+        mb.forward_kinematics(&self.bodies, true);
+        mb.update_rigid_bodies(&mut self.bodies, false);
+        self.recentre_ground();
     }
 
     /// One tick: these joint targets (rad, joint order of the robot file) for Δt.
@@ -201,10 +226,9 @@ impl Sim {
     }
 
     fn physics_step(&mut self, targets: &[f64]) {
-        let time = self.tick as f64 * DT;
         self.applied.clear();
         for (n, &target) in targets.iter().enumerate() {
-            let law = self.servo_law(n, target, time);
+            let law = self.servo_law(n, target);
             self.applied.push(law.target);
             let j = &self.joints[n];
             let (mb, link) = self
@@ -254,8 +278,8 @@ impl Sim {
         self.efforts = efforts;
     }
 
-    /// The servo law for joint n at `time`: the command, or what a fault makes of it.
-    fn servo_law(&self, n: usize, target: f64, time: f64) -> ServoLaw {
+    /// The servo law for joint n: the command, or what a fault makes of it.
+    fn servo_law(&self, n: usize, target: f64) -> ServoLaw {
         let s = &self.robot.servo;
         let mut law = ServoLaw {
             target,
@@ -263,17 +287,11 @@ impl Sim {
             kd: s.kd,
             max_torque: s.max_torque,
         };
-        match self.faults.leg_fault(n / 3, time) {
-            Some(LegFault::Hold) => law.target = self.robot.joint(n).stand,
-            Some(LegFault::Limp) => {
-                law.kp = 0.0;
-                law.kd = 0.002;
-            }
-            None => {}
+        if self.torque_off & (1 << n) != 0 {
+            law.kp = 0.0;
+            law.kd = 0.002;
         }
-        if let Some(limit) = self.faults.torque_limit(n, time) {
-            law.max_torque = law.max_torque.min(limit);
-        }
+        law.max_torque = law.max_torque.min(self.torque_limit[n]);
         law
     }
 

@@ -2,7 +2,6 @@
 //! engine is deterministic for a binary, but open-loop drift depends on solver details.
 
 use hal::robot::RobotFile;
-use sim::faults::{Fault, LegFault};
 use sim::t265::T265Emulator;
 use sim::{Sim, Terrain};
 use std::path::Path;
@@ -214,7 +213,7 @@ fn the_tripod_walks_on_every_rough_seed_it_is_tried_on() {
 fn t265_stream_converts_back_to_the_simulators_body_velocities() {
     let robot = robot();
     let mut sim = Sim::new(&robot, Terrain::rough(3));
-    let mut camera = T265Emulator::new(&sim, 0);
+    let mut camera = T265Emulator::new(&sim);
     let start = sim.body_state();
     let mut v = [0.0; 18];
     let mut worst: f64 = 0.0;
@@ -246,62 +245,37 @@ fn t265_stream_converts_back_to_the_simulators_body_velocities() {
 }
 
 #[test]
-fn paralysing_a_middle_leg_changes_the_tripods_progress() {
+fn a_limp_middle_leg_changes_the_tripods_progress() {
     let (healthy, ..) = tripod(&mut Sim::new(&robot(), Terrain::Flat), 30.0);
-    for mode in [LegFault::Hold, LegFault::Limp] {
-        let mut sim = Sim::new(&robot(), Terrain::Flat);
-        sim.faults_mut()
-            .add(0.0, f64::INFINITY, Fault::Paralyse { leg: 1, mode });
-        let (lame, turn, _) = tripod(&mut sim, 30.0);
-        assert!(
-            healthy - lame > 1.0 || turn.abs() > 30.0,
-            "{mode:?}: {lame} m, {turn}° vs healthy {healthy} m"
-        );
-    }
+    let mut sim = Sim::new(&robot(), Terrain::Flat);
+    sim.set_servo_faults(0b111 << 3, &[f64::INFINITY; 18]);
+    let (lame, turn, _) = tripod(&mut sim, 30.0);
+    assert!(
+        healthy - lame > 1.0 || turn.abs() > 30.0,
+        "limp L2: {lame} m, {turn}° vs healthy {healthy} m"
+    );
 }
 
 #[test]
-fn faults_act_inside_their_window() {
+fn a_torque_limit_unloads_the_leg_while_it_holds() {
     let robot = robot();
     let mut sim = Sim::new(&robot, Terrain::Flat);
-    sim.faults_mut()
-        .add(
-            0.0,
-            1.0,
-            Fault::TorqueLimit {
-                joint: 1,
-                max_torque: 0.01,
-            },
-        )
-        .add(
-            0.0,
-            1.0,
-            Fault::TorqueLimit {
-                joint: 2,
-                max_torque: 0.01,
-            },
-        )
-        .add(0.5, 0.6, Fault::PoseDropout)
-        .add(0.7, 0.8, Fault::PoseLatency { ticks: 5 })
-        .add(
-            0.9,
-            1.0,
-            Fault::PoseBias {
-                velocity: [0.0, 0.0, -0.5],
-                angular_velocity: [0.0; 3],
+    let mut limits = [f64::INFINITY; 18];
+    (limits[1], limits[2]) = (0.01, 0.01);
+    let stand = robot.standing_pose();
+    let mut load_in_window = f64::INFINITY;
+    for k in 0..300 {
+        let limited = k < 100;
+        sim.set_servo_faults(
+            0,
+            if limited {
+                &limits
+            } else {
+                &[f64::INFINITY; 18]
             },
         );
-    let mut camera = T265Emulator::new(&sim, 1);
-    let stand = robot.standing_pose();
-    let mut head = Vec::new();
-    let mut confidence = Vec::new();
-    let mut load_in_window = f64::INFINITY;
-    for _ in 0..300 {
         sim.step(&stand);
-        let s = camera.sample(&sim);
-        confidence.push(s.tracker_confidence);
-        head.push(hal::t265::to_body(&s, robot.t265.mount).head);
-        if (0.5..=1.0).contains(&sim.time()) {
+        if (50..100).contains(&k) {
             load_in_window = load_in_window.min(sim.foot_contact(0).map_or(0.0, |c| c.force[2]));
         }
     }
@@ -317,16 +291,36 @@ fn faults_act_inside_their_window() {
         sim.joint_state(1).effort.abs() > 0.05,
         "the femur carries its load again"
     );
-    // Ticks are 1-based in time here: tick k samples at t = k·Δt.
-    assert!(
-        confidence[50..59].iter().all(|&c| c == 0) && confidence[40] == 3 && confidence[62] == 3
+}
+
+#[test]
+fn a_turn_by_hand_turns_the_standing_robot_and_the_camera_sees_it() {
+    let robot = robot();
+    let mut sim = Sim::new(&robot, Terrain::Flat);
+    let mut camera = T265Emulator::new(&sim);
+    let stand = robot.standing_pose();
+    let before = sim.body_state();
+    sim.displace(0.8, (0.1, -0.05));
+    for _ in 0..100 {
+        sim.step(&stand);
+    }
+    let after = sim.body_state();
+    let turned = gait::reference::wrap_angle(after.heading - before.heading);
+    assert!((turned - 0.8).abs() < 0.02, "turned {turned} rad");
+    let moved = (
+        after.position[0] - before.position[0],
+        after.position[1] - before.position[1],
     );
-    // Camera −z is body forward: a −0.5 m/s camera-z bias reads as +0.5 m/s heading velocity.
     assert!(
-        head[95] > 0.45 && head[85].abs() < 0.01,
-        "bias {} / {}",
-        head[95],
-        head[85]
+        (moved.0 - 0.1).abs() < 0.01 && (moved.1 + 0.05).abs() < 0.01,
+        "{moved:?}"
+    );
+    assert!(after.tilt < 0.05, "still standing: tilt {}", after.tilt);
+    let odo = hal::t265::to_body(&camera.sample(&sim), robot.t265.mount);
+    assert!(
+        (gait::reference::wrap_angle(odo.heading - 0.8)).abs() < 0.02,
+        "{}",
+        odo.heading
     );
 }
 

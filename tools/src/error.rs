@@ -77,7 +77,9 @@ impl From<ClientError> for CliError {
     fn from(e: ClientError) -> Self {
         match e {
             // A process named on the command line that is not there.
-            ClientError::UnknownProcess(_) | ClientError::NotRunning(_) => CliError::input(e),
+            ClientError::UnknownProcess(_)
+            | ClientError::NotRunning(_)
+            | ClientError::Refused(_) => CliError::input(e),
             _ => CliError::other(e),
         }
     }

@@ -72,7 +72,12 @@ pub enum ExperimentCommand {
         /// Table I ablation: closed-multi, closed-single, open-multi, open-single, open-loop-literal-multi.
         #[arg(long, default_value = "closed-multi")]
         ablation: Ablation,
-        /// Hold this leg at its standing pose between --from and --to: L1 … R3.
+        /// Play a scenario file (docs/FORMATS.md): faults, goal and strategy changes, e-stops,
+        /// in time from the navigation's start (see examples/scenarios/).
+        #[arg(long, value_name = "FILE.toml", conflicts_with = "paralyse")]
+        scenario: Option<PathBuf>,
+        /// Hold this leg at its standing pose between --from and --to (the HAL's hold, as
+        /// `gaitctl fault paralyse`): L1 … R3.
         #[arg(long, value_name = "LEG")]
         paralyse: Option<String>,
         /// Start of the paralysis, e.g. 3m or 180s.
@@ -188,6 +193,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             minutes,
             strategy,
             ablation,
+            scenario,
             paralyse,
             from,
             to,
@@ -220,13 +226,28 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                 ));
             }
             let strategy = strategy.strategy();
-            let paralyse = match paralyse {
-                Some(l) => Some((
-                    sim::faults::leg_index(&l).map_err(CliError::input)?,
+            let robot = robot.load()?.0;
+            let dt = preset.hyper.dt;
+            let scenario = match (scenario, paralyse) {
+                (Some(path), _) => {
+                    let s = services::scenario::Scenario::load(&path, &robot, dt)
+                        .map_err(CliError::input)?;
+                    if let Some((k, p)) = s.kills(0).first() {
+                        return Err(CliError::input(format!(
+                            "{}: kills `{}` at tick {k}: the harness runs no processes (play it on a stack: `gaitctl up --scenario`)",
+                            path.display(),
+                            p.name()
+                        )));
+                    }
+                    s
+                }
+                (None, Some(l)) => services::scenario::Scenario::paralysis(
+                    robot.leg_index(&l).map_err(CliError::input)?,
                     from,
                     to,
-                )),
-                None => None,
+                    dt,
+                ),
+                (None, None) => services::scenario::Scenario::default(),
             };
             if !minutes.is_finite() || minutes <= 0.0 {
                 return Err(CliError::input(format!(
@@ -235,13 +256,13 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             }
             let cfg = NavigateConfig {
                 preset,
-                robot: robot.load()?.0,
+                robot,
                 terrain: terrain.terrain(seed)?,
                 goal,
                 minutes,
                 strategy,
                 ablation,
-                paralyse,
+                scenario,
                 seed,
             };
             let report = experiment::navigate(&cfg, &cp, models, |_| {})?;
@@ -256,6 +277,20 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                     report.path_length_m,
                     report.wall_seconds
                 );
+                for t in &report.turns {
+                    let back = t
+                        .periods_to_recover
+                        .map_or("not within the run".into(), |p| {
+                            format!("below 20° again after {p:.1} periods")
+                        });
+                    println!(
+                        "turn by hand at tick {}: heading error {:.0}°, {back}; distance to the goal {:.2} m at the turn, {:.2} m 60 periods later",
+                        t.tick,
+                        t.heading_error_deg,
+                        t.distance_at_turn_m,
+                        t.distance_60_periods_later_m
+                    );
+                }
             }
             Ok(())
         }

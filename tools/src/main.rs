@@ -7,6 +7,7 @@ mod bench;
 mod benchstack;
 mod error;
 mod experiment;
+mod fault;
 mod model;
 mod numfmt;
 mod offline;
@@ -78,6 +79,12 @@ enum Command {
     Estop(DomainArg),
     /// Leave e-stop through the soft start.
     Resume(DomainArg),
+    /// Drill faults on a running stack: paralyse a leg, corrupt or delay a stream, turn the
+    /// robot by hand, freeze a process; list and clear them.
+    Fault {
+        #[command(subcommand)]
+        command: fault::FaultCommand,
+    },
     /// SIGKILL one process (a drill: the supervisor restarts it).
     Kill(operate::ProcessArg),
     /// Stop one process cleanly (SIGTERM); the supervisor starts it again.
@@ -125,6 +132,7 @@ fn run(command: Command) -> Result<(), CliError> {
         Command::Drive(a) => operate::drive(a),
         Command::Estop(a) => operate::estop(a),
         Command::Resume(a) => operate::resume(a),
+        Command::Fault { command } => fault::run(command),
         Command::Kill(a) => operate::signal(a, libc::SIGKILL),
         Command::Restart(a) => operate::signal(a, libc::SIGTERM),
         Command::Learner {

@@ -30,12 +30,17 @@ pub struct OfflineArgs {
     /// Table I ablation: closed-multi, closed-single, open-multi, open-single, open-loop-literal-multi.
     #[arg(long, default_value = "closed-multi")]
     pub ablation: gait::Ablation,
+    /// The robot whose `[sensors]` ranges the trace's readings must lie in.
+    #[command(flatten)]
+    pub robot: crate::args::RobotArg,
 }
 
 /// Runs `gaitctl offline`.
 pub fn run(a: OfflineArgs) -> Result<(), CliError> {
     let (wm_path, trace, out, ablation) = (&a.world_model, &a.trace, &a.out, a.ablation);
     let preset = services::presets::load(&a.preset)?;
+    let (robot, _) = a.robot.load()?;
+    let limits = services::process::aic::SensorLimits::of(&robot, preset.hyper.dt);
     let (wm, models) = services::files::read_world_model(wm_path)?;
     let (n, m, c) = (preset.sizes.n, preset.sizes.m, preset.hyper.c);
     if (wm.n, wm.m, wm.c) != (n, m, c) {
@@ -133,6 +138,16 @@ pub fn run(a: OfflineArgs) -> Result<(), CliError> {
                     )));
                 }
             };
+            // A finite reading no sensor can make (1e308) would saturate the gait for good.
+            let bound = limits.gamma_bound(i % m);
+            if value.abs() > bound {
+                return Err(CliError::input(format!(
+                    "{}: column {} ({}) is {value:e}, outside the plausible ±{bound} of the robot file's [sensors]",
+                    here(line),
+                    i + 1,
+                    expected[i],
+                )));
+            }
             if i < m {
                 gamma[i] = value
             } else {

@@ -3,8 +3,9 @@
 use crate::args::{RobotArg, TerrainArg};
 use crate::error::CliError;
 use clap::Subcommand;
-use sim::Sim;
-use sim::faults::{Fault, LegFault, leg_index};
+use services::faults::HalFaults;
+use services::process::hal::{HalConfig, HalTask};
+use sim::{JointState, Sim};
 use std::time::Instant;
 
 #[derive(Subcommand)]
@@ -19,7 +20,8 @@ pub enum SimCommand {
         /// Seeds the rough terrain.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Hold this leg at its standing pose for the whole run: L1 L2 L3 R1 R2 R3.
+        /// Hold this leg at its standing pose for the whole run (the HAL's hold, as `gaitctl
+        /// fault paralyse`): L1 L2 L3 R1 R2 R3.
         #[arg(long, value_name = "LEG")]
         paralyse: Option<String>,
         /// Scale of the coxa sweep, 0..1 (1: ±0.32 rad, the baseline).
@@ -62,25 +64,37 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
     }
     let (robot, _) = robot.load()?;
     let terrain = terrain.terrain(seed)?;
+    let held = match &paralyse {
+        Some(leg) => 1 << robot.leg_index(leg).map_err(CliError::input)?,
+        None => 0,
+    };
     let mut sim = Sim::new(&robot, terrain);
-    if let Some(leg) = &paralyse {
-        let leg = leg_index(leg).map_err(CliError::input)?;
-        sim.faults_mut().add(
-            0.0,
-            f64::INFINITY,
-            Fault::Paralyse {
-                leg,
-                mode: LegFault::Hold,
-            },
-        );
-    }
     let start = sim.body_state();
     let ticks = (seconds / sim::DT).round() as u64;
-    let mut v = vec![0.0; sim.joint_count()];
+    // The tripod's commands through the HAL, as on the robot: it is settled at the standing
+    // pose, so the soft start is one tick.
+    let hal_cfg = HalConfig {
+        soft_start_ticks: 1,
+        ..HalConfig::default()
+    };
+    let mut hal = HalTask::new(&robot, hal_cfg, &robot.standing_pose());
+    hal.step(None, 0.0);
+    let faults = HalFaults {
+        held,
+        ..HalFaults::default()
+    };
+    let mut joints = vec![JointState::default(); sim.joint_count()];
+    let mut command = ipc_schema::frames::MotorCommand {
+        n: sim.joint_count() as u32,
+        ..Default::default()
+    };
     let wall = Instant::now();
     for _ in 0..ticks {
-        sim::tripod::command_scaled(sim.time(), sweep, lift, &mut v);
-        sim.step_command(&v);
+        let n = command.n as usize;
+        sim::tripod::command_scaled(sim.time(), sweep, lift, &mut command.v[..n]);
+        sim.joint_states(&mut joints);
+        hal.set_faults(faults, &joints);
+        sim.step(hal.step(Some(&command), sim.body_state().tilt));
     }
     let wall_seconds = wall.elapsed().as_secs_f64();
     let end = sim.body_state();

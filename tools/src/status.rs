@@ -44,6 +44,23 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
     let hal = st.hal_state().map(|h| format!("{h:?}"));
     let a = st.aic;
     let stage = a.map(|a| stage_text(&a, true));
+    let faults = s.fault_table()?;
+    let cfg = services::stack::config::StackConfig::load(s.state_dir())?;
+    let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
+    let now = s.current_tick()?.or(st.clock_tick());
+    let sup = s.supervisor_state();
+    let camera_rejected = st
+        .processes
+        .iter()
+        .find(|p| p.name == "pose")
+        .and_then(|p| p.heartbeat)
+        .map(|h| h.rejected);
+    let prediction: Vec<(String, f64)> = a.map_or(Vec::new(), |a| {
+        let m = (a.m as usize).min(a.prediction_error.len());
+        (0..m)
+            .map(|i| (gait::sensors::sensor_name(i), a.prediction_error[i]))
+            .collect()
+    });
     if json {
         let procs: Vec<_> = st
             .processes
@@ -90,6 +107,20 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
                 "hold_last_command_tick": hb.and_then(|h| (h.hold_tick != u64::MAX).then_some(h.hold_last_command_tick)),
             },
             "processes": procs,
+            "faults": faults.entries().iter().map(|e| crate::fault::entry_json(e, now, &robot)).collect::<Vec<_>>(),
+            "frozen": sup.frozen,
+            "thawed": sup.thawed,
+            "streams": {
+                "camera": { "rejected": camera_rejected },
+                "feedback": { "rejected": a.map(|a| a.rejected_feedback), "stale": a.map(|a| a.stale_feedback) },
+                "odometry": { "rejected": a.map(|a| a.rejected_odometry), "stale": a.map(|a| a.stale_odometry) },
+            },
+            "leaning_on_prediction": a.map(|a| serde_json::json!({
+                "pose": a.leaning & 1 != 0,
+                "efforts": a.leaning & 2 != 0,
+            })),
+            "estimate_resets": a.map(|a| a.resets),
+            "prediction_error": prediction.iter().map(|(n, e)| serde_json::json!({"modality": n, "rms": e})).collect::<Vec<_>>(),
         });
         println!("{out}");
         return Ok(());
@@ -138,6 +169,45 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
             h.and_then(|h| services::stack::client::Status::waiting_for(&h))
                 .unwrap_or("")
         );
+    }
+    if let Some(a) = a {
+        let leaning = match a.leaning {
+            0 => String::new(),
+            1 => "  (odometry missing: leaning on the prediction)".into(),
+            2 => "  (feedback stale: leaning on the prediction)".into(),
+            _ => "  (odometry and feedback missing: leaning on the prediction)".into(),
+        };
+        println!(
+            "streams: camera rejected {}; feedback rejected {}, stale {}; odometry rejected {}, stale {}; estimate resets {}{leaning}",
+            camera_rejected.map_or("-".into(), |r| r.to_string()),
+            a.rejected_feedback,
+            a.stale_feedback,
+            a.rejected_odometry,
+            a.stale_odometry,
+            a.resets,
+        );
+        let shown: Vec<String> = prediction
+            .iter()
+            .take(gait::sensors::POSE_MODALITIES)
+            .map(|(n, e)| format!("{n} {e:.3}"))
+            .collect();
+        if a.models == 0 {
+            println!("prediction error: none yet (no model has joined)");
+        } else if !shown.is_empty() {
+            println!("prediction error (RMS y - f(u), newest model): {}", shown.join(", "));
+        }
+    }
+    if !faults.entries().is_empty() || !sup.frozen.is_empty() {
+        println!("faults:");
+        for e in faults.entries() {
+            println!("{}", crate::fault::entry_line(e, now, &robot));
+        }
+        for f in &sup.frozen {
+            println!(
+                "      freeze {} (pid {}) by the supervisor",
+                f.process, f.pid
+            );
+        }
     }
     Ok(())
 }

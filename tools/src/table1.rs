@@ -20,11 +20,29 @@ pub const ABLATIONS: [&str; 5] = [
     "closed-multi",
     "open-loop-literal-multi",
 ];
-/// (name, leg held from minute 3 to 21).
-pub const SCENARIOS: [(&str, Option<usize>); 4] = [
-    ("Front", Some(0)),
-    ("Middle", Some(1)),
-    ("Hind", Some(2)),
+/// (column, its scenario file: a leg held from minute 3 to 21), shipped in the binary.
+pub const SCENARIOS: [(&str, Option<(&str, &str)>); 4] = [
+    (
+        "Front",
+        Some((
+            "examples/scenarios/table1-front.toml",
+            include_str!("../../examples/scenarios/table1-front.toml"),
+        )),
+    ),
+    (
+        "Middle",
+        Some((
+            "examples/scenarios/table1-middle.toml",
+            include_str!("../../examples/scenarios/table1-middle.toml"),
+        )),
+    ),
+    (
+        "Hind",
+        Some((
+            "examples/scenarios/table1-hind.toml",
+            include_str!("../../examples/scenarios/table1-hind.toml"),
+        )),
+    ),
     ("None", None),
 ];
 /// The paper's Table I, mean (std) in metres, rows as ABLATIONS (no literal open-loop row).
@@ -56,6 +74,17 @@ pub fn run(
     std::fs::create_dir_all(out)
         .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
     let wall = std::time::Instant::now();
+    let mut scenarios = Vec::new();
+    for (column, file) in SCENARIOS {
+        let s = match file {
+            Some((path, text)) => {
+                services::scenario::Scenario::parse(Path::new(path), text, &robot, preset.hyper.dt)
+                    .map_err(CliError::other)?
+            }
+            None => services::scenario::Scenario::default(),
+        };
+        scenarios.push((column, s));
+    }
     // 1. One bootstrap per trial, in parallel.
     let bootstrapped = parallel_map(jobs, (1..=trials).collect(), |seed| {
         let cfg = WalkConfig {
@@ -89,14 +118,14 @@ pub fn run(
     let mut jobs_list = Vec::new();
     for (seed, ..) in &boots {
         for a in ABLATIONS {
-            for (scenario, leg) in SCENARIOS {
-                jobs_list.push((*seed, a, scenario, leg));
+            for (column, _) in SCENARIOS {
+                jobs_list.push((*seed, a, column));
             }
         }
     }
     let total = jobs_list.len();
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let results = parallel_map(jobs, jobs_list, |(seed, a, scenario, leg)| {
+    let results = parallel_map(jobs, jobs_list, |(seed, a, column)| {
         let (_, cp, models) = boots.iter().find(|b| b.0 == seed).expect("bootstrapped");
         let cfg = NavigateConfig {
             preset: preset.clone(),
@@ -106,13 +135,17 @@ pub fn run(
             minutes,
             strategy: Strategy::Turngo,
             ablation: a.parse::<Ablation>().expect("known ablation"),
-            paralyse: leg.map(|l| (l, 180.0, 1260.0)),
+            scenario: scenarios
+                .iter()
+                .find(|s| s.0 == column)
+                .map(|s| s.1.clone())
+                .unwrap_or_default(),
             seed,
         };
         let run = experiment::navigate(&cfg, cp, models.clone(), |_| {}).map(|report| Run {
             trial: seed,
             ablation: a.into(),
-            scenario: scenario.into(),
+            scenario: column.into(),
             report,
         });
         eprint!(

@@ -53,6 +53,10 @@ pub struct UpArgs {
     /// Keep the learner's babbling journal here (default: the state directory).
     #[arg(long)]
     pub journal_dir: Option<PathBuf>,
+    /// Play a scenario file (docs/FORMATS.md): faults, goal and strategy changes, e-stops and
+    /// kills, in time from the stack's first tick (see examples/scenarios/).
+    #[arg(long, value_name = "FILE.toml")]
+    pub scenario: Option<PathBuf>,
 }
 
 /// `--clock`.
@@ -119,13 +123,26 @@ impl UpArgs {
             terrain: sim::Terrain::Flat,
             patience_ms: 2000,
             journal_dir: self.journal_dir.as_deref().map(absolute),
+            scenario: self.scenario.as_deref().map(absolute),
+            scenario_origin: 0,
         };
         cfg.preset()?;
         self.robot.load()?;
         if let Some(cp) = &cfg.checkpoint {
             services::files::read_checkpoint(cp)?;
         }
-        Ok(cfg)
+        // A bad scenario is refused before anything starts, naming file, line and field.
+        if let Some(path) = &self.scenario {
+            let (robot, _) = self.robot.load()?;
+            services::scenario::Scenario::load(path, &robot, cfg.preset()?.hyper.dt)
+                .map_err(CliError::input)?;
+        }
+        let origin =
+            services::process::aic::checkpoint::first_tick(&cfg).map_err(CliError::other)?;
+        Ok(StackConfig {
+            scenario_origin: origin,
+            ..cfg
+        })
     }
 }
 

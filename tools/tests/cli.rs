@@ -536,11 +536,33 @@ fn the_learned_fixture_is_not_stale() {
     }
 }
 
-/// A world model that parses and has no checksum, but one weight of 1e308: the controller's
-/// commands overflow. The output never turns them into numbers (issue 12 adds refusing such a
-/// model before it runs).
+/// One sensor value of 1e308 in a trace (finite; it would saturate the gait for good): refused,
+/// naming the file, line and column, with no output.
 #[test]
-fn offline_never_writes_a_non_finite_command() {
+fn offline_refuses_an_implausible_reading_naming_line_and_column() {
+    let dir = temp_dir("implausible");
+    let text = std::fs::read_to_string(root().join("examples/trace.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut row: Vec<String> = lines[31].split(',').map(String::from).collect();
+    row[7] = "1e308".into();
+    lines[31] = row.join(",");
+    let trace = dir.join("trace.csv");
+    std::fs::write(&trace, lines.join("\n") + "\n").unwrap();
+    let out = dir.join("out.csv");
+    let o = offline_with(&root().join("examples/world_model.json"), &trace, &out, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("trace.csv, line 32") && err.contains("column 8 (gamma_7) is 1e308"),
+        "{err}"
+    );
+    assert!(!out.exists(), "no output file");
+}
+
+/// A world model that parses and has no checksum, but one weight of 1e308 (the controller's
+/// commands would overflow): refused before anything runs, naming the file and the weight.
+#[test]
+fn offline_refuses_a_world_model_with_an_implausible_weight() {
     let dir = temp_dir("overflow");
     let mut wm: serde_json::Value =
         serde_json::from_slice(&std::fs::read(root().join("examples/world_model.json")).unwrap())
@@ -554,8 +576,89 @@ fn offline_never_writes_a_non_finite_command() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let err = stderr(&o);
     assert!(
-        err.contains("is not finite") && err.contains("trace.csv, line"),
+        err.contains("wm.json") && err.contains("weights[0][0] = 1e308"),
         "{err}"
     );
     assert!(!out.exists(), "no output file");
+}
+
+/// The paper's Fig. 5a: turned 45° by hand during a turngo navigation, the controller turns back
+/// (the heading error below 20° again within 60 gait periods). Ten seeds of a full bootstrap:
+/// docs/RESULTS.md; here the learned fixture.
+#[test]
+fn a_turn_by_hand_is_turned_back_within_60_periods() {
+    let o = gaitctl(&[
+        "experiment",
+        "navigate",
+        "--checkpoint",
+        "tools/tests/fixtures/short-walk/checkpoint.json",
+        "--minutes",
+        "1.5",
+        "--scenario",
+        "examples/scenarios/turn-45.toml",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let turn = &r["turns"][0];
+    assert!(turn["heading_error_deg"].as_f64().unwrap() > 30.0, "{r}");
+    let periods = turn["periods_to_recover"].as_f64().expect("recovered");
+    assert!(periods < 60.0, "{periods} periods");
+}
+
+/// A bad scenario is refused before anything starts, naming file, line and field: by
+/// `experiment navigate` and by `up` (no stack comes up), and a kill needs a stack.
+#[test]
+fn a_bad_scenario_is_refused_naming_file_line_and_field() {
+    let dir = temp_dir("scenario");
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "[[event]]\nat = \"1s\"\ngoal = [1.0, 0.0]\n\n[[event]]\nat = \"2s\"\nfault = { kind = \"torque-limit\", joint = \"L9 femur\", nm = 0.1 }\n",
+    )
+    .unwrap();
+    let nav = |path: &Path| {
+        gaitctl(&[
+            "experiment",
+            "navigate",
+            "--checkpoint",
+            "tools/tests/fixtures/short-walk/checkpoint.json",
+            "--minutes",
+            "0.1",
+            "--scenario",
+            path.to_str().unwrap(),
+        ])
+    };
+    let o = nav(&bad);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(
+        err.contains("bad.toml, line 5: event 2: `fault.joint`") && err.contains("L9 femur"),
+        "{err}"
+    );
+    let state = dir.join("state");
+    let o = gaitctl(&[
+        "up",
+        "--sim",
+        "--clock",
+        "lockstep",
+        "--domain",
+        &format!("t-badscn-{}", std::process::id()),
+        "--state-dir",
+        state.to_str().unwrap(),
+        "--scenario",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("line 5"), "{}", stderr(&o));
+    assert!(!state.join("supervisor.json").exists(), "nothing started");
+    let kill = dir.join("kill.toml");
+    std::fs::write(&kill, "[[event]]\nat = \"1s\"\nkill = \"learner\"\n").unwrap();
+    let o = nav(&kill);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("the harness runs no processes"),
+        "{}",
+        stderr(&o)
+    );
 }

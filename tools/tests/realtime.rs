@@ -1,5 +1,7 @@
 //! The realtime stack (one test in this binary, so it runs alone): the learner is SIGKILLed and
-//! restarted 5 times within a minute while the robot babbles, and the 10 ms loop does not notice.
+//! restarted 5 times within a minute while the robot babbles, and the 10 ms loop does not notice;
+//! then a drill: the learner frozen for 3 s and the middle leg paralysed for 30 s, and again the
+//! loop does not notice, while status shows each fault's start and end.
 //! Asserted in counts the processes keep (ticks, skipped ticks, ticks without a command), each
 //! compared with a minute without kills on the same stack. This machine stalls at times, kills or
 //! not: a trial is such a pair of minutes, and the bar must hold in one of two trials.
@@ -36,7 +38,7 @@ fn counts(s: &serde_json::Value) -> (u64, u64, u64) {
 }
 
 #[test]
-fn killing_the_learner_5_times_in_a_minute_does_not_disturb_the_10_ms_loop() {
+fn killing_freezing_the_learner_and_a_paralysis_do_not_disturb_the_10_ms_loop() {
     let domain = format!("t-rt-{}", std::process::id());
     let dir = TempDir::new("aicgait-stack-rt");
     let mut up = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
@@ -97,6 +99,8 @@ fn killing_the_learner_5_times_in_a_minute_does_not_disturb_the_10_ms_loop() {
             break;
         }
     }
+    let quiet_rate = quiet_overruns_per_minute(&outcomes);
+    let drill = drill(&domain, &dir);
     let last = status(&domain).unwrap();
     let _ = gaitctl(&["down", "--domain", &domain]);
     let _ = up.wait();
@@ -112,6 +116,89 @@ fn killing_the_learner_5_times_in_a_minute_does_not_disturb_the_10_ms_loop() {
         outcomes.last().unwrap().starts_with("ok"),
         "no trial met the bar: {outcomes:#?}"
     );
+    let (misses, gaps, text) = drill;
+    eprintln!("drill: {text}");
+    // The drill lasts about 40 s: no more than a quiet interval of that length, give or take 2.
+    assert!(
+        misses as f64 <= quiet_rate * 40.0 / 60.0 + 2.0 && gaps <= 2,
+        "the drill disturbed the loop: {text} (quiet: {quiet_rate} overruns a minute)"
+    );
+}
+
+/// The quiet minute's overruns, from the last trial's text.
+fn quiet_overruns_per_minute(outcomes: &[String]) -> f64 {
+    let text = outcomes.last().unwrap();
+    text.split("quiet minute ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0.0)
+}
+
+fn fault(domain: &str, args: &[&str]) -> String {
+    let mut a = vec!["fault"];
+    a.extend_from_slice(args);
+    a.extend_from_slice(&["--domain", domain]);
+    let o = gaitctl(&a);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stalls_between(dir: &Path, a: u64, b: u64) -> usize {
+    let log = std::fs::read_to_string(dir.join("logs/clock.log")).unwrap_or_default();
+    let mut stalls: Vec<u64> = Vec::new();
+    for k in log.lines().filter_map(|l| {
+        l.strip_prefix("clock: tick ")?
+            .split(':')
+            .next()?
+            .parse::<u64>()
+            .ok()
+    }) {
+        if stalls.last().is_none_or(|&l| k > l + 10) {
+            stalls.push(k);
+        }
+    }
+    stalls.iter().filter(|&&k| k > a && k <= b).count()
+}
+
+/// The learner frozen 3 s and L2 paralysed 30 s: (overruns, ticks without a command, what
+/// was seen). Status shows both faults, with their start and end.
+fn drill(domain: &str, dir: &Path) -> (usize, u64, String) {
+    let before = status(domain).unwrap();
+    let (k0, _, h0) = counts(&before);
+    let frozen = fault(domain, &["freeze", "learner", "--for", "3s"]);
+    assert!(frozen.contains("frozen for 3.00 s"), "{frozen}");
+    let paralysed = fault(domain, &["paralyse", "--leg", "L2", "--for", "30s"]);
+    let during = status(domain).unwrap();
+    let entry = during["faults"][0].clone();
+    assert_eq!(entry["kind"], "paralyse", "{during:#}");
+    assert_eq!(entry["active"], true);
+    let start = entry["start_tick"].as_u64().unwrap();
+    assert_eq!(entry["end_tick"].as_u64(), Some(start + 3000));
+    assert!(
+        during["frozen"].as_array().unwrap().len() == 1
+            || during["thawed"].as_array().unwrap().len() == 1,
+        "the freeze shows: {during:#}"
+    );
+    std::thread::sleep(Duration::from_secs(36));
+    let after = status(domain).unwrap();
+    let (k1, _, h1) = counts(&after);
+    assert_eq!(after["faults"][0]["active"], false, "the paralysis ended");
+    let thawed = &after["thawed"][0];
+    let held_ms =
+        thawed["until_unix_ms"].as_u64().unwrap() - thawed["from_unix_ms"].as_u64().unwrap();
+    assert!((2900..4000).contains(&held_ms), "frozen {held_ms} ms");
+    assert!(k1 - k0 > 3_000, "ticks went on: {k0} → {k1}");
+    let misses = stalls_between(dir, k0, k1);
+    (
+        misses,
+        h1 - h0,
+        format!(
+            "ticks {k0} → {k1}, {misses} overruns, {} ticks without a command, learner frozen {held_ms} ms; {}",
+            h1 - h0,
+            paralysed.trim()
+        ),
+    )
 }
 
 /// One trial: (met, what was measured).

@@ -3,145 +3,14 @@
 //! lockstep and is asserted in ticks, never in wall time.
 
 mod common;
-use common::{TempDir, gaitctl, root};
+use common::stack::TestStack;
+use common::{gaitctl, root};
 
 use services::harness::Harness;
-use services::process::aic::{CommandDigest, FinalReport};
+use services::process::aic::CommandDigest;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// A stack brought up by `gaitctl up` in its own domain and state directory; brought down
-/// (and checked for leftovers) when dropped.
-struct TestStack {
-    domain: String,
-    dir: PathBuf,
-    up: Child,
-    /// The state directory when this stack made it: removed after `down`.
-    owned: Option<TempDir>,
-}
-
-impl TestStack {
-    fn start(name: &str, extra: &[&str]) -> TestStack {
-        let dir = TempDir::new(&format!("aicgait-stack-t-{name}"));
-        let mut stack = Self::start_in(name, &dir, extra);
-        stack.owned = Some(dir);
-        stack
-    }
-
-    /// Up in `dir` as it is (a stack continuing from what an earlier one left there).
-    fn start_in(name: &str, dir: &Path, extra: &[&str]) -> TestStack {
-        let domain = format!("t-{name}-{}", std::process::id());
-        let mut args = vec![
-            "up",
-            "--sim",
-            "--clock",
-            "lockstep",
-            "--domain",
-            &domain,
-            "--state-dir",
-            dir.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        // The supervisor's own lines are not read: no pipe that could fill up and block it.
-        let up = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
-            .args(&args)
-            .current_dir(root())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("gaitctl up starts");
-        TestStack {
-            domain,
-            dir: dir.to_path_buf(),
-            up,
-            owned: None,
-        }
-    }
-
-    fn cmd(&self, args: &[&str]) -> Output {
-        let mut a = args.to_vec();
-        a.extend_from_slice(&["--domain", &self.domain]);
-        gaitctl(&a)
-    }
-
-    fn try_status(&self) -> Option<serde_json::Value> {
-        let o = self.cmd(&["status", "--json"]);
-        o.status
-            .success()
-            .then(|| serde_json::from_slice(&o.stdout).expect("status prints JSON"))
-    }
-
-    fn status(&self) -> serde_json::Value {
-        self.try_status().expect("the stack is up")
-    }
-
-    /// Polls `status` until `pred` holds (the stack runs much faster than real time, so a few
-    /// seconds of wall time are thousands of ticks).
-    fn wait_for(&self, what: &str, pred: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
-        let t0 = Instant::now();
-        loop {
-            // Before the supervisor has registered, there is no stack to ask.
-            let s = self.try_status().unwrap_or_default();
-            if !s.is_null() && pred(&s) {
-                return s;
-            }
-            assert!(
-                t0.elapsed() < Duration::from_secs(60),
-                "timed out waiting for {what}; last status {s:#}\nlogs: {}",
-                self.logs()
-            );
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
-
-    fn logs(&self) -> String {
-        let mut out = String::new();
-        for p in ["clock", "hal", "pose", "aic", "learner", "sim"] {
-            let text =
-                std::fs::read_to_string(self.dir.join(format!("logs/{p}.log"))).unwrap_or_default();
-            out += &format!("\n== {p}\n{text}");
-        }
-        out
-    }
-
-    /// Waits for an `--until-tick` stack to finish on its own.
-    fn wait_finished(&mut self) -> FinalReport {
-        let t0 = Instant::now();
-        loop {
-            if let Some(status) = self.up.try_wait().unwrap() {
-                assert!(status.success(), "gaitctl up failed: {}", self.logs());
-                break;
-            }
-            assert!(
-                t0.elapsed() < Duration::from_secs(120),
-                "stack did not finish: {}",
-                self.logs()
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        self.assert_no_leftovers();
-        serde_json::from_slice(&std::fs::read(self.dir.join("aic-final.json")).unwrap()).unwrap()
-    }
-
-    fn assert_no_leftovers(&self) {
-        let d = services::stack::domain::Domain::new(&self.domain).unwrap();
-        assert_eq!(
-            d.leftovers(),
-            Vec::<PathBuf>::new(),
-            "shared memory left behind"
-        );
-    }
-}
-
-impl Drop for TestStack {
-    fn drop(&mut self) {
-        if self.up.try_wait().ok().flatten().is_none() {
-            let _ = self.cmd(&["down"]);
-            let _ = self.up.wait();
-        }
-    }
-}
 
 const SHORT: [&str; 6] = [
     "--increments",
@@ -165,7 +34,7 @@ fn harness_run(seed: u64, ticks: u64) -> (CommandDigest, u32) {
         seed,
         gait::Start::Bootstrap,
     );
-    let (digest, c) = harness_commands(ctl, 0, seed, ticks);
+    let (digest, c) = harness_commands(ctl, 0, seed, ticks, None);
     let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
     let crc = services::files::world_model_checksum(&wm);
     (
@@ -181,12 +50,17 @@ fn harness_commands(
     first: u64,
     seed: u64,
     ticks: u64,
+    scenario: Option<&Path>,
 ) -> (CommandDigest, gait::Controller) {
     let robot = hal::robot::RobotFile::load(&root().join("robots/phantomx.toml")).unwrap();
     let sim = sim::Sim::new(&robot, sim::Terrain::Flat);
     let aic =
         services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
     let mut h = Harness::new(&robot, sim, aic, first, seed);
+    if let Some(path) = scenario {
+        let s = services::scenario::Scenario::load(path, &robot, sim::DT).unwrap();
+        h.play(&s).unwrap();
+    }
     let mut digest = CommandDigest::default();
     for _ in 0..ticks {
         h.tick().unwrap();
@@ -716,7 +590,7 @@ fn a_stack_deployed_from_the_learned_fixture_matches_the_harness_bit_for_bit() {
     // The harness, deployed from the same checkpoint toward the same goal.
     let preset = services::presets::load(&cp.preset).unwrap();
     let ctl = gait::Controller::restore(&preset, cp.ablation, cp.seed, models, cp.state).unwrap();
-    let (digest, _) = harness_commands(ctl, first, 1, ticks);
+    let (digest, _) = harness_commands(ctl, first, 1, ticks, None);
     assert_eq!((r.commands, r.models), (ticks, 2));
     assert_eq!(r.last_tick, Some(first + ticks - 1));
     assert_eq!(
@@ -724,6 +598,58 @@ fn a_stack_deployed_from_the_learned_fixture_matches_the_harness_bit_for_bit() {
         format!("{:016x}", digest.0),
         "command streams differ"
     );
+}
+
+/// examples/scenarios/drill.toml (a paralysis, a pose-noise window, a turn by hand and a new
+/// goal) played by the harness and by a lockstep stack: the same command stream, bit for bit.
+#[test]
+fn a_scenario_plays_the_same_in_the_harness_and_the_lockstep_stack() {
+    let cp_path = root().join("tools/tests/fixtures/short-walk/checkpoint.json");
+    let scenario = root().join("examples/scenarios/drill.toml");
+    let (cp, models) = services::files::read_checkpoint(&cp_path).unwrap();
+    let first = cp.state.last_tick.map_or(0, |k| k + 1);
+    let ticks = 1000;
+    let until = (first + ticks).to_string();
+    let mut stack = TestStack::start(
+        "scenario",
+        &[
+            "--checkpoint",
+            cp_path.to_str().unwrap(),
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--until-tick",
+            &until,
+        ],
+    );
+    let r = stack.wait_finished();
+    let preset = services::presets::load(&cp.preset).unwrap();
+    let ctl = gait::Controller::restore(
+        &preset,
+        cp.ablation,
+        cp.seed,
+        models.clone(),
+        cp.state.clone(),
+    )
+    .unwrap();
+    let (digest, _) = harness_commands(ctl, first, 1, ticks, Some(&scenario));
+    assert_eq!(r.commands, ticks);
+    assert_eq!(
+        r.command_digest,
+        format!("{:016x}", digest.0),
+        "command streams differ"
+    );
+    // And the scenario changed the run: without it the stream is another.
+    let ctl = gait::Controller::restore(&preset, cp.ablation, cp.seed, models, cp.state).unwrap();
+    let (plain, _) = harness_commands(ctl, first, 1, ticks, None);
+    assert_ne!(plain.0, digest.0);
+    let faults: Vec<services::faults::Stored> =
+        serde_json::from_slice(&std::fs::read(stack.dir.join("faults.json")).unwrap()).unwrap();
+    assert_eq!(
+        faults.len(),
+        3,
+        "the scenario's faults, kept in the state directory"
+    );
+    assert!(faults.iter().all(|f| f.source == "scenario"));
 }
 
 #[test]

@@ -25,6 +25,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
+use ipc_schema::faults::{FaultRequest, FaultTable};
 use ipc_schema::frames::{
     ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick, TickDone,
 };
@@ -58,11 +59,14 @@ macro_rules! stream {
     };
 }
 
-stream!(Tick, service::TICK);
+// Ticks: the aic, the HAL and tools that follow the clock (`fault list`, tests).
+stream!(Tick, service::TICK, SUBSCRIBERS = 8);
 stream!(TickDone, service::TICK_DONE);
-stream!(ServoFeedback, service::SERVO_FEEDBACK);
-stream!(Odometry, service::ODOMETRY);
-stream!(MotorCommand, service::MOTOR_COMMAND);
+// The loop's streams let a tool's reader (a test, the recorder) fall 1024 ticks behind in
+// lockstep without losing a frame; their own readers take every frame as it comes.
+stream!(ServoFeedback, service::SERVO_FEEDBACK, BUFFER = 1024);
+stream!(Odometry, service::ODOMETRY, BUFFER = 1024);
+stream!(MotorCommand, service::MOTOR_COMMAND, BUFFER = 1024);
 stream!(AicStatus, service::AIC_STATE, SUBSCRIBERS = 8);
 stream!(LearnerStatus, service::LEARNER_STATE, SUBSCRIBERS = 8);
 // The increment's samples stay in the service's history, so a restarted learner recovers them.
@@ -73,7 +77,7 @@ stream!(
     BUFFER = 512
 );
 stream!(ModelFrame, service::WORLD_MODEL, HISTORY = 1, BUFFER = 2);
-stream!(JointTargets, service::JOINT_TARGETS);
+stream!(JointTargets, service::JOINT_TARGETS, BUFFER = 1024);
 stream!(SimJoints, service::SIM_JOINTS);
 stream!(CameraSample, service::CAMERA);
 stream!(
@@ -93,6 +97,25 @@ stream!(
     BUFFER = 16,
     PUBLISHERS = 8,
     SUBSCRIBERS = 8
+);
+
+// The clock's fault table: a (re)started HAL, pose reader or simulator finds the current one in
+// the history; a process reads only the newest.
+stream!(
+    FaultTable,
+    service::FAULTS,
+    HISTORY = 1,
+    BUFFER = 4,
+    PUBLISHERS = 2,
+    SUBSCRIBERS = 8
+);
+stream!(
+    FaultRequest,
+    service::FAULT_REQUEST,
+    HISTORY = 0,
+    BUFFER = 16,
+    PUBLISHERS = 8,
+    SUBSCRIBERS = 2
 );
 
 /// What iceoryx2 said, kept as the error's source.

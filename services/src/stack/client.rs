@@ -49,6 +49,12 @@ pub enum ClientError {
     /// The stack did not confirm in time.
     #[error("{0}")]
     Timeout(String),
+    /// The stack refused the request, saying why.
+    #[error("{0}")]
+    Refused(String),
+    /// The stack's configuration.
+    #[error(transparent)]
+    Config(#[from] super::config::ConfigError),
 }
 
 /// Tells the HAL and the aic at once (they read `aicgait/control` every tick).
@@ -351,6 +357,16 @@ pub struct Status {
 }
 
 impl Status {
+    /// The clock's last tick, from its heartbeat.
+    pub fn clock_tick(&self) -> Option<u64> {
+        let h = self
+            .processes
+            .iter()
+            .find(|p| p.name == "clock")?
+            .heartbeat?;
+        (h.ticks > 0).then_some(h.last_tick)
+    }
+
     /// The HAL's state, from its heartbeat.
     pub fn hal_state(&self) -> Option<HalState> {
         let h = self.processes.iter().find(|p| p.name == "hal")?.heartbeat?;

@@ -52,6 +52,12 @@ pub struct StackConfig {
     /// disk of its own.
     #[serde(default)]
     pub journal_dir: Option<PathBuf>,
+    /// A scenario file the stack plays, its times counted from `scenario_origin`.
+    #[serde(default)]
+    pub scenario: Option<PathBuf>,
+    /// The tick the stack started at (`gaitctl up`): a scenario's time 0.
+    #[serde(default)]
+    pub scenario_origin: u64,
 }
 
 /// The configuration's file in a state directory.
@@ -92,6 +98,12 @@ pub enum ConfigError {
         /// Why.
         source: crate::presets::PresetError,
     },
+    /// The scenario it plays.
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
+    /// The robot file it names.
+    #[error(transparent)]
+    Robot(#[from] hal::robot::RobotError),
     /// The preset with the stack's schedule is not one the algorithm runs with.
     #[error("cannot load the preset `{preset}`: {source}")]
     Schedule {
@@ -134,6 +146,16 @@ impl StackConfig {
         self.schedule
             .apply(p)
             .map_err(|source| ConfigError::Schedule { preset, source })
+    }
+
+    /// The scenario it plays, if any, checked against its robot.
+    pub fn scenario(&self) -> Result<Option<crate::scenario::Scenario>, ConfigError> {
+        let Some(path) = &self.scenario else {
+            return Ok(None);
+        };
+        let (robot, _) = hal::robot::RobotFile::open(&self.robot)?;
+        let dt = self.preset()?.hyper.dt;
+        Ok(Some(crate::scenario::Scenario::load(path, &robot, dt)?))
     }
 
     /// The stack's iceoryx2 domain.

@@ -38,6 +38,15 @@ pub fn registration_path(domain: &Domain) -> PathBuf {
 pub struct SupervisorState {
     /// Every process.
     pub processes: Vec<ProcessState>,
+    /// Processes held stopped by a freeze drill.
+    #[serde(default)]
+    pub frozen: Vec<super::drill::Frozen>,
+    /// The last freeze request refused: its nonce and why.
+    #[serde(default)]
+    pub freeze_refused: Option<(u64, String)>,
+    /// Freezes that ended (the last 16): when each began and ended.
+    #[serde(default)]
+    pub thawed: Vec<super::drill::Frozen>,
 }
 
 /// One process as the supervisor sees it.
@@ -172,6 +181,30 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
         );
     }
     cfg.save().map_err(io(&StackConfig::path(&cfg.state_dir)))?;
+    // A new stack starts with the scenario's faults and none of a previous run's.
+    let scenario = cfg.scenario().map_err(|e| UpError::Io {
+        path: cfg.scenario.clone().unwrap_or_default(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()),
+    })?;
+    let book_path = crate::faults::book_path(&cfg.state_dir);
+    match &scenario {
+        Some(s) => s
+            .fault_book(cfg.scenario_origin)
+            .save(&cfg.state_dir)
+            .map_err(io(&book_path))?,
+        None => {
+            let _ = std::fs::remove_file(&book_path);
+        }
+    }
+    let mut kills = scenario.map_or(Vec::new(), |s| s.kills(cfg.scenario_origin));
+    kills.sort_by_key(|k| std::cmp::Reverse(k.0));
+    let mut clock = (!kills.is_empty())
+        .then(|| super::drill::TickWatch::open(&domain))
+        .transpose()
+        .map_err(|e| UpError::Io {
+            path: cfg.state_dir.clone(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
     std::fs::create_dir_all(reg_path.parent().expect("has a parent")).map_err(io(&reg_path))?;
     let reg = Registration {
         domain: cfg.domain.clone(),
@@ -202,6 +235,7 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
         })
         .collect();
     let state_path = cfg.state_dir.join(STATE_FILE);
+    let mut drills = Drills::default();
     let mut written = None;
     let mut outcome = Ok(());
     'run: loop {
@@ -269,15 +303,33 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
                 slot.restart_at = None;
             }
         }
-        let state = state_of(&slots);
+        drills.pass(cfg, &slots);
+        if let Some(watch) = &mut clock {
+            let now = watch.newest();
+            while kills.last().is_some_and(|k| now.is_some_and(|t| t >= k.0)) {
+                let (k, p) = kills.pop().expect("checked");
+                if let Some(pid) = slots
+                    .iter()
+                    .find(|s| s.process == p)
+                    .and_then(|s| s.child.as_ref().map(Child::id))
+                {
+                    eprintln!("up: the scenario kills `{}` at tick {k}", p.name());
+                    // SAFETY: signalling our own child (a drill; it is restarted).
+                    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+                }
+            }
+        }
+        let state = drills.state(state_of(&slots));
         if written.as_ref() != Some(&state) {
             write_state(&state_path, &state);
             written = Some(state);
         }
         std::thread::sleep(Duration::from_millis(20));
     }
+    drills.thaw_all();
+    drop(clock);
     stop_all(&mut slots);
-    write_state(&state_path, &state_of(&slots));
+    write_state(&state_path, &drills.state(state_of(&slots)));
     domain.cleanup_dead_nodes();
     if let Err(e) = domain.remove_all() {
         eprintln!(
@@ -300,6 +352,108 @@ pub fn describe(live: &[(Process, u32)]) -> String {
 fn state_of(slots: &[Slot]) -> SupervisorState {
     SupervisorState {
         processes: slots.iter().map(|s| s.state.clone()).collect(),
+        ..SupervisorState::default()
+    }
+}
+
+/// The freeze drills the supervisor carries out: SIGSTOP now, SIGCONT when the time is up,
+/// whatever happens to the tool that asked.
+#[derive(Default)]
+struct Drills {
+    frozen: Vec<(super::drill::Frozen, Instant)>,
+    refused: Option<(u64, String)>,
+    thawed: VecDeque<super::drill::Frozen>,
+}
+
+impl Drills {
+    /// Takes a new request, continues what is due.
+    fn pass(&mut self, cfg: &StackConfig, slots: &[Slot]) {
+        let path = super::drill::freeze_request_path(&cfg.state_dir);
+        if let Ok(text) = std::fs::read(&path) {
+            let _ = std::fs::remove_file(&path);
+            match serde_json::from_slice::<super::drill::FreezeRequest>(&text) {
+                Ok(r) => self.freeze(cfg, slots, &r),
+                Err(e) => eprintln!("up: {}: {e}", path.display()),
+            }
+        }
+        let now = Instant::now();
+        let (due, kept): (Vec<_>, Vec<_>) =
+            self.frozen.drain(..).partition(|(_, until)| now >= *until);
+        self.frozen = kept;
+        for (f, _) in due {
+            self.thaw(f);
+        }
+    }
+
+    fn freeze(&mut self, cfg: &StackConfig, slots: &[Slot], r: &super::drill::FreezeRequest) {
+        let refuse = |why: String| Some((r.nonce, why));
+        let Some(process) = Process::from_name(&r.process) else {
+            self.refused = refuse(format!("unknown process `{}`", r.process));
+            return;
+        };
+        if let Some(why) = super::drill::freeze_refusal(process, cfg.clock) {
+            self.refused = refuse(why);
+            return;
+        }
+        if !(r.seconds.is_finite() && r.seconds > 0.0 && r.seconds <= 600.0) {
+            self.refused = refuse(format!(
+                "a freeze of {} s: expected 0 < seconds <= 600",
+                r.seconds
+            ));
+            return;
+        }
+        let pid = slots
+            .iter()
+            .find(|s| s.process == process)
+            .and_then(|s| s.child.as_ref().map(Child::id));
+        let Some(pid) = pid else {
+            self.refused = refuse(format!("`{}` is not running", process.name()));
+            return;
+        };
+        if self.frozen.iter().any(|(f, _)| f.pid == pid) {
+            self.refused = refuse(format!("`{}` is frozen already", process.name()));
+            return;
+        }
+        // SAFETY: stopping our own child; `thaw` continues it.
+        unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
+        let now = super::drill::unix_ms();
+        let until = Duration::from_secs_f64(r.seconds);
+        eprintln!("up: `{}` frozen for {:.1} s", process.name(), r.seconds);
+        self.frozen.push((
+            super::drill::Frozen {
+                process: process.name().into(),
+                pid,
+                from_unix_ms: now,
+                until_unix_ms: now + until.as_millis() as u64,
+                nonce: r.nonce,
+            },
+            Instant::now() + until,
+        ));
+    }
+
+    fn thaw(&mut self, mut f: super::drill::Frozen) {
+        // SAFETY: continuing our own child (or a pid that has ended: harmless).
+        unsafe { libc::kill(f.pid as i32, libc::SIGCONT) };
+        f.until_unix_ms = super::drill::unix_ms();
+        eprintln!("up: `{}` continued", f.process);
+        if self.thawed.len() >= 16 {
+            self.thawed.pop_front();
+        }
+        self.thawed.push_back(f);
+    }
+
+    /// Before the stack stops: a stopped process would never see its SIGTERM.
+    fn thaw_all(&mut self) {
+        for (f, _) in std::mem::take(&mut self.frozen) {
+            self.thaw(f);
+        }
+    }
+
+    fn state(&self, mut s: SupervisorState) -> SupervisorState {
+        s.frozen = self.frozen.iter().map(|(f, _)| f.clone()).collect();
+        s.freeze_refused = self.refused.clone();
+        s.thawed = self.thawed.iter().cloned().collect();
+        s
     }
 }
 

@@ -5,6 +5,8 @@ use std::process::{Command, Output};
 
 pub use services::testing::TempDir;
 
+pub mod stack;
+
 pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()

@@ -13,6 +13,6 @@ pub mod task;
 
 pub use checkpoint::{CommandDigest, FinalReport};
 pub use task::{
-    AicTask, FrameError, OfferError, SampleLag, model_from_frame, model_to_frame,
-    validate_feedback, validate_odometry,
+    AicTask, FrameError, OfferError, SampleLag, SensorLimits, StreamCounts, model_from_frame,
+    model_to_frame, validate_feedback, validate_odometry,
 };

@@ -60,6 +60,8 @@ pub struct AicShell {
     joined_at: Option<u64>,
     status_due: bool,
     final_report: PathBuf,
+    /// What the log last said about missing readings and resets.
+    said: (u64, u32),
 }
 
 impl AicShell {
@@ -68,7 +70,13 @@ impl AicShell {
     pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
         let preset = cfg.preset()?;
         let ctl = checkpoint::controller(cfg, &preset)?;
-        let mut task = AicTask::new(ctl, cfg.strategy, cfg.goal);
+        let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
+        let limits = super::SensorLimits::of(&robot, preset.hyper.dt);
+        let mut task = AicTask::new(ctl, cfg.strategy, cfg.goal).with_limits(limits);
+        if let Some(s) = cfg.scenario()? {
+            // A restarted aic applies the changes it missed, in order, at its first tick.
+            task.set_aim_changes(s.aim_changes(cfg.scenario_origin));
+        }
         let operator = crate::stack::client::Operator::load(&cfg.state_dir);
         if let Some(g) = operator.goal {
             task.set_goal(g);
@@ -107,6 +115,7 @@ impl AicShell {
             joined_at: None,
             status_due: false,
             final_report: cfg.state_dir.join("aic-final.json"),
+            said: (0, 0),
             task,
         })
     }
@@ -252,9 +261,58 @@ impl AicShell {
         s.awaiting_model = u32::from(awaiting);
         s.world_model_crc = self.crc;
         s.command_digest = self.digest.0;
+        let counts = self.task.counts();
+        s.rejected_feedback = counts.rejected_feedback;
+        s.rejected_odometry = counts.rejected_odometry;
+        s.stale_feedback = counts.stale_feedback;
+        s.stale_odometry = counts.stale_odometry;
+        s.resets = ctl.resets();
+        let absent = ctl.absent();
+        s.leaning = u32::from(absent & 1 != 0)
+            | (u32::from(absent >> gait::sensors::POSE_MODALITIES != 0) << 1);
+        let e = ctl.prediction_error();
+        s.m = e.len() as u32;
+        s.prediction_error[..e.len()].copy_from_slice(e);
         self.status_out.send(s)?;
         self.last_status = Instant::now();
         Ok(())
+    }
+
+    /// One log line when readings go missing or return, and when an estimate was reset.
+    fn say_what_changed(&mut self) {
+        let what = |bits: u64| {
+            let pose = bits & ((1 << gait::sensors::POSE_MODALITIES) - 1) != 0;
+            let efforts = bits >> gait::sensors::POSE_MODALITIES != 0;
+            match (pose, efforts) {
+                (true, true) => "odometry and feedback",
+                (true, false) => "odometry",
+                (false, true) => "feedback",
+                (false, false) => "nothing",
+            }
+        };
+        let mut before = self.said.0;
+        for (k, absent) in self.task.take_absent_changes() {
+            if absent == 0 {
+                eprintln!(
+                    "aic: tick {k}: fresh readings again; {} back in the estimate",
+                    what(before)
+                );
+            } else {
+                eprintln!(
+                    "aic: tick {k}: no fresh {}: leaning on the prediction (precision 0 in eq. 6)",
+                    what(absent)
+                );
+            }
+            before = absent;
+        }
+        let resets = self.task.controller().resets();
+        if resets != self.said.1 {
+            let k = self.last.unwrap_or(0);
+            eprintln!(
+                "aic: by tick {k}: an estimate became non-finite and was reset to the prior ({resets} so far)"
+            );
+        }
+        self.said = (before, resets);
     }
 
     fn run(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
@@ -310,6 +368,7 @@ impl Lifecycle for AicShell {
         if std::mem::take(&mut self.status_due) {
             self.publish_status(false)?;
         }
+        self.say_what_changed();
         Ok(())
     }
 

@@ -11,7 +11,7 @@ use ipc_schema::frames::{ModelFrame, MotorCommand, Odometry, PeriodSample, Servo
 use std::collections::VecDeque;
 
 /// Why a sensor frame was refused.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
 pub enum FrameError {
     /// The joint count is not the controller's.
     #[error("{found} joints, expected {expected}")]
@@ -32,20 +32,107 @@ pub enum FrameError {
         /// The tick being handled.
         now: u64,
     },
+    /// A finite value no sensor of the robot can read (the robot file's `[sensors]`).
+    #[error("{field}[{index}] = {value} is outside ±{bound}")]
+    Implausible {
+        /// The frame's field.
+        field: &'static str,
+        /// Its index (0 for a scalar).
+        index: usize,
+        /// The value.
+        value: f64,
+        /// The bound it exceeds.
+        bound: f64,
+    },
+}
+
+/// The plausible range of each reading and the maximum age of each stream, in the aic's terms
+/// (from the robot file's `[sensors]`, ages in ticks).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorLimits {
+    /// The ranges.
+    pub ranges: hal::robot::Sensors,
+    /// Joint angle bounds: the widest joint limits plus the margin.
+    pub position: f64,
+    /// Feedback older than this many ticks is stale.
+    pub feedback_max_age: u64,
+    /// Odometry older than this many ticks is stale.
+    pub odometry_max_age: u64,
+}
+
+impl SensorLimits {
+    /// From a robot file, ticks of `dt` seconds.
+    pub fn of(robot: &hal::robot::RobotFile, dt: f64) -> Self {
+        let s = robot.sensors;
+        let widest = (0..robot.joint_count())
+            .flat_map(|n| robot.joint(n).limits)
+            .fold(0.0f64, |m, l| m.max(l.abs()));
+        let ticks = |ms: f64| (ms / 1000.0 / dt).floor() as u64;
+        SensorLimits {
+            position: widest + s.position_margin,
+            feedback_max_age: ticks(s.feedback_max_age_ms),
+            odometry_max_age: ticks(s.odometry_max_age_ms),
+            ranges: s,
+        }
+    }
+}
+
+impl SensorLimits {
+    /// The largest magnitude modality `m` of γ can have: a velocity, a rate or an effort.
+    pub fn gamma_bound(&self, m: usize) -> f64 {
+        let r = &self.ranges;
+        match m {
+            HEAD | SIDE => r.max_speed,
+            ROLL | PITCH | YAW => r.max_angular_rate,
+            _ => r.max_effort,
+        }
+    }
+}
+
+impl Default for SensorLimits {
+    fn default() -> Self {
+        let (robot, _) = hal::robot::RobotFile::open(hal::robot::DEFAULT).expect("shipped");
+        Self::of(&robot, 0.01)
+    }
+}
+
+/// Values within ±`bound`, else the first one that is not, named.
+fn within(field: &'static str, values: &[f64], bound: f64) -> Result<(), FrameError> {
+    match values
+        .iter()
+        .position(|v| !v.is_finite() || v.abs() > bound)
+    {
+        None => Ok(()),
+        Some(index) if !values[index].is_finite() => Err(FrameError::NotFinite),
+        Some(index) => Err(FrameError::Implausible {
+            field,
+            index,
+            value: values[index],
+            bound,
+        }),
+    }
 }
 
 /// Checks a servo feedback frame for a controller of `n` joints at tick `k`.
 ///
 /// ```
 /// use ipc_schema::frames::ServoFeedback;
-/// use services::process::aic::{FrameError, validate_feedback};
+/// use services::process::aic::{FrameError, SensorLimits, validate_feedback};
+/// let limits = SensorLimits::default();
 /// let mut f = ServoFeedback { tick: 3, n: 18, ..ServoFeedback::default() };
-/// assert_eq!(validate_feedback(&f, 18, 3), Ok(()));
+/// assert_eq!(validate_feedback(&f, 18, 3, &limits), Ok(()));
+/// f.effort[2] = 1e308; // finite, and it would overflow the estimate for good
+/// assert!(matches!(validate_feedback(&f, 18, 3, &limits), Err(FrameError::Implausible { field: "effort", index: 2, .. })));
 /// f.effort[2] = f64::NAN;
-/// assert_eq!(validate_feedback(&f, 18, 3), Err(FrameError::NotFinite));
+/// assert_eq!(validate_feedback(&f, 18, 3, &limits), Err(FrameError::NotFinite));
 /// ```
-pub fn validate_feedback(f: &ServoFeedback, n: usize, k: u64) -> Result<(), FrameError> {
-    if f.n as usize != n {
+pub fn validate_feedback(
+    f: &ServoFeedback,
+    n: usize,
+    k: u64,
+    limits: &SensorLimits,
+) -> Result<(), FrameError> {
+    if f.n as usize != n || n > f.effort.len() {
         return Err(FrameError::Count {
             expected: n,
             found: f.n,
@@ -57,33 +144,29 @@ pub fn validate_feedback(f: &ServoFeedback, n: usize, k: u64) -> Result<(), Fram
             now: k,
         });
     }
-    let finite = f.effort[..n]
-        .iter()
-        .chain(&f.position[..n])
-        .all(|x| x.is_finite());
-    finite.then_some(()).ok_or(FrameError::NotFinite)
+    let r = &limits.ranges;
+    within("effort", &f.effort[..n], r.max_effort)?;
+    within("position", &f.position[..n], limits.position)?;
+    within("velocity", &f.velocity[..n], r.max_joint_velocity)
 }
 
 /// Checks an odometry frame at tick `k`.
-pub fn validate_odometry(o: &Odometry, k: u64) -> Result<(), FrameError> {
+pub fn validate_odometry(o: &Odometry, k: u64, limits: &SensorLimits) -> Result<(), FrameError> {
     if o.tick > k {
         return Err(FrameError::FromTheFuture {
             tick: o.tick,
             now: k,
         });
     }
-    let values = [
-        o.head,
-        o.side,
-        o.roll_rate,
-        o.pitch_rate,
-        o.yaw_rate,
-        o.x,
-        o.y,
-        o.heading,
-    ];
-    let finite = values.iter().all(|x| x.is_finite());
-    finite.then_some(()).ok_or(FrameError::NotFinite)
+    let r = &limits.ranges;
+    within("head/side", &[o.head, o.side], r.max_speed)?;
+    within(
+        "rates",
+        &[o.roll_rate, o.pitch_rate, o.yaw_rate],
+        r.max_angular_rate,
+    )?;
+    within("x/y", &[o.x, o.y], r.max_travel)?;
+    within("heading", &[o.heading], 2.0 * std::f64::consts::TAU)
 }
 
 /// Why a model from the learner was refused.
@@ -136,8 +219,29 @@ pub struct AicTask {
     sample: Box<PeriodSample>,
     command: MotorCommand,
     feedback: Option<ServoFeedback>,
-    odometry: Odometry,
-    rejected: u64,
+    /// The last good odometry (None before the first).
+    odometry: Option<Odometry>,
+    limits: SensorLimits,
+    counts: StreamCounts,
+    /// The last changes of the missing readings, (tick, modalities missing from it), for the
+    /// log (a lockstep pass may handle several ticks).
+    absent_changes: [(u64, u64); 4],
+    absent_change_count: usize,
+    /// A scenario's goal and strategy changes still to come, by tick (soonest last).
+    aim_changes: Vec<(u64, crate::scenario::Action)>,
+}
+
+/// Per stream, the frames the aic refused and the ticks it had no fresh reading for.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StreamCounts {
+    /// Feedback frames rejected.
+    pub rejected_feedback: u64,
+    /// Odometry frames rejected.
+    pub rejected_odometry: u64,
+    /// Ticks whose feedback was stale.
+    pub stale_feedback: u64,
+    /// Ticks whose odometry was stale or missing.
+    pub stale_odometry: u64,
 }
 
 impl AicTask {
@@ -161,31 +265,71 @@ impl AicTask {
             sample: Box::default(),
             command: MotorCommand::default(),
             feedback: None,
-            odometry: Odometry::default(),
-            rejected: 0,
+            odometry: None,
+            limits: SensorLimits::default(),
+            counts: StreamCounts::default(),
+            absent_changes: [(0, 0); 4],
+            absent_change_count: 0,
+            aim_changes: Vec::new(),
         }
+    }
+
+    /// A scenario's goal and strategy changes (absolute ticks): each acts from its tick on,
+    /// before that tick's reference is made.
+    pub fn set_aim_changes(&mut self, mut changes: Vec<(u64, crate::scenario::Action)>) {
+        changes.sort_by_key(|c| std::cmp::Reverse(c.0));
+        self.aim_changes = changes;
+    }
+
+    fn apply_aim_changes(&mut self, k: u64) {
+        while self.aim_changes.last().is_some_and(|c| c.0 <= k) {
+            match self.aim_changes.pop().map(|c| c.1) {
+                Some(crate::scenario::Action::Goal(g)) => self.goal = g,
+                Some(crate::scenario::Action::Strategy(s)) => self.strategy = s,
+                _ => {}
+            }
+        }
+    }
+
+    /// The changes of the missing readings since the last call, oldest first: (tick,
+    /// modalities missing from it on); at most 4 kept.
+    pub fn take_absent_changes(&mut self) -> impl Iterator<Item = (u64, u64)> + '_ {
+        let n = std::mem::take(&mut self.absent_change_count).min(4);
+        self.absent_changes[..n].iter().copied()
+    }
+
+    /// The plausible ranges and maximum ages it judges frames by (default: the shipped
+    /// robot's).
+    pub fn with_limits(mut self, limits: SensorLimits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    /// Rejected and stale frames so far, per stream.
+    pub fn counts(&self) -> StreamCounts {
+        self.counts
     }
 
     /// A servo feedback frame at tick `k`: kept if valid, else rejected and counted (the last
     /// good one stays). Whether it was kept.
     pub fn take_feedback(&mut self, f: &ServoFeedback, k: u64) -> bool {
         let n = self.ctl.sizes().0;
-        let ok = validate_feedback(f, n, k).is_ok();
+        let ok = validate_feedback(f, n, k, &self.limits).is_ok();
         if ok {
             self.feedback = Some(*f);
         } else {
-            self.rejected += 1;
+            self.counts.rejected_feedback += 1;
         }
         ok
     }
 
     /// An odometry frame at tick `k`, as [`AicTask::take_feedback`].
     pub fn take_odometry(&mut self, o: &Odometry, k: u64) -> bool {
-        let ok = validate_odometry(o, k).is_ok();
+        let ok = validate_odometry(o, k, &self.limits).is_ok();
         if ok {
-            self.odometry = *o;
+            self.odometry = Some(*o);
         } else {
-            self.rejected += 1;
+            self.counts.rejected_odometry += 1;
         }
         ok
     }
@@ -197,7 +341,23 @@ impl AicTask {
 
     /// Sensor frames rejected so far.
     pub fn rejected(&self) -> u64 {
-        self.rejected
+        self.counts.rejected_feedback + self.counts.rejected_odometry
+    }
+
+    /// Which modalities have no fresh reading at tick `k`: the pose modalities while the
+    /// odometry is missing or older than its maximum age, the efforts while the feedback is.
+    fn absent_at(&mut self, k: u64, n: usize) -> u64 {
+        let stale = |tick: Option<u64>, max: u64| tick.is_none_or(|t| k.saturating_sub(t) > max);
+        let mut absent = 0;
+        if stale(self.odometry.map(|o| o.tick), self.limits.odometry_max_age) {
+            self.counts.stale_odometry += 1;
+            absent |= (1 << POSE_MODALITIES) - 1;
+        }
+        if stale(self.feedback.map(|f| f.tick), self.limits.feedback_max_age) {
+            self.counts.stale_feedback += 1;
+            absent |= ((1u64 << n) - 1) << POSE_MODALITIES;
+        }
+        absent
     }
 
     /// Lockstep: whether this tick's command waits for the learner's model (babbling just
@@ -235,11 +395,21 @@ impl AicTask {
     /// First half of the tick: γ_k from the last valid sensor frames, then the CPG, embedding
     /// and stage machine. Needs a feedback frame ([`AicTask::has_feedback`]).
     pub fn observe(&mut self, tick: &Tick) -> Observed {
+        self.apply_aim_changes(tick.k);
+        let n = self.ctl.sizes().0;
+        let absent = self.absent_at(tick.k, n);
+        if absent != self.ctl.absent() {
+            if self.absent_change_count < self.absent_changes.len() {
+                self.absent_changes[self.absent_change_count] = (tick.k, absent);
+            }
+            self.absent_change_count += 1;
+        }
+        self.ctl.set_absent(absent);
         let fb = self
             .feedback
             .as_ref()
             .expect("feedback before the first tick");
-        let odo = &self.odometry;
+        let odo = self.odometry.unwrap_or_default();
         let g = &mut self.gamma;
         g[HEAD] = odo.head;
         g[SIDE] = odo.side;

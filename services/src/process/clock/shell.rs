@@ -1,14 +1,20 @@
 //! The clock's shell: `tick_done` frames in, ticks out; in realtime, its origin t0 in the state
 //! directory (`clock.json`, so a restarted clock keeps the same grid) and its lateness report.
+//!
+//! The clock also keeps the fault book: a tool's request taken before tick k is stamped to act
+//! from tick k + 1, and the table goes out before tick k, so every process that applies a fault
+//! has the table before any frame of the tick it starts at (docs/DESIGN.md §2, "Faults").
 
 use super::lateness::Lateness;
 use super::task::{Readiness, RealtimeGrid, tick_at};
+use crate::faults::FaultBook;
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
 use crate::stack::bus::{Bus, BusError, Inbox, Outbox};
 use crate::stack::config::{ClockMode, StackConfig};
 use ipc_schema::Process;
+use ipc_schema::faults::{FaultRequest, FaultTable};
 use ipc_schema::frames::{Tick, TickDone};
 use std::path::PathBuf;
 
@@ -26,6 +32,15 @@ pub struct ClockShell {
     lateness: Lateness,
     /// The last overrun, to be logged off the tick's path: (tick, skipped, ms late).
     overrun: Option<(u64, u64, f64)>,
+    book: FaultBook,
+    requests: Inbox<FaultRequest>,
+    faults_out: Outbox<FaultTable>,
+    /// Legs and joints of the robot, to check a requested fault against.
+    robot_size: (usize, usize),
+    /// The book's revision last written to the state directory.
+    saved_revision: u64,
+    /// Requests refused since the last postprocess, to be logged off the tick's path.
+    refused: Vec<String>,
 }
 
 /// Whom a `tick_done` wakes: the clock in lockstep (it waits for both), nobody in realtime (it
@@ -52,6 +67,21 @@ pub fn newest_tick(ticks: &Inbox<Tick>, after: Option<u64>) -> Result<Option<Tic
 impl ClockShell {
     /// Ports and the preset's period.
     pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
+        let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
+        let robot_size = (robot.legs.len(), robot.joint_count());
+        let book = match FaultBook::load(&cfg.state_dir, robot_size.0, robot_size.1) {
+            Ok(book) => book,
+            Err(e) => {
+                let path = crate::faults::book_path(&cfg.state_dir);
+                let aside = path.with_extension("json.refused");
+                let _ = std::fs::rename(&path, &aside);
+                eprintln!(
+                    "clock: {e}; set aside as {}, starting without faults",
+                    aside.display()
+                );
+                FaultBook::default()
+            }
+        };
         Ok(ClockShell {
             mode: cfg.clock,
             period_ticks: cfg.preset()?.period_ticks(),
@@ -63,7 +93,32 @@ impl ClockShell {
             grid: None,
             lateness: Lateness::default(),
             overrun: None,
+            saved_revision: book.table().revision,
+            book,
+            requests: bus.inbox()?,
+            // A change wakes the processes that apply faults (rare: an operator's drill).
+            faults_out: bus.outbox(&[Process::Hal, Process::Pose, Process::Sim])?,
+            robot_size,
+            refused: Vec::with_capacity(16),
         })
+    }
+
+    /// Tools' fault requests, stamped to act from tick `k + 1`; the table goes out (before
+    /// tick k) if it changed.
+    fn take_fault_requests(&mut self, k: u64) -> Result<(), ProcessError> {
+        let revision = self.book.table().revision;
+        let (legs, joints) = self.robot_size;
+        while let Some(r) = self.requests.try_recv()? {
+            if let Err(e) = self.book.request(&r, k + 1, legs, joints)
+                && self.refused.len() < self.refused.capacity()
+            {
+                self.refused.push(e.to_string());
+            }
+        }
+        if self.book.table().revision != revision {
+            self.faults_out.send(self.book.table())?;
+        }
+        Ok(())
     }
 
     fn take_done(&mut self) -> Result<(), ProcessError> {
@@ -78,6 +133,7 @@ impl ClockShell {
         if self.until_tick.is_some_and(|end| k >= end) {
             return Ok(Flow::Stop);
         }
+        self.take_fault_requests(k)?;
         let skipped = skipped.min(u64::from(u32::MAX)) as u32;
         self.ticks.send(&tick_at(k, self.period_ticks, skipped))?;
         Ok(Flow::Continue)
@@ -140,6 +196,12 @@ impl ClockShell {
 impl Lifecycle for ClockShell {
     const PROCESS: Process = Process::Clock;
 
+    fn start(&mut self, _cx: &mut Context) -> Result<Flow, ProcessError> {
+        // The table in force, for processes that (re)start before the next change.
+        self.faults_out.send(self.book.table())?;
+        Ok(Flow::Continue)
+    }
+
     fn on(&mut self, event: Event, cx: &mut Context) -> Result<Flow, ProcessError> {
         match (event, self.mode) {
             (Event::Wake, ClockMode::Lockstep) => self.lockstep(cx),
@@ -165,11 +227,22 @@ impl Lifecycle for ClockShell {
         if let Some((k, skipped, ms)) = self.overrun.take() {
             eprintln!("clock: tick {k}: {skipped} tick(s) skipped, {ms:.1} ms late");
         }
+        for why in self.refused.drain(..) {
+            eprintln!("clock: fault refused: {why}");
+        }
+        let revision = self.book.table().revision;
+        if revision != self.saved_revision {
+            match self.book.save(&self.state_dir) {
+                Ok(()) => self.saved_revision = revision,
+                Err(e) => eprintln!("clock: cannot keep the faults in the state directory: {e}"),
+            }
+        }
         Ok(())
     }
 
     fn refresh(&self) {
         self.ticks.refresh();
+        self.faults_out.refresh();
     }
 
     fn stop(&mut self, _cx: &mut Context, _why: StopReason) -> Result<(), ProcessError> {

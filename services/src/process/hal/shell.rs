@@ -7,6 +7,7 @@
 //! deterministic even while the aic waits for a model.
 
 use super::task::{CommandVerdict, CommandWait, HalConfig, HalTask, ServoLink, SimAnswer};
+use crate::faults::hal_faults;
 use crate::process::clock::shell::{lockstep_clock, newest_tick};
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
@@ -15,6 +16,7 @@ use crate::stack::bus::{Bus, Inbox, Outbox};
 use crate::stack::config::StackConfig;
 use hal::robot::RobotFile;
 use ipc_schema::Process;
+use ipc_schema::faults::FaultTable;
 use ipc_schema::frames::{HalState, MotorCommand, ServoFeedback, Tick, TickDone};
 use ipc_schema::sim_frames::{JointTargets, SimJoints, TargetsKind};
 use ipc_schema::supervision::ControlKind;
@@ -58,6 +60,11 @@ pub struct HalShell {
     done_out: Outbox<TickDone>,
     targets_out: Outbox<JointTargets>,
     joints_in: Inbox<SimJoints>,
+    faults_in: Inbox<FaultTable>,
+    /// The clock's fault table, the newest read at each tick.
+    faults: Box<FaultTable>,
+    /// Whether the table has arrived: no tick is taken before it.
+    faults_seen: bool,
     /// The servos' last answer.
     last: SimJoints,
     joints: Vec<JointState>,
@@ -94,6 +101,9 @@ impl HalShell {
             done_out: bus.outbox(lockstep_clock(cfg))?,
             targets_out: bus.outbox(&[Process::Sim])?,
             joints_in: bus.inbox()?,
+            faults_in: bus.inbox()?,
+            faults: Box::default(),
+            faults_seen: false,
             last: SimJoints::default(),
             joints: vec![JointState::default(); n],
             targets: vec![0.0; n],
@@ -121,7 +131,8 @@ impl HalShell {
     }
 
     fn send_request(&mut self, kind: TargetsKind, tick: u64) -> Result<(), ProcessError> {
-        let request = self.link.request(kind, tick, &self.targets);
+        let torque_off = self.task.as_ref().map_or(0, HalTask::torque_off);
+        let request = self.link.request(kind, tick, &self.targets, torque_off);
         self.targets_out.send(request)?;
         Ok(())
     }
@@ -177,6 +188,9 @@ impl HalShell {
         self.link.powered_up(&f);
         self.read_joints(&f);
         let mut task = HalTask::new(&self.robot, HalConfig::default(), &self.positions());
+        if let Some(s) = self.cfg.scenario()? {
+            task.set_estops(&s.estops(self.cfg.scenario_origin));
+        }
         // `gaitctl estop` leaves its flag in the state directory before it tells the HAL: a
         // HAL that (re)starts while it is set stays stopped.
         if crate::stack::client::estop_flag(&self.cfg.state_dir).exists() {
@@ -206,8 +220,9 @@ impl HalShell {
 
     /// Feedback and `tick_done` for tick `next`.
     fn publish(&mut self, next: u64) -> Result<(), ProcessError> {
-        let task = self.task.as_ref().expect("made at power-up");
-        let feedback = task.feedback(next, &self.joints);
+        let delay = hal_faults(&self.faults, next).feedback_delay;
+        let task = self.task.as_mut().expect("made at power-up");
+        let feedback = task.feedback(next, &self.joints, delay);
         self.feedback_out.send(&feedback)?;
         self.done_out.send(&TickDone {
             k: next,
@@ -248,6 +263,10 @@ impl HalShell {
             // The HAL's deadline misses: ticks the aic's command did not arrive for.
             cx.health.missed(1);
         }
+        let faults = hal_faults(&self.faults, k);
+        let task = self.task.as_mut().expect("made at power-up");
+        task.at_tick(k, &self.joints);
+        task.set_faults(faults, &self.joints);
         self.step_targets(command.as_ref());
         let state = self.task().state();
         if state == HalState::SafeHold && self.last_state != HalState::SafeHold {
@@ -290,6 +309,17 @@ impl HalShell {
                     Some(t) => Some(t),
                     None => newest_tick(&self.ticks, self.handled)?,
                 };
+                // The table this tick needs was published before the tick; a (re)started HAL
+                // waits for it (the clock hands it over at its next housekeeping).
+                while self.faults_in.recv_into(&mut self.faults)? {
+                    self.faults_seen = true;
+                }
+                if !self.faults_seen {
+                    if let Some(t) = tick {
+                        self.pending_tick = Some(t);
+                    }
+                    return Ok(false);
+                }
                 Ok(tick.is_some_and(|t| {
                     self.t0 = monotonic_ns();
                     self.phase = Phase::Command(t, Instant::now());

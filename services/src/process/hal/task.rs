@@ -7,7 +7,12 @@
 //!   stalled), it holds the standing pose until a command arrives.
 //! - E-stop holds at once and is left only by `resume`, through the soft start.
 //! - Fall: tilt beyond `fall_tilt` stops the gait and holds.
+//! - Faults ([`HalFaults`]): a held leg's targets go to its standing pose through the slew
+//!   limit whatever the aic sends; a limp leg's servos are asked for torque off, their targets
+//!   following the measured angles (so torque comes back without a jump); feedback can be
+//!   delayed by up to [`MAX_LATENCY_TICKS`].
 
+use crate::faults::{HalFaults, MAX_LATENCY_TICKS};
 use hal::robot::RobotFile;
 use ipc_schema::frames::{HalState, MotorCommand, ServoFeedback};
 use ipc_schema::sim_frames::{JointTargets, SimJoints, TargetsKind};
@@ -66,6 +71,13 @@ pub struct HalTask {
     mapped: Vec<f64>,
     /// The standing pose, computed once: the tick path does not allocate.
     stand: Vec<f64>,
+    faults: HalFaults,
+    /// The joints' measured angles at the last [`HalTask::set_faults`].
+    measured: Vec<f64>,
+    /// The feedback of the last ticks, by tick modulo its length (feedback latency).
+    sent: Vec<ServoFeedback>,
+    /// A scenario's e-stops (true) and resumes (false) still to come, by tick (soonest last).
+    estops: Vec<(u64, bool)>,
 }
 
 impl HalTask {
@@ -81,7 +93,63 @@ impl HalTask {
             missed: 0,
             mapped: vec![0.0; measured.len()],
             stand: robot.standing_pose(),
+            faults: HalFaults::default(),
+            measured: measured.to_vec(),
+            sent: vec![
+                ServoFeedback {
+                    tick: u64::MAX,
+                    ..ServoFeedback::default()
+                };
+                MAX_LATENCY_TICKS as usize + 1
+            ],
+            estops: Vec::new(),
         }
+    }
+
+    /// A scenario's e-stops and resumes (absolute ticks).
+    pub fn set_estops(&mut self, events: &[(u64, crate::scenario::Action)]) {
+        self.estops = events
+            .iter()
+            .filter_map(|(k, a)| match a {
+                crate::scenario::Action::EStop => Some((*k, true)),
+                crate::scenario::Action::Resume => Some((*k, false)),
+                _ => None,
+            })
+            .collect();
+        self.estops.sort_by_key(|e| std::cmp::Reverse(e.0));
+    }
+
+    /// Tick `k` begins: a scenario's e-stop or resume due by then acts (a resume from the
+    /// joints as measured).
+    pub fn at_tick(&mut self, k: u64, joints: &[JointState]) {
+        while self.estops.last().is_some_and(|e| e.0 <= k) {
+            if self.estops.pop().is_some_and(|e| e.1) {
+                self.estop();
+            } else {
+                for (m, j) in self.measured.iter_mut().zip(joints) {
+                    *m = j.position;
+                }
+                let measured = std::mem::take(&mut self.measured);
+                self.resume(&measured);
+                self.measured = measured;
+            }
+        }
+    }
+
+    /// The faults of the coming tick, and the joints as measured now (a limp leg's targets
+    /// follow them).
+    pub fn set_faults(&mut self, faults: HalFaults, joints: &[JointState]) {
+        self.faults = faults;
+        for (m, j) in self.measured.iter_mut().zip(joints) {
+            *m = j.position;
+        }
+    }
+
+    /// Bit n: joint n's torque off (its leg is limp).
+    pub fn torque_off(&self) -> u32 {
+        (0..self.stand.len() / 3)
+            .filter(|l| self.faults.limp & (1 << l) != 0)
+            .fold(0, |mask, l| mask | (0b111 << (3 * l)))
     }
 
     /// Where the state machine is.
@@ -153,16 +221,30 @@ impl HalTask {
                 }
             },
         }
+        for (n, m) in self.mapped.iter_mut().enumerate() {
+            if self.faults.held & (1 << (n / 3)) != 0 {
+                *m = stand[n];
+            }
+        }
         let s = self.cfg.slew_per_tick;
-        for (t, m) in self.targets.iter_mut().zip(&self.mapped) {
-            *t += (m - *t).clamp(-s, s);
+        let off = self.torque_off();
+        for (n, (t, m)) in self.targets.iter_mut().zip(&self.mapped).enumerate() {
+            *t = if off & (1 << n) != 0 {
+                self.measured[n]
+            } else {
+                *t + (m - *t).clamp(-s, s)
+            };
         }
         &self.targets
     }
 
-    /// The feedback frame from the servos' readings.
-    pub fn feedback(&self, tick: u64, joints: &[JointState]) -> ServoFeedback {
-        let mut f = ServoFeedback {
+    /// The feedback frame to publish for tick `tick` from the servos' readings: this tick's,
+    /// or under a feedback-latency fault of `delay` ticks the one of that many ticks before
+    /// (the oldest kept, right after a restart).
+    pub fn feedback(&mut self, tick: u64, joints: &[JointState], delay: u32) -> ServoFeedback {
+        let ring = self.sent.len() as u64;
+        let f = &mut self.sent[(tick % ring) as usize];
+        *f = ServoFeedback {
             tick,
             n: joints.len() as u32,
             hal_state: self.state as u32,
@@ -173,7 +255,14 @@ impl HalTask {
             f.velocity[i] = j.velocity;
             f.effort[i] = j.effort;
         }
-        f
+        let delay = u64::from(delay.min(MAX_LATENCY_TICKS));
+        let mut back = tick.saturating_sub(delay);
+        while back < tick && self.sent[(back % ring) as usize].tick != back {
+            back += 1;
+        }
+        let mut out = self.sent[(back % ring) as usize];
+        out.hal_state = self.state as u32;
+        out
     }
 }
 
@@ -255,7 +344,7 @@ impl CommandWait {
 /// use services::process::hal::{ServoLink, SimAnswer};
 /// let mut link = ServoLink::default();
 /// link.powered_up(&SimJoints { seq: 0, ..SimJoints::default() });
-/// link.request(TargetsKind::Step, 3, &[0.0; 18]);
+/// link.request(TargetsKind::Step, 3, &[0.0; 18], 0);
 /// let seq = link.pending().unwrap().seq;
 /// // The simulator restarted before answering: its power-up frame has seq 0. Ask again.
 /// assert_eq!(link.on_joints(&SimJoints { seq: 0, ..SimJoints::default() }), SimAnswer::Resend);
@@ -291,12 +380,20 @@ impl ServoLink {
         self.outstanding = false;
     }
 
-    /// The next request; send the frame it returns.
-    pub fn request(&mut self, kind: TargetsKind, tick: u64, targets: &[f64]) -> &JointTargets {
+    /// The next request (joints whose bit is set in `torque_off` limp); send the frame it
+    /// returns.
+    pub fn request(
+        &mut self,
+        kind: TargetsKind,
+        tick: u64,
+        targets: &[f64],
+        torque_off: u32,
+    ) -> &JointTargets {
         let r = &mut self.request;
         r.seq += 1;
         r.tick = tick;
         r.kind = kind as u32;
+        r.torque_off = torque_off;
         r.n = targets.len() as u32;
         r.targets[..targets.len()].copy_from_slice(targets);
         self.outstanding = true;
@@ -480,7 +577,7 @@ mod tests {
         let mut link = ServoLink::default();
         let hello = SimJoints::default();
         link.powered_up(&SimJoints { seq: 4, ..hello });
-        link.request(TargetsKind::Step, 10, &[0.0; 18]);
+        link.request(TargetsKind::Step, 10, &[0.0; 18], 0);
         assert_eq!(link.pending().map(|r| (r.seq, r.tick)), Some((5, 10)));
         let answer = SimJoints { seq: 4, ..hello };
         assert_eq!(link.on_joints(&answer), SimAnswer::Stale, "an older answer");

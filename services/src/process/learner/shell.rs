@@ -1,7 +1,7 @@
 //! The learner's shell: period samples in, models and its status out; the journal and the
 //! world model on disk.
 
-use super::task::{LearnerTask, follows, record_of, sample_of};
+use super::task::{LearnerTask, SampleError, follows, record_of, sample_of};
 use crate::files;
 use crate::journal::{Journal, Record};
 use crate::process::health::monotonic_ns;
@@ -42,7 +42,16 @@ impl Learner {
     /// Feeds one sample to the task; returns whether a model was fitted.
     fn take(&mut self, s: &PeriodSample) -> Result<bool, ProcessError> {
         let t0 = Instant::now();
-        let fitted = self.task.on_sample(s)?.map(|(_, report)| report);
+        let fitted = match self.task.on_sample(s) {
+            Ok(f) => f.map(|(_, report)| report),
+            // A frame that is not a sample of this stack (shared memory any process of the
+            // user can write): refused and said, never journaled.
+            Err(e @ (SampleError::Sizes { .. } | SampleError::Implausible { .. })) => {
+                eprintln!("learner: {e}: refused");
+                return Ok(false);
+            }
+            Err(e) => return Err(e.into()),
+        };
         self.last = Some(((s.increment, s.index), s.last == 1));
         self.status.last_sample_tick = s.tick;
         self.status.increment = s.increment;

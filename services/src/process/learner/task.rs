@@ -18,6 +18,14 @@ pub enum SampleError {
         /// What the sample says.
         found: (u32, u32, u32),
     },
+    /// A NaN, an infinity, or a number no embedding holds (beyond ±1e6).
+    #[error("period sample ({increment}, {index}): a non-finite or implausible value")]
+    Implausible {
+        /// The sample's increment.
+        increment: u32,
+        /// Its index.
+        index: u32,
+    },
     /// The regression failed.
     #[error("{0}")]
     Fit(#[from] FitError),
@@ -97,6 +105,16 @@ impl LearnerTask {
             return Err(SampleError::Sizes {
                 expected: self.sizes,
                 found: (s.n, s.m, s.c),
+            });
+        }
+        let plausible = |v: &[f64]| v.iter().all(|x| x.abs() <= gait::model::PLAUSIBLE);
+        if !(plausible(&s.ubar[..n * c])
+            && plausible(&s.y[..m * c])
+            && plausible(&s.base_gait[..n * c]))
+        {
+            return Err(SampleError::Implausible {
+                increment: s.increment,
+                index: s.index,
             });
         }
         if s.increment != self.increment {

@@ -1,6 +1,8 @@
 //! The pose reader task: T265 samples to body odometry (hal::t265::to_body); samples with no
-//! tracking or a NaN are rejected and counted, never passed on.
+//! tracking or a NaN are rejected and counted, never passed on. The pose faults act here, on
+//! the camera's stream as it arrives ([`PoseFaults`]), so the same drill works on a robot.
 
+use crate::faults::{MAX_LATENCY_TICKS, PoseFaults, pose_noise};
 use hal::t265::{CONFIDENCE_FAILED, PoseSample};
 use ipc_schema::frames::Odometry;
 use ipc_schema::sim_frames::CameraSample;
@@ -10,7 +12,7 @@ use ipc_schema::sim_frames::CameraSample;
 /// ```
 /// use hal::t265::PoseSample;
 /// use services::process::pose::PoseTask;
-/// let mut task = PoseTask::new([0.0; 3]);
+/// let mut task = PoseTask::new([0.0; 3], 1);
 /// let still = PoseSample {
 ///     translation: [0.0; 3],
 ///     rotation: [0.0, 0.0, 0.0, 1.0],
@@ -25,8 +27,12 @@ use ipc_schema::sim_frames::CameraSample;
 /// ```
 pub struct PoseTask {
     mount: [f64; 3],
+    seed: u64,
     rejected: u64,
     last: Option<u64>,
+    faults: PoseFaults,
+    /// The odometry of the last ticks, by tick modulo its length (pose latency).
+    recent: Vec<(u64, Option<Odometry>)>,
 }
 
 /// What one camera frame is to the reader.
@@ -42,13 +48,41 @@ pub enum CameraVerdict {
 }
 
 impl PoseTask {
-    /// A reader for a camera mounted at `mount` (m, body frame).
-    pub fn new(mount: [f64; 3]) -> Self {
+    /// A reader for a camera mounted at `mount` (m, body frame); a pose-noise fault draws
+    /// from `seed`.
+    pub fn new(mount: [f64; 3], seed: u64) -> Self {
         PoseTask {
             mount,
+            seed,
             rejected: 0,
             last: None,
+            faults: PoseFaults::default(),
+            recent: vec![(u64::MAX, None); MAX_LATENCY_TICKS as usize + 1],
         }
+    }
+
+    /// The faults of the samples to come.
+    pub fn set_faults(&mut self, faults: PoseFaults) {
+        self.faults = faults;
+    }
+
+    /// The sample as the faults make it.
+    fn corrupt(&self, tick: u64, sample: &PoseSample) -> PoseSample {
+        let f = &self.faults;
+        let mut s = *sample;
+        if f.dropout {
+            s.tracker_confidence = CONFIDENCE_FAILED;
+        }
+        let noise = if f.noise != (0.0, 0.0) {
+            pose_noise(self.seed, tick)
+        } else {
+            [0.0; 6]
+        };
+        for i in 0..3 {
+            s.velocity[i] += f.bias.0[i] + f.noise.0 * noise[i];
+            s.angular_velocity[i] += f.bias.1[i] + f.noise.1 * noise[3 + i];
+        }
+        s
     }
 
     /// Samples rejected so far.
@@ -80,8 +114,20 @@ impl PoseTask {
         }
     }
 
-    /// One sample at tick `tick`: its odometry, or None (rejected and counted).
+    /// One sample at tick `tick`: the odometry to send (this tick's, or under a pose-latency
+    /// fault an older tick's), or None (rejected and counted, or nothing that old yet).
     pub fn step(&mut self, tick: u64, sample: &PoseSample) -> Option<Odometry> {
+        let fresh = self.convert(tick, &self.corrupt(tick, sample));
+        let ring = self.recent.len() as u64;
+        self.recent[(tick % ring) as usize] = (tick, fresh);
+        let back = tick.saturating_sub(u64::from(self.faults.latency.min(MAX_LATENCY_TICKS)));
+        match self.recent[(back % ring) as usize] {
+            (t, odometry) if t == back => odometry,
+            _ => None,
+        }
+    }
+
+    fn convert(&mut self, tick: u64, sample: &PoseSample) -> Option<Odometry> {
         let finite = sample
             .translation
             .iter()

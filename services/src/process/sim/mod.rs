@@ -5,4 +5,4 @@
 pub mod shell;
 pub mod task;
 
-pub use task::{SimReply, SimTask};
+pub use task::{SimReply, SimTask, apply_faults};

@@ -8,6 +8,7 @@ use crate::stack::bus::{Bus, Inbox, Outbox};
 use crate::stack::config::StackConfig;
 use hal::robot::RobotFile;
 use ipc_schema::Process;
+use ipc_schema::faults::FaultTable;
 use ipc_schema::sim_frames::{CameraSample, JointTargets, SimJoints};
 use std::time::{Duration, Instant};
 
@@ -15,6 +16,10 @@ use std::time::{Duration, Instant};
 pub struct SimShell {
     task: SimTask,
     requests: Inbox<JointTargets>,
+    faults_in: Inbox<FaultTable>,
+    faults: Box<FaultTable>,
+    /// Whether the clock's table has arrived: no request is served before it.
+    faults_seen: bool,
     joints_out: Outbox<SimJoints>,
     camera_out: Outbox<CameraSample>,
 }
@@ -24,8 +29,11 @@ impl SimShell {
     pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
         let (robot, _) = RobotFile::open(&cfg.robot)?;
         Ok(SimShell {
-            task: SimTask::new(&robot, cfg.terrain, cfg.seed),
+            task: SimTask::new(&robot, cfg.terrain),
             requests: bus.inbox()?,
+            faults_in: bus.inbox()?,
+            faults: Box::default(),
+            faults_seen: false,
             joints_out: bus.outbox(&[Process::Hal])?,
             camera_out: bus.outbox(&[Process::Pose])?,
         })
@@ -33,11 +41,19 @@ impl SimShell {
 
     /// Answers every pending request; whether there was one.
     fn serve(&mut self, cx: &mut Context) -> Result<bool, ProcessError> {
+        // The table a request's tick needs was published before that tick; a (re)started
+        // simulator waits for it (the clock hands it over at its next housekeeping).
+        while self.faults_in.recv_into(&mut self.faults)? {
+            self.faults_seen = true;
+        }
+        if !self.faults_seen {
+            return Ok(false);
+        }
         let mut served = false;
         while let Some(req) = self.requests.try_recv()? {
             served = true;
             let t0 = monotonic_ns();
-            match self.task.on_request(&req) {
+            match self.task.on_request(&req, &self.faults) {
                 SimReply::Repeat => {}
                 SimReply::Invalid => cx.health.rejected(),
                 SimReply::Answer { camera } => {
@@ -68,13 +84,11 @@ impl Lifecycle for SimShell {
 
     fn on(&mut self, event: Event, cx: &mut Context) -> Result<Flow, ProcessError> {
         match event {
-            Event::Wake => {
+            Event::Wake | Event::Interval => {
                 self.serve(cx)?;
                 Ok(Flow::Continue)
             }
-            Event::Interval | Event::Control(_) | Event::Due | Event::Overdue(_) => {
-                Ok(Flow::Continue)
-            }
+            Event::Control(_) | Event::Due | Event::Overdue(_) => Ok(Flow::Continue),
         }
     }
 

@@ -1,6 +1,9 @@
-//! The simulated robot as a task: joint-target requests in, joints and camera samples out.
+//! The simulated robot as a task: joint-target requests in, joints and camera samples out; the
+//! HAL's torque-off mask and the simulator's own faults (torque limit, turn, push) applied.
 
+use crate::faults::{SimFaults, sim_faults};
 use hal::robot::RobotFile;
+use ipc_schema::faults::FaultTable;
 use ipc_schema::sim_frames::{CameraSample, JointTargets, SimJoints, TargetsKind};
 use sim::t265::T265Emulator;
 use sim::{JointState, Sim, Terrain};
@@ -11,17 +14,17 @@ use sim::{JointState, Sim, Terrain};
 /// use ipc_schema::sim_frames::{JointTargets, TargetsKind};
 /// use services::process::sim::{SimReply, SimTask};
 /// let (robot, _) = hal::robot::RobotFile::open(hal::robot::DEFAULT).unwrap();
-/// let mut task = SimTask::new(&robot, sim::Terrain::Flat, 1);
+/// let mut task = SimTask::new(&robot, sim::Terrain::Flat);
+/// let faults = ipc_schema::faults::FaultTable::default();
 /// assert_eq!(task.power_up().seq, 0);
 /// let mut req = JointTargets { seq: 1, tick: 0, kind: TargetsKind::Step as u32, n: 18, ..JointTargets::default() };
 /// req.targets[..18].copy_from_slice(&robot.standing_pose());
-/// assert!(matches!(task.on_request(&req), SimReply::Answer { camera: Some(_) }));
+/// assert!(matches!(task.on_request(&req, &faults), SimReply::Answer { camera: Some(_) }));
 /// assert_eq!(task.joints().tick, 1);
-/// assert_eq!(task.on_request(&req), SimReply::Repeat, "asked again: answered once");
+/// assert_eq!(task.on_request(&req, &faults), SimReply::Repeat, "asked again: answered once");
 /// ```
 pub struct SimTask {
     world: Sim,
-    seed: u64,
     camera: Option<T265Emulator>,
     joints: Vec<JointState>,
     targets: Vec<f64>,
@@ -40,18 +43,18 @@ pub enum SimReply {
     },
     /// Asked again (the HAL saw this simulator start): answered once already.
     Repeat,
-    /// Wrong joint count or a non-finite target: rejected and counted, the world untouched.
+    /// Wrong joint count, or a target that is not finite or beyond its joint's limits: rejected
+    /// and counted, the world untouched.
     Invalid,
 }
 
 impl SimTask {
-    /// The robot on `terrain`, its camera's noise drawn from `seed`.
-    pub fn new(robot: &RobotFile, terrain: Terrain, seed: u64) -> Self {
+    /// The robot on `terrain`.
+    pub fn new(robot: &RobotFile, terrain: Terrain) -> Self {
         let world = Sim::new(robot, terrain);
         let n = world.joint_count();
         let mut task = SimTask {
             world,
-            seed,
             camera: None,
             joints: vec![JointState::default(); n],
             targets: vec![0.0; n],
@@ -90,10 +93,8 @@ impl SimTask {
 
     /// The camera's sample of tick `tick` (the pose stream starts with the first one).
     fn camera_sample(&mut self, tick: u64) -> CameraSample {
-        let (world, seed) = (&self.world, self.seed);
-        let cam = self
-            .camera
-            .get_or_insert_with(|| T265Emulator::new(world, seed));
+        let world = &self.world;
+        let cam = self.camera.get_or_insert_with(|| T265Emulator::new(world));
         let s = cam.sample(world);
         self.sample = CameraSample {
             tick,
@@ -107,18 +108,29 @@ impl SimTask {
         self.sample
     }
 
-    /// One request of the HAL's.
-    pub fn on_request(&mut self, req: &JointTargets) -> SimReply {
+    /// One request of the HAL's, with the clock's fault table.
+    pub fn on_request(&mut self, req: &JointTargets, faults: &FaultTable) -> SimReply {
         if self.last_seq.is_some_and(|l| req.seq <= l) {
             return SimReply::Repeat;
         }
         self.last_seq = Some(req.seq);
         let n = self.joints.len();
-        let valid = req.n as usize == n && req.targets[..n].iter().all(|t| t.is_finite());
+        let robot = self.world.robot();
+        // The HAL clamps to the limits; anything else is not a request of this stack's HAL.
+        let valid = req.n as usize == n
+            && req.targets[..n].iter().enumerate().all(|(j, t)| {
+                let [lo, hi] = robot.joint(j).limits;
+                t.is_finite() && (lo..=hi).contains(t)
+            });
         if !valid {
             return SimReply::Invalid;
         }
         self.targets.copy_from_slice(&req.targets[..n]);
+        let faults = match req.kind {
+            k if k == TargetsKind::Step as u32 => sim_faults(faults, req.tick),
+            _ => sim_faults(&FaultTable::default(), 0),
+        };
+        apply_faults(&mut self.world, &faults, req.torque_off);
         let camera = match req.kind {
             k if k == TargetsKind::SoftStart as u32 => {
                 self.world.step(&self.targets);
@@ -139,5 +151,14 @@ impl SimTask {
             }
         };
         SimReply::Answer { camera }
+    }
+}
+
+/// Puts the faults of one step into the world: the HAL's torque-off mask and the torque limits
+/// from now on, the operator's turn or push at once.
+pub fn apply_faults(world: &mut Sim, faults: &SimFaults, torque_off: u32) {
+    world.set_servo_faults(torque_off, &faults.torque_limit);
+    if faults.turn != 0.0 || faults.push != (0.0, 0.0) {
+        world.displace(faults.turn, faults.push);
     }
 }

@@ -1,0 +1,469 @@
+//! `gaitctl fault …`: drill faults on a running stack, list them, clear them.
+
+use crate::args::DomainArg;
+use crate::error::CliError;
+use clap::{Args, Subcommand, ValueEnum};
+use ipc_schema::Process;
+use ipc_schema::faults::{FaultEntry, FaultTable, OPEN_END};
+use services::faults::{Fault, LegMode};
+use services::stack::client::Stack;
+use services::stack::config::StackConfig;
+
+/// How long a fault lasts: `90s`, `3m`, `250ms` or `N ticks`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Span {
+    /// Wall or simulated seconds.
+    Seconds(f64),
+    /// Clock ticks.
+    Ticks(u64),
+}
+
+impl Span {
+    /// In ticks of `dt` seconds (at least one).
+    pub fn ticks(self, dt: f64) -> u64 {
+        match self {
+            Span::Ticks(n) => n.max(1),
+            Span::Seconds(s) => ((s / dt).round() as u64).max(1),
+        }
+    }
+
+    /// In seconds, ticks being `dt` seconds.
+    pub fn seconds(self, dt: f64) -> f64 {
+        match self {
+            Span::Ticks(n) => n as f64 * dt,
+            Span::Seconds(s) => s,
+        }
+    }
+}
+
+/// Parses a [`Span`].
+pub fn parse_span(s: &str) -> Result<Span, String> {
+    let bad = || format!("`{s}`: expected a duration like 90s, 3m, 250ms or `500 ticks`");
+    let t = s.trim();
+    let (num, unit) = t.split_at(t.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(t.len()));
+    let num = num.trim();
+    let span = match unit.trim() {
+        "tick" | "ticks" => Span::Ticks(num.parse().map_err(|_| bad())?),
+        unit => {
+            let v: f64 = num.parse().map_err(|_| bad())?;
+            let scale = match unit {
+                "ms" => 1e-3,
+                "s" | "" => 1.0,
+                "m" | "min" => 60.0,
+                _ => return Err(bad()),
+            };
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad());
+            }
+            Span::Seconds(v * scale)
+        }
+    };
+    Ok(span)
+}
+
+/// Three numbers, X,Y,Z.
+fn parse_xyz(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("`{s}`: expected X,Y,Z"))?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|x| x.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err(format!("`{s}`: expected three finite numbers X,Y,Z")),
+    }
+}
+
+/// A finite number.
+fn finite(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("`{s}`: expected a finite number")),
+    }
+}
+
+/// The flags every fault takes.
+#[derive(Args)]
+pub struct FaultFlags {
+    /// How long: 90s, 3m, 250ms or `500 ticks` (absent: until `gaitctl fault clear`).
+    #[arg(long = "for", value_parser = parse_span, value_name = "DURATION")]
+    pub duration: Option<Span>,
+    #[command(flatten)]
+    pub domain: DomainArg,
+}
+
+/// A paralysed leg's behaviour.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ModeArg {
+    /// Its standing pose whatever the aic sends.
+    Hold,
+    /// Torque off.
+    Limp,
+}
+
+/// `gaitctl fault …`.
+#[derive(Subcommand)]
+pub enum FaultCommand {
+    /// Paralyse a leg: hold commands its standing pose (through the HAL's slew limit), limp
+    /// turns its servos' torque off.
+    Paralyse {
+        /// L1 L2 L3 R1 R2 R3.
+        #[arg(long)]
+        leg: String,
+        #[arg(long, value_enum, default_value = "hold")]
+        mode: ModeArg,
+        #[command(flatten)]
+        flags: FaultFlags,
+    },
+    /// The tracking camera reports no tracking: the pose reader passes nothing on.
+    PoseDropout {
+        #[command(flatten)]
+        flags: FaultFlags,
+    },
+    /// Gaussian noise on the camera's velocity (m/s) and angular velocity (rad/s).
+    PoseNoise {
+        #[arg(long, value_parser = finite, default_value = "0")]
+        velocity: f64,
+        #[arg(long, value_parser = finite, default_value = "0")]
+        angular: f64,
+        #[command(flatten)]
+        flags: FaultFlags,
+    },
+    /// A constant offset on the camera's velocity (m/s) and angular velocity (rad/s), in the
+    /// camera's own axes.
+    PoseBias {
+        #[arg(long, value_parser = parse_xyz, value_name = "X,Y,Z", allow_hyphen_values = true, default_value = "0,0,0")]
+        velocity: [f64; 3],
+        #[arg(long, value_parser = parse_xyz, value_name = "X,Y,Z", allow_hyphen_values = true, default_value = "0,0,0")]
+        angular: [f64; 3],
+        #[command(flatten)]
+        flags: FaultFlags,
+    },
+    /// The pose stream arrives late (whole ticks, at most 640 ms).
+    PoseLatency {
+        #[arg(long, value_parser = finite)]
+        ms: f64,
+        #[command(flatten)]
+        flags: FaultFlags,
+    },
+    /// Servo feedback arrives late (whole ticks, at most 640 ms).
+    FeedbackLatency {
+        #[arg(long, value_parser = finite)]
+        ms: f64,
+        #[command(flatten)]
+        flags: FaultFlags,
+    },
+    /// A joint's servo gives at most this torque (simulator: its servo model).
+    TorqueLimit {
+        /// E.g. "L2 femur" or L2.femur.
+        #[arg(long)]
+        joint: String,
+        #[arg(long, value_parser = finite)]
+        nm: f64,
+        #[command(flatten)]
+        flags: FaultFlags,
+    },
+    /// Turn the robot about the vertical by hand, once (simulator only).
+    Turn {
+        #[arg(long, value_parser = finite, allow_hyphen_values = true)]
+        deg: f64,
+        #[command(flatten)]
+        domain: DomainArg,
+    },
+    /// Move the robot on the ground by hand, once (simulator only; m, world axes).
+    Push {
+        #[arg(long, value_parser = finite, allow_hyphen_values = true, default_value = "0")]
+        x: f64,
+        #[arg(long, value_parser = finite, allow_hyphen_values = true, default_value = "0")]
+        y: f64,
+        #[command(flatten)]
+        domain: DomainArg,
+    },
+    /// Stop a process (SIGSTOP) for a while, then continue it; the supervisor does both.
+    /// Refused in lockstep for clock, hal, pose, aic and sim.
+    Freeze {
+        /// clock, hal, pose, aic, learner or sim.
+        process: String,
+        /// Wall time: 3s, 250ms.
+        #[arg(long = "for", value_parser = parse_span, value_name = "DURATION")]
+        duration: Span,
+        #[command(flatten)]
+        domain: DomainArg,
+    },
+    /// Every active fault and the recently ended ones.
+    List {
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        domain: DomainArg,
+    },
+    /// End a fault at the next tick (or all of them).
+    Clear {
+        /// The fault's id (`gaitctl fault list`).
+        #[arg(required_unless_present = "all", conflicts_with = "all")]
+        id: Option<u32>,
+        #[arg(long)]
+        all: bool,
+        #[command(flatten)]
+        domain: DomainArg,
+    },
+}
+
+/// Runs a `gaitctl fault` command.
+pub fn run(cmd: FaultCommand) -> Result<(), CliError> {
+    let (fault, duration, domain) = match cmd {
+        FaultCommand::List { json, domain } => return list(&domain.stack()?, json),
+        FaultCommand::Clear { id, domain, .. } => {
+            let stack = domain.stack()?;
+            stack.fault_clear(id)?;
+            match id {
+                Some(id) => println!("fault {id} ends at the next tick"),
+                None => println!("every fault ends at the next tick"),
+            }
+            return Ok(());
+        }
+        FaultCommand::Freeze {
+            process,
+            duration,
+            domain,
+        } => return freeze(&domain.stack()?, &process, duration),
+        other => typed(other)?,
+    };
+    let stack = domain.stack()?;
+    let cfg = StackConfig::load(stack.state_dir())?;
+    let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
+    let fault = resolve(fault, &robot)?;
+    let simulated = stack
+        .supervisor_state()
+        .processes
+        .iter()
+        .any(|p| p.name == Process::Sim.name());
+    if fault.needs_simulator() && !simulated {
+        return Err(CliError::input(format!(
+            "{} acts on a simulated robot only: turn or move a real robot by hand",
+            fault.kind_name()
+        )));
+    }
+    fault
+        .validate(robot.legs.len(), robot.joint_count())
+        .map_err(CliError::input)?;
+    let dt = cfg.preset()?.hyper.dt;
+    let ticks = duration.map(|d| d.ticks(dt));
+    match stack.fault_add(fault, ticks)? {
+        Ok(e) => {
+            let end = match e.end_tick {
+                OPEN_END => "until cleared".to_string(),
+                end => format!("to tick {end}"),
+            };
+            println!(
+                "fault {}: {} from tick {} {end}",
+                e.id,
+                describe(&fault, &robot),
+                e.start_tick
+            );
+            Ok(())
+        }
+        Err(why) => Err(CliError::other(why)),
+    }
+}
+
+/// A fault named on the command line, its leg or joint still by name.
+enum Named {
+    Fault(Fault),
+    Paralyse(String, LegMode),
+    TorqueLimit(String, f64),
+}
+
+/// The fault a command names, how long, and where.
+fn typed(cmd: FaultCommand) -> Result<(Named, Option<Span>, DomainArg), CliError> {
+    let ticks_of = |ms: f64| {
+        if !(0.0..=640.0).contains(&ms) {
+            return Err(CliError::input(format!(
+                "--ms {ms}: expected 0..640 ms (whole 10 ms ticks)"
+            )));
+        }
+        Ok((ms / 10.0).round() as u32)
+    };
+    let once = |f| (Named::Fault(f), Some(Span::Ticks(1)));
+    let (named, duration, domain) = match cmd {
+        FaultCommand::Paralyse { leg, mode, flags } => {
+            let mode = match mode {
+                ModeArg::Hold => LegMode::Hold,
+                ModeArg::Limp => LegMode::Limp,
+            };
+            (Named::Paralyse(leg, mode), flags.duration, flags.domain)
+        }
+        FaultCommand::PoseDropout { flags } => (
+            Named::Fault(Fault::PoseDropout),
+            flags.duration,
+            flags.domain,
+        ),
+        FaultCommand::PoseNoise {
+            velocity,
+            angular,
+            flags,
+        } => (
+            Named::Fault(Fault::PoseNoise { velocity, angular }),
+            flags.duration,
+            flags.domain,
+        ),
+        FaultCommand::PoseBias {
+            velocity,
+            angular,
+            flags,
+        } => (
+            Named::Fault(Fault::PoseBias { velocity, angular }),
+            flags.duration,
+            flags.domain,
+        ),
+        FaultCommand::PoseLatency { ms, flags } => (
+            Named::Fault(Fault::PoseLatency {
+                ticks: ticks_of(ms)?,
+            }),
+            flags.duration,
+            flags.domain,
+        ),
+        FaultCommand::FeedbackLatency { ms, flags } => (
+            Named::Fault(Fault::FeedbackLatency {
+                ticks: ticks_of(ms)?,
+            }),
+            flags.duration,
+            flags.domain,
+        ),
+        FaultCommand::TorqueLimit { joint, nm, flags } => {
+            (Named::TorqueLimit(joint, nm), flags.duration, flags.domain)
+        }
+        FaultCommand::Turn { deg, domain } => {
+            let (n, d) = once(Fault::Turn {
+                rad: deg.to_radians(),
+            });
+            (n, d, domain)
+        }
+        FaultCommand::Push { x, y, domain } => {
+            let (n, d) = once(Fault::Push { x, y });
+            (n, d, domain)
+        }
+        FaultCommand::List { .. } | FaultCommand::Clear { .. } | FaultCommand::Freeze { .. } => {
+            unreachable!("handled by run")
+        }
+    };
+    Ok((named, duration, domain))
+}
+
+/// Legs and joints by the robot file's names; a simulator-only fault on a real robot refused.
+fn resolve(named: Named, robot: &hal::robot::RobotFile) -> Result<Fault, CliError> {
+    Ok(match named {
+        Named::Fault(f) => f,
+        Named::Paralyse(leg, mode) => Fault::Paralyse {
+            leg: robot.leg_index(&leg).map_err(CliError::input)?,
+            mode,
+        },
+        Named::TorqueLimit(joint, nm) => Fault::TorqueLimit {
+            joint: robot.joint_index(&joint).map_err(CliError::input)?,
+            nm,
+        },
+    })
+}
+
+fn describe(fault: &Fault, robot: &hal::robot::RobotFile) -> String {
+    let legs: Vec<String> = robot.legs.iter().map(|l| l.name.clone()).collect();
+    fault.describe(&legs, &robot.joint_names())
+}
+
+fn freeze(stack: &Stack, process: &str, duration: Span) -> Result<(), CliError> {
+    let p = Process::from_name(process).ok_or_else(|| {
+        CliError::input(format!(
+            "unknown process `{process}`: expected one of clock, hal, pose, aic, learner, sim"
+        ))
+    })?;
+    let seconds = duration.seconds(0.01);
+    let f = stack.freeze(p, seconds)?;
+    println!(
+        "{} (pid {}) frozen for {seconds:.2} s by the supervisor",
+        f.process, f.pid
+    );
+    Ok(())
+}
+
+/// One fault as `fault list --json` and `status --json` show it.
+pub fn entry_json(
+    e: &FaultEntry,
+    now: Option<u64>,
+    robot: &hal::robot::RobotFile,
+) -> serde_json::Value {
+    let fault = Fault::from_entry(e).ok();
+    let active = now.is_none_or(|k| e.active_at(k));
+    serde_json::json!({
+        "id": e.id,
+        "kind": fault.map_or("unknown", |f| f.kind_name()),
+        "fault": fault,
+        "description": fault.map(|f| describe(&f, robot)),
+        "start_tick": e.start_tick,
+        "end_tick": (e.end_tick != OPEN_END).then_some(e.end_tick),
+        "ticks_left": match (now, e.end_tick) {
+            (_, OPEN_END) | (None, _) => None,
+            (Some(k), end) => Some(end.saturating_sub(k)),
+        },
+        "active": active,
+        "set_by": if e.source == ipc_schema::faults::FaultSource::Scenario as u32 { "scenario" } else { "cli" },
+    })
+}
+
+/// One line per fault for `fault list` and `status`.
+pub fn entry_line(e: &FaultEntry, now: Option<u64>, robot: &hal::robot::RobotFile) -> String {
+    let what = Fault::from_entry(e).map_or("unknown fault".into(), |f| describe(&f, robot));
+    let set_by = if e.source == ipc_schema::faults::FaultSource::Scenario as u32 {
+        "scenario"
+    } else {
+        "cli"
+    };
+    let window = match (e.end_tick, now) {
+        (OPEN_END, _) => format!("from tick {}, until cleared", e.start_tick),
+        (end, Some(k)) if e.active_at(k) => {
+            format!("from tick {}, {} ticks left", e.start_tick, end - k)
+        }
+        (end, Some(k)) if k < e.start_tick => format!("ticks {}..{end}, not started", e.start_tick),
+        (end, _) => format!("ticks {}..{end}, ended", e.start_tick),
+    };
+    format!("{:>4}  {what:<34} {window} (set by {set_by})", e.id)
+}
+
+fn list(stack: &Stack, json: bool) -> Result<(), CliError> {
+    let table: FaultTable = stack.fault_table()?;
+    let cfg = StackConfig::load(stack.state_dir())?;
+    let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
+    let now = stack.current_tick()?;
+    let sup = stack.supervisor_state();
+    if json {
+        let faults: Vec<_> = table
+            .entries()
+            .iter()
+            .map(|e| entry_json(e, now, &robot))
+            .collect();
+        let value = serde_json::json!({
+            "tick": now,
+            "faults": faults,
+            "frozen": sup.frozen,
+            "thawed": sup.thawed,
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&value).expect("serialises")
+        );
+        return Ok(());
+    }
+    if table.entries().is_empty() && sup.frozen.is_empty() {
+        println!("no faults");
+    }
+    for e in table.entries() {
+        println!("{}", entry_line(e, now, &robot));
+    }
+    for f in &sup.frozen {
+        println!(
+            "      freeze {} (pid {}) until {} ms (unix)",
+            f.process, f.pid, f.until_unix_ms
+        );
+    }
+    Ok(())
+}
