@@ -381,3 +381,31 @@ fn a_preset_whose_estimator_step_diverges_is_refused() {
     preset.hyper.kappa_u = 0.99;
     assert!(preset.validate().is_ok());
 }
+
+/// A model at the edge of plausibility (weights of 1e6) and finite but absurd readings overflow
+/// eq. 7: the model's state restarts from the prior, the reset is counted, and the command is
+/// never a NaN.
+#[test]
+fn an_estimate_that_overflows_is_reset_to_the_prior_and_the_command_stays_finite() {
+    let preset = small_preset();
+    let (n, m, c) = (preset.sizes.n, preset.sizes.m, preset.hyper.c);
+    let model = ForwardModel::new(
+        (n, m, c),
+        vec![0.0; n * c],
+        vec![0.5; m * c],
+        DMatrix::from_element(m * c, n * c, 1e6),
+    )
+    .unwrap();
+    let mut ctl = Controller::new(&preset, Ablation::default(), 1, Start::Deploy(vec![model]));
+    let absurd = vec![1e305; m];
+    for k in 0..40 {
+        let (_, v) = ctl.step(k, &absurd, &y_ref()).unwrap();
+        assert!(v.iter().all(|x| x.is_finite()), "tick {k}: {v:?}");
+        let s = &ctl.model_states()[0];
+        assert!(
+            s.x_star.iter().chain(&s.u).all(|x| x.is_finite()),
+            "tick {k}: state"
+        );
+    }
+    assert!(ctl.resets() > 0, "the overflow was caught and counted");
+}

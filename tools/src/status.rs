@@ -194,7 +194,10 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
         if a.models == 0 {
             println!("prediction error: none yet (no model has joined)");
         } else if !shown.is_empty() {
-            println!("prediction error (RMS y - f(u), newest model): {}", shown.join(", "));
+            println!(
+                "prediction error (RMS y - f(u), newest model): {}",
+                shown.join(", ")
+            );
         }
     }
     if !faults.entries().is_empty() || !sup.frozen.is_empty() {

@@ -454,3 +454,73 @@ fn a_scenario_kills_and_estops_at_its_ticks_and_a_cleared_fault_ends_at_the_next
         "no active fault with that id any more"
     );
 }
+
+#[test]
+fn late_noisy_and_biased_odometry_and_a_push_act_for_their_ticks_and_survive_a_clock_restart() {
+    let stack = TestStack::start("drill-pose", &BABBLE);
+    stack.wait_for("ticks", |s| tick(s) > 300);
+    let odometry = Tap::<Odometry>::start(&stack.domain);
+    let clock = Clock::start(&stack.domain);
+    // 30 ms late: the frame sent for the sample of tick k is tick k − 3's.
+    let (_, start, end) = fault(
+        &stack,
+        &["pose-latency", "--ms", "30", "--for", "3000 ticks"],
+    );
+    clock.wait_past(start + 100);
+    // The clock keeps the table in the state directory: a restarted clock goes on with it.
+    assert!(stack.cmd(&["kill", "clock"]).status.success());
+    assert!(clock.now() < end - 1000, "killed inside the fault");
+    stack.wait_for("the clock's restart", |s| restarts(s, "clock") == 1);
+    let (_, noise_at, noise_end) = fault(
+        &stack,
+        &["pose-noise", "--velocity", "0.5", "--for", "200 ticks"],
+    );
+    // Camera −z is body forward: −0.1 m/s on it reads as about +0.1 m/s of heading velocity
+    // (exactly, while the robot faces as it did at start).
+    clock.wait_past(noise_end + 250);
+    let (_, bias_at, bias_end) = fault(
+        &stack,
+        &["pose-bias", "--velocity", "0,0,-0.1", "--for", "200 ticks"],
+    );
+    let (_, push_at, _) = fault(&stack, &["push", "--x", "0.2"]);
+    stack.wait_for("all of them over", |s| {
+        tick(s) > end.max(noise_end).max(bias_end).max(push_at) + 250
+    });
+    let frames = odometry.frames();
+    // In arrival order: the ticks the reader sent, with the jump back at the fault's start.
+    let ticks: Vec<u64> = frames.iter().map(|o| o.tick).collect();
+    let back = ticks
+        .windows(2)
+        .position(|w| w[1] + 2 == w[0])
+        .expect("a jump back of 3");
+    assert_eq!(
+        ticks[back + 1],
+        start - 3,
+        "3 ticks late from the fault's first tick"
+    );
+    let forward = ticks
+        .windows(2)
+        .position(|w| w[1] == w[0] + 4)
+        .expect("a jump forward");
+    assert_eq!(ticks[forward + 1], end, "on time again from its end");
+    let by = by_tick(&frames, |o| o.tick);
+    // Noise of 0.5 m/s on a robot that babbles at a few cm/s: the heading velocity jumps.
+    let spread = |a: u64, b: u64| {
+        let v: Vec<f64> = (a..b)
+            .filter_map(|k| by.get(&k).map(|o| o.head.abs()))
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    assert!(spread(noise_at, noise_end) > 5.0 * spread(noise_end + 10, noise_end + 200));
+    let mean_head = |a: u64, b: u64| {
+        let v: Vec<f64> = (a..b).filter_map(|k| by.get(&k).map(|o| o.head)).collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let biased = mean_head(bias_at, bias_end) - mean_head(bias_at - 200, bias_at);
+    assert!((biased - 0.1).abs() < 0.03, "bias read as {biased} m/s");
+    let moved = by[&(push_at + 1)].x - by[&push_at].x;
+    assert!(
+        (moved - 0.2).abs() < 0.02,
+        "pushed {moved} m at tick {push_at}"
+    );
+}
