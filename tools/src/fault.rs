@@ -459,10 +459,12 @@ fn list(stack: &Stack, json: bool) -> Result<(), CliError> {
     for e in table.entries() {
         println!("{}", entry_line(e, now, &robot));
     }
+    let now_ms = services::stack::drill::unix_ms();
     for f in &sup.frozen {
+        let left = f.until_unix_ms.saturating_sub(now_ms) as f64 / 1e3;
         println!(
-            "      freeze {} (pid {}) until {} ms (unix)",
-            f.process, f.pid, f.until_unix_ms
+            "      freeze {} (pid {}) by the supervisor, {left:.1} s left",
+            f.process, f.pid
         );
     }
     Ok(())
