@@ -212,28 +212,98 @@ pub enum FaultCommand {
 
 /// Runs a `gaitctl fault` command.
 pub fn run(cmd: FaultCommand) -> Result<(), CliError> {
-    let (fault, duration, domain) = match cmd {
-        FaultCommand::List { json, domain } => return list(&domain.stack()?, json),
+    let once = Some(Span::Ticks(1));
+    match cmd {
+        FaultCommand::List { json, domain } => list(&domain.stack()?, json),
         FaultCommand::Clear { id, domain, .. } => {
-            let stack = domain.stack()?;
-            stack.fault_clear(id)?;
+            domain.stack()?.fault_clear(id)?;
             match id {
                 Some(id) => println!("fault {id} ends at the next tick"),
                 None => println!("every fault ends at the next tick"),
             }
-            return Ok(());
+            Ok(())
         }
         FaultCommand::Freeze {
             process,
             duration,
             domain,
-        } => return freeze(&domain.stack()?, &process, duration),
-        other => typed(other)?,
-    };
+        } => freeze(&domain.stack()?, &process, duration),
+        FaultCommand::Paralyse { leg, mode, flags } => {
+            let mode = match mode {
+                ModeArg::Hold => LegMode::Hold,
+                ModeArg::Limp => LegMode::Limp,
+            };
+            add(Named::Paralyse(leg, mode), flags.duration, &flags.domain)
+        }
+        FaultCommand::PoseDropout { flags } => add(
+            Named::Fault(Fault::PoseDropout),
+            flags.duration,
+            &flags.domain,
+        ),
+        FaultCommand::PoseNoise {
+            velocity,
+            angular,
+            flags,
+        } => add(
+            Named::Fault(Fault::PoseNoise { velocity, angular }),
+            flags.duration,
+            &flags.domain,
+        ),
+        FaultCommand::PoseBias {
+            velocity,
+            angular,
+            flags,
+        } => add(
+            Named::Fault(Fault::PoseBias { velocity, angular }),
+            flags.duration,
+            &flags.domain,
+        ),
+        FaultCommand::PoseLatency { ms, flags } => add(
+            Named::Fault(Fault::PoseLatency {
+                ticks: ticks_of(ms)?,
+            }),
+            flags.duration,
+            &flags.domain,
+        ),
+        FaultCommand::FeedbackLatency { ms, flags } => add(
+            Named::Fault(Fault::FeedbackLatency {
+                ticks: ticks_of(ms)?,
+            }),
+            flags.duration,
+            &flags.domain,
+        ),
+        FaultCommand::TorqueLimit { joint, nm, flags } => {
+            add(Named::TorqueLimit(joint, nm), flags.duration, &flags.domain)
+        }
+        FaultCommand::Turn { deg, domain } => add(
+            Named::Fault(Fault::Turn {
+                rad: deg.to_radians(),
+            }),
+            once,
+            &domain,
+        ),
+        FaultCommand::Push { x, y, domain } => {
+            add(Named::Fault(Fault::Push { x, y }), once, &domain)
+        }
+    }
+}
+
+/// A latency in whole 10 ms ticks.
+fn ticks_of(ms: f64) -> Result<u32, CliError> {
+    if !(0.0..=640.0).contains(&ms) {
+        return Err(CliError::input(format!(
+            "--ms {ms}: expected 0..640 ms (whole 10 ms ticks)"
+        )));
+    }
+    Ok((ms / 10.0).round() as u32)
+}
+
+/// Asks the stack's clock for `named` from its next tick, for `duration` (None: until cleared).
+fn add(named: Named, duration: Option<Span>, domain: &DomainArg) -> Result<(), CliError> {
     let stack = domain.stack()?;
     let cfg = StackConfig::load(stack.state_dir())?;
     let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
-    let fault = resolve(fault, &robot)?;
+    let fault = resolve(named, &robot)?;
     let simulated = stack
         .supervisor_state()
         .processes
@@ -273,82 +343,6 @@ enum Named {
     Fault(Fault),
     Paralyse(String, LegMode),
     TorqueLimit(String, f64),
-}
-
-/// The fault a command names, how long, and where.
-fn typed(cmd: FaultCommand) -> Result<(Named, Option<Span>, DomainArg), CliError> {
-    let ticks_of = |ms: f64| {
-        if !(0.0..=640.0).contains(&ms) {
-            return Err(CliError::input(format!(
-                "--ms {ms}: expected 0..640 ms (whole 10 ms ticks)"
-            )));
-        }
-        Ok((ms / 10.0).round() as u32)
-    };
-    let once = |f| (Named::Fault(f), Some(Span::Ticks(1)));
-    let (named, duration, domain) = match cmd {
-        FaultCommand::Paralyse { leg, mode, flags } => {
-            let mode = match mode {
-                ModeArg::Hold => LegMode::Hold,
-                ModeArg::Limp => LegMode::Limp,
-            };
-            (Named::Paralyse(leg, mode), flags.duration, flags.domain)
-        }
-        FaultCommand::PoseDropout { flags } => (
-            Named::Fault(Fault::PoseDropout),
-            flags.duration,
-            flags.domain,
-        ),
-        FaultCommand::PoseNoise {
-            velocity,
-            angular,
-            flags,
-        } => (
-            Named::Fault(Fault::PoseNoise { velocity, angular }),
-            flags.duration,
-            flags.domain,
-        ),
-        FaultCommand::PoseBias {
-            velocity,
-            angular,
-            flags,
-        } => (
-            Named::Fault(Fault::PoseBias { velocity, angular }),
-            flags.duration,
-            flags.domain,
-        ),
-        FaultCommand::PoseLatency { ms, flags } => (
-            Named::Fault(Fault::PoseLatency {
-                ticks: ticks_of(ms)?,
-            }),
-            flags.duration,
-            flags.domain,
-        ),
-        FaultCommand::FeedbackLatency { ms, flags } => (
-            Named::Fault(Fault::FeedbackLatency {
-                ticks: ticks_of(ms)?,
-            }),
-            flags.duration,
-            flags.domain,
-        ),
-        FaultCommand::TorqueLimit { joint, nm, flags } => {
-            (Named::TorqueLimit(joint, nm), flags.duration, flags.domain)
-        }
-        FaultCommand::Turn { deg, domain } => {
-            let (n, d) = once(Fault::Turn {
-                rad: deg.to_radians(),
-            });
-            (n, d, domain)
-        }
-        FaultCommand::Push { x, y, domain } => {
-            let (n, d) = once(Fault::Push { x, y });
-            (n, d, domain)
-        }
-        FaultCommand::List { .. } | FaultCommand::Clear { .. } | FaultCommand::Freeze { .. } => {
-            unreachable!("handled by run")
-        }
-    };
-    Ok((named, duration, domain))
 }
 
 /// Legs and joints by the robot file's names; a simulator-only fault on a real robot refused.
