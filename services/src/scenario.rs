@@ -149,26 +149,59 @@ struct FaultFile {
     y: Option<f64>,
 }
 
+/// A time or duration as scenarios and `gaitctl fault --for` write it: `90s`, `3m`, `250ms` or
+/// `N ticks`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Span {
+    /// Seconds (wall time for a freeze, simulated time otherwise).
+    Seconds(f64),
+    /// Clock ticks.
+    Ticks(u64),
+}
+
+impl Span {
+    /// Parses a span of zero or more.
+    pub fn parse(s: &str) -> Result<Span, String> {
+        let bad = || format!("`{s}`: expected a time like 90s, 3m, 250ms or `500 ticks`");
+        let t = s.trim();
+        let (num, unit) = t.split_at(t.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(t.len()));
+        let num = num.trim();
+        if matches!(unit.trim(), "tick" | "ticks") {
+            return num.parse().map(Span::Ticks).map_err(|_| bad());
+        }
+        let v: f64 = num.parse().map_err(|_| bad())?;
+        let scale = match unit.trim() {
+            "ms" => 1e-3,
+            "s" | "" => 1.0,
+            "m" | "min" => 60.0,
+            _ => return Err(bad()),
+        };
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(bad());
+        }
+        Ok(Span::Seconds(v * scale))
+    }
+
+    /// In ticks of `dt` seconds.
+    pub fn ticks(self, dt: f64) -> u64 {
+        match self {
+            Span::Ticks(n) => n,
+            Span::Seconds(s) => (s / dt).round() as u64,
+        }
+    }
+
+    /// In seconds, ticks being `dt` seconds.
+    pub fn seconds(self, dt: f64) -> f64 {
+        match self {
+            Span::Ticks(n) => n as f64 * dt,
+            Span::Seconds(s) => s,
+        }
+    }
+}
+
 /// `90s`, `3m`, `250ms` or `N ticks`, in ticks of `dt` seconds.
 pub fn parse_ticks(s: &str, dt: f64) -> Result<u64, String> {
-    let bad = || format!("`{s}`: expected a time like 90s, 3m, 250ms or `500 ticks`");
-    let t = s.trim();
-    let (num, unit) = t.split_at(t.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(t.len()));
-    let num = num.trim();
-    if matches!(unit.trim(), "tick" | "ticks") {
-        return num.parse().map_err(|_| bad());
-    }
-    let v: f64 = num.parse().map_err(|_| bad())?;
-    let scale = match unit.trim() {
-        "ms" => 1e-3,
-        "s" | "" => 1.0,
-        "m" | "min" => 60.0,
-        _ => return Err(bad()),
-    };
-    if !(v.is_finite() && v >= 0.0) {
-        return Err(bad());
-    }
-    Ok((v * scale / dt).round() as u64)
+    Span::parse(s).map(|span| span.ticks(dt))
 }
 
 impl Scenario {

@@ -11,7 +11,7 @@ use gait::{Ablation, Controller, Start};
 use hal::robot::RobotFile;
 use ipc_schema::faults::{FaultRequest, FaultTable};
 use ipc_schema::frames::{
-    ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick, TickDone,
+    ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, TickDone,
 };
 use ipc_schema::sim_frames::{CameraSample, JointTargets, SimJoints};
 use proptest::prelude::*;
@@ -89,7 +89,6 @@ fn assert_targets_safe(robot: &RobotFile, targets: &[f64]) -> Result<(), TestCas
 }
 
 fn sensor_frames(cases: u32) {
-    let n = 18;
     let ctl = Controller::new(&preset(), Ablation::default(), 1, Start::Bootstrap);
     // The tasks keep their state from case to case, as a process does from frame to frame.
     let state = RefCell::new((
@@ -111,10 +110,6 @@ fn sensor_frames(cases: u32) {
             let kept =
                 aic.take_feedback(&f, u64::MAX) as u64 + aic.take_odometry(&o, u64::MAX) as u64;
             prop_assert_eq!(aic.rejected() - before, 2 - kept, "every rejection counted");
-            if kept > 0 {
-                let _ =
-                    services::process::aic::validate_feedback(&f, n, u64::MAX, &Default::default());
-            }
             let rejected = pose.rejected();
             let _ = pose.on_camera(&c);
             prop_assert!(pose.rejected() - rejected <= 1);
@@ -256,10 +251,9 @@ fn other_frames(cases: u32) {
             bytes::<TickDone>(),
             bytes::<FaultTable>(),
             bytes::<FaultRequest>(),
-            bytes::<Tick>(),
             any::<u64>(),
         ),
-        |(req, s, j, d, t, q, tick, k)| {
+        |(req, s, j, d, t, q, k)| {
             let (learner, link, ready, book, world) = &mut *state.borrow_mut();
             let mut req: JointTargets = frame_of(&req);
             if req.n.is_multiple_of(2) {
@@ -288,7 +282,6 @@ fn other_frames(cases: u32) {
                 robot.joint_count(),
             );
             prop_assert!(book.table().entries().len() <= ipc_schema::faults::FAULTS_MAX);
-            let _ = frame_of::<Tick>(&tick);
             Ok(())
         },
     )

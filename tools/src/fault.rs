@@ -6,59 +6,17 @@ use clap::{Args, Subcommand, ValueEnum};
 use ipc_schema::Process;
 use ipc_schema::faults::{FaultEntry, FaultTable, OPEN_END};
 use services::faults::{Fault, LegMode};
+use services::scenario::Span;
 use services::stack::client::Stack;
 use services::stack::config::StackConfig;
 
-/// How long a fault lasts: `90s`, `3m`, `250ms` or `N ticks`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Span {
-    /// Wall or simulated seconds.
-    Seconds(f64),
-    /// Clock ticks.
-    Ticks(u64),
-}
-
-impl Span {
-    /// In ticks of `dt` seconds (at least one).
-    pub fn ticks(self, dt: f64) -> u64 {
-        match self {
-            Span::Ticks(n) => n.max(1),
-            Span::Seconds(s) => ((s / dt).round() as u64).max(1),
-        }
-    }
-
-    /// In seconds, ticks being `dt` seconds.
-    pub fn seconds(self, dt: f64) -> f64 {
-        match self {
-            Span::Ticks(n) => n as f64 * dt,
-            Span::Seconds(s) => s,
-        }
-    }
-}
-
-/// Parses a [`Span`].
+/// A fault's or a freeze's duration (`--for`): a scenario's span, longer than zero.
 pub fn parse_span(s: &str) -> Result<Span, String> {
-    let bad = || format!("`{s}`: expected a duration like 90s, 3m, 250ms or `500 ticks`");
-    let t = s.trim();
-    let (num, unit) = t.split_at(t.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(t.len()));
-    let num = num.trim();
-    let span = match unit.trim() {
-        "tick" | "ticks" => Span::Ticks(num.parse().map_err(|_| bad())?),
-        unit => {
-            let v: f64 = num.parse().map_err(|_| bad())?;
-            let scale = match unit {
-                "ms" => 1e-3,
-                "s" | "" => 1.0,
-                "m" | "min" => 60.0,
-                _ => return Err(bad()),
-            };
-            if !(v.is_finite() && v > 0.0) {
-                return Err(bad());
-            }
-            Span::Seconds(v * scale)
-        }
-    };
-    Ok(span)
+    match Span::parse(s)? {
+        Span::Ticks(0) => Err(format!("`{s}`: expected a duration longer than zero")),
+        Span::Seconds(v) if v <= 0.0 => Err(format!("`{s}`: expected a duration longer than zero")),
+        span => Ok(span),
+    }
 }
 
 /// Three numbers, X,Y,Z.
@@ -319,7 +277,7 @@ fn add(named: Named, duration: Option<Span>, domain: &DomainArg) -> Result<(), C
         .validate(robot.legs.len(), robot.joint_count())
         .map_err(CliError::input)?;
     let dt = cfg.preset()?.hyper.dt;
-    let ticks = duration.map(|d| d.ticks(dt));
+    let ticks = duration.map(|d| d.ticks(dt).max(1));
     match stack.fault_add(fault, ticks)? {
         Ok(e) => {
             let end = match e.end_tick {
