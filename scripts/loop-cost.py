@@ -10,7 +10,9 @@ machine at the same time.
 
 A BIN may carry a fault drill to set once its stack runs, after `::`, e.g.
 `target/release/gaitctl::paralyse --leg L2`: the same binary with and without a fault active,
-compared in one run.
+compared in one run. A BIN ending in `@record` runs its stack with `--record` (the recorder
+writing every frame), one ending in `@foxglove` with `--record --foxglove` and a Foxglove
+WebSocket client (scripts/foxglove-client.py) subscribed to every JSON channel throughout.
 
 Prints one table per binary (medians over the rounds), the clock's tick lateness over each run
 (clock-report.json; --strace-seconds 0 leaves strace out, for lateness), and the ratio of the
@@ -88,10 +90,17 @@ def strace_calls(pid, seconds):
 
 def measure(spec, seconds, strace_seconds):
     binary, _, drill = spec.partition("::")
+    binary, _, mode = binary.partition("@")
     domain = f"cost-{os.getpid()}"
     state = tempfile.mkdtemp(prefix="aicgait-cost-")
+    extra = []
+    if mode in ("record", "foxglove"):
+        extra += ["--record", os.path.join(state, "rec")]
+    if mode == "foxglove":
+        extra += ["--foxglove", "127.0.0.1:0"]
     up = subprocess.Popen([binary, "up", "--sim", "--clock", "realtime", "--domain", domain,
-                           "--state-dir", state], stderr=subprocess.DEVNULL)
+                           "--state-dir", state, *extra], stderr=subprocess.DEVNULL)
+    client = None
     try:
         t0 = time.time()
         while True:
@@ -104,6 +113,20 @@ def measure(spec, seconds, strace_seconds):
         if drill:
             subprocess.run([binary, "fault", *shlex.split(drill), "--domain", domain],
                            check=True, capture_output=True)
+        if mode == "foxglove":
+            url = None
+            while url is None:
+                time.sleep(0.2)
+                try:
+                    with open(os.path.join(state, "recorder.json")) as f:
+                        url = json.load(f).get("live")
+                except (OSError, ValueError):
+                    pass
+            here = os.path.dirname(os.path.abspath(__file__))
+            client = subprocess.Popen([sys.executable, os.path.join(here, "foxglove-client.py"), url,
+                                       "/pose", "/tf", "/goal", "/signals", "/faults", "/log",
+                                       "--stay", "--timeout", str(seconds + strace_seconds * 4 + 10)],
+                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
         time.sleep(2)  # past the soft start and the first fits' warm-up
         ps = pids(binary, domain)
         if PIN is not None:
@@ -134,6 +157,8 @@ def measure(spec, seconds, strace_seconds):
     finally:
         subprocess.run([binary, "down", "--domain", domain], capture_output=True)
         up.wait()
+        if client is not None:
+            client.kill()
     with open(os.path.join(state, "clock-report.json")) as f:
         row["lateness"] = json.load(f)
     return row

@@ -244,6 +244,8 @@ pub struct Controller {
     resets: u32,
     /// Per modality, RMS over the segments of y − f(ū) at the last update (newest model).
     prediction_error: Vec<f64>,
+    /// The newest model's free energy at the last update.
+    free_energy: f64,
 }
 
 impl Controller {
@@ -318,6 +320,7 @@ impl Controller {
             absent: 0,
             resets: 0,
             prediction_error: vec![0.0; m],
+            free_energy: 0.0,
         };
         if let Start::Deploy(models) = start {
             ctl.stage = Stage::Deploy;
@@ -678,6 +681,13 @@ impl Controller {
         &self.prediction_error
     }
 
+    /// The newest model's free energy at the last update: eq. (4) without its constant terms,
+    /// ½ Σ [(y − x*)²/σ_y + (f(ū) − x*)²/σ_u + (x* − b)²/σ_x], absent modalities' sensory
+    /// term left out as eq. (6) leaves it out (0 before the first update).
+    pub fn free_energy(&self) -> f64 {
+        self.free_energy
+    }
+
     fn note_prediction_error(&mut self) {
         let c = self.c;
         let pred = self.scratch.prediction();
@@ -687,6 +697,19 @@ impl Controller {
                 .sum();
             *e = (sq / c as f64).sqrt();
         }
+        let (Some(model), Some(state)) = (self.models.last(), self.states.last()) else {
+            return;
+        };
+        let p = &self.params;
+        let mut f = 0.0;
+        for (i, &x) in state.x_star.iter().enumerate() {
+            let sensed = self.absent & (1 << (i / c)) == 0;
+            if sensed {
+                f += (self.y[i] - x).powi(2) / p.sigma_y;
+            }
+            f += (pred[i] - x).powi(2) / p.sigma_u + (x - model.bias()[i]).powi(2) / p.sigma_x;
+        }
+        self.free_energy = 0.5 * f;
     }
 
     /// A model whose estimate or gait became non-finite (a model that passed validation but

@@ -96,7 +96,7 @@ pub struct T265Mount {
 /// broken sensor or a bad frame: it is rejected and counted, never fed into the estimate (a
 /// finite 1e308 would overflow it for good). The defaults are far beyond anything the robot
 /// can do, so a good reading is never refused.
-#[derive(Deserialize, Clone, Copy, Debug, PartialEq)]
+#[derive(Deserialize, serde::Serialize, Clone, Copy, Debug, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Sensors {
     /// |heading| and |side| velocity at most, m/s.

@@ -70,7 +70,7 @@ pub enum FaultSource {
 /// One fault and its window of ticks, [start_tick, end_tick).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_FaultEntry_v2")]
+#[type_name("aicgait_FaultEntry_v3")]
 pub struct FaultEntry {
     /// Its id, from 1 (0: an empty slot).
     pub id: u32,
@@ -105,7 +105,7 @@ impl FaultEntry {
 /// the change takes effect at.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_FaultTable_v2")]
+#[type_name("aicgait_FaultTable_v3")]
 pub struct FaultTable {
     /// Bumped on every change.
     pub revision: u64,
@@ -117,6 +117,10 @@ pub struct FaultTable {
     pub count: u32,
     /// Active and recently ended faults, oldest first.
     pub entries: [FaultEntry; FAULTS_MAX],
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 impl Default for FaultTable {
@@ -127,6 +131,7 @@ impl Default for FaultTable {
             next_id: 1,
             count: 0,
             entries: [FaultEntry::default(); FAULTS_MAX],
+            publish_ns: 0,
         }
     }
 }
@@ -170,7 +175,7 @@ impl FaultOp {
 /// A tool's request to the clock.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_FaultRequest_v2")]
+#[type_name("aicgait_FaultRequest_v3")]
 pub struct FaultRequest {
     /// A [`FaultOp`].
     pub op: u32,
@@ -182,8 +187,12 @@ pub struct FaultRequest {
     pub duration_ticks: u64,
     /// Add: the fault (its id and ticks are the clock's to set).
     pub fault: FaultEntry,
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 const _: () = assert!(std::mem::size_of::<FaultEntry>() == 16 + 16 + 8 + 8 + 48);
-const _: () = assert!(std::mem::size_of::<FaultTable>() == 24 + FAULTS_MAX * 96);
-const _: () = assert!(std::mem::size_of::<FaultRequest>() == 24 + 96);
+const _: () = assert!(std::mem::size_of::<FaultTable>() == 24 + FAULTS_MAX * 96 + 8);
+const _: () = assert!(std::mem::size_of::<FaultRequest>() == 24 + 96 + 8);

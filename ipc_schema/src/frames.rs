@@ -8,7 +8,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// The clock's tick: index k, its due time, and the CPG counter p_k.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Tick_v2")]
+#[type_name("aicgait_Tick_v3")]
 pub struct Tick {
     /// The tick's index, from 0 at the stack's first tick.
     pub k: u64,
@@ -18,12 +18,16 @@ pub struct Tick {
     pub p: u32,
     /// Ticks the clock skipped before this one (realtime overruns).
     pub skipped: u32,
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 /// What the servos report: per joint position (rad), velocity (rad/s) and effort (N·m).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_ServoFeedback_v2")]
+#[type_name("aicgait_ServoFeedback_v3")]
 pub struct ServoFeedback {
     /// The tick this state belongs to (it becomes γ of that tick).
     pub tick: u64,
@@ -37,6 +41,10 @@ pub struct ServoFeedback {
     pub velocity: [f64; N_MAX],
     /// Joint efforts, N·m.
     pub effort: [f64; N_MAX],
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 impl Default for ServoFeedback {
@@ -48,6 +56,7 @@ impl Default for ServoFeedback {
             position: [0.0; N_MAX],
             velocity: [0.0; N_MAX],
             effort: [0.0; N_MAX],
+            publish_ns: 0,
         }
     }
 }
@@ -86,7 +95,7 @@ impl HalState {
 /// odometry frame.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Odometry_v2")]
+#[type_name("aicgait_Odometry_v3")]
 pub struct Odometry {
     /// The tick of the camera sample this comes from.
     pub tick: u64,
@@ -110,12 +119,16 @@ pub struct Odometry {
     pub confidence: u32,
     /// Padding (no implicit padding anywhere).
     pub _pad: u32,
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 /// The aic's command: the normalised v per joint, before the HAL maps and limits it.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_MotorCommand_v2")]
+#[type_name("aicgait_MotorCommand_v3")]
 pub struct MotorCommand {
     /// The tick this command is for.
     pub tick: u64,
@@ -125,6 +138,10 @@ pub struct MotorCommand {
     pub sender: u32,
     /// The normalised command per joint, |v| ≤ 1.
     pub v: [f64; N_MAX],
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 impl Default for MotorCommand {
@@ -134,6 +151,7 @@ impl Default for MotorCommand {
             n: 0,
             sender: 0,
             v: [0.0; N_MAX],
+            publish_ns: 0,
         }
     }
 }
@@ -141,7 +159,7 @@ impl Default for MotorCommand {
 /// One babbling sample (ū, y) of an increment, with the base gait it was babbled around.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_PeriodSample_v2")]
+#[type_name("aicgait_PeriodSample_v3")]
 pub struct PeriodSample {
     /// The tick at which the sample was recorded (a period boundary).
     pub tick: u64,
@@ -163,6 +181,10 @@ pub struct PeriodSample {
     pub y: [f64; M_MAX * C_MAX],
     /// The base gait babbled around (N·C).
     pub base_gait: [f64; N_MAX * C_MAX],
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 impl Default for PeriodSample {
@@ -178,6 +200,7 @@ impl Default for PeriodSample {
             ubar: [0.0; N_MAX * C_MAX],
             y: [0.0; M_MAX * C_MAX],
             base_gait: [0.0; N_MAX * C_MAX],
+            publish_ns: 0,
         }
     }
 }
@@ -185,7 +208,7 @@ impl Default for PeriodSample {
 /// One fitted model, as the learner hands it to the aic (393 KB: box it).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_ModelFrame_v2")]
+#[type_name("aicgait_ModelFrame_v3")]
 pub struct ModelFrame {
     /// The increment this model ends, from 1.
     pub increment: u32,
@@ -205,6 +228,10 @@ pub struct ModelFrame {
     pub bias: [f64; M_MAX * C_MAX],
     /// Row-major, M·C rows of N·C (row m·C + c, column n·C + d), packed at the live sizes.
     pub weights: [f64; M_MAX * C_MAX * N_MAX * C_MAX],
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 impl ModelFrame {
@@ -220,28 +247,29 @@ impl ModelFrame {
             base_gait: [0.0; N_MAX * C_MAX],
             bias: [0.0; M_MAX * C_MAX],
             weights: [0.0; M_MAX * C_MAX * N_MAX * C_MAX],
+            publish_ns: 0,
         })
     }
 }
 
 // Layouts fixed at compile time: no implicit padding anywhere.
-const _: () = assert!(std::mem::size_of::<Tick>() == 24);
-const _: () = assert!(std::mem::size_of::<ServoFeedback>() == 16 + 3 * 8 * N_MAX);
-const _: () = assert!(std::mem::size_of::<Odometry>() == 8 + 8 * 8 + 8);
-const _: () = assert!(std::mem::size_of::<MotorCommand>() == 16 + 8 * N_MAX);
+const _: () = assert!(std::mem::size_of::<Tick>() == 32);
+const _: () = assert!(std::mem::size_of::<ServoFeedback>() == 24 + 3 * 8 * N_MAX);
+const _: () = assert!(std::mem::size_of::<Odometry>() == 8 + 8 * 8 + 8 + 8);
+const _: () = assert!(std::mem::size_of::<MotorCommand>() == 24 + 8 * N_MAX);
 const _: () = assert!(
-    std::mem::size_of::<PeriodSample>() == 8 + 6 * 4 + 8 * (2 * N_MAX * C_MAX + M_MAX * C_MAX)
+    std::mem::size_of::<PeriodSample>() == 8 + 6 * 4 + 8 * (2 * N_MAX * C_MAX + M_MAX * C_MAX) + 8
 );
 const _: () = assert!(
     std::mem::size_of::<ModelFrame>()
-        == 24 + 8 * (N_MAX * C_MAX + M_MAX * C_MAX + M_MAX * C_MAX * N_MAX * C_MAX)
+        == 24 + 8 * (N_MAX * C_MAX + M_MAX * C_MAX + M_MAX * C_MAX * N_MAX * C_MAX) + 8
 );
 
 /// Sent by the HAL and the pose reader when the state that becomes γ_{k+1} is published: in
 /// lockstep the clock starts tick k + 1 only when both have reported.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_TickDone_v2")]
+#[type_name("aicgait_TickDone_v3")]
 pub struct TickDone {
     /// The tick the sender is ready for.
     pub k: u64,
@@ -249,6 +277,10 @@ pub struct TickDone {
     pub source: u32,
     /// Padding.
     pub _pad: u32,
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
-const _: () = assert!(std::mem::size_of::<TickDone>() == 16);
+const _: () = assert!(std::mem::size_of::<TickDone>() == 24);

@@ -22,6 +22,7 @@ pub mod faults;
 pub mod frames;
 pub mod sim_frames;
 pub mod supervision;
+pub mod wire;
 
 /// The stack's processes, in the order their indices appear in frames.
 #[repr(u32)]
@@ -40,17 +41,20 @@ pub enum Process {
     Learner = 4,
     /// The simulated robot (physics and the emulated T265).
     Sim = 5,
+    /// The recorder: every frame of the run into MCAP files (`gaitctl up --record`).
+    Recorder = 6,
 }
 
 impl Process {
     /// Every process, in index order.
-    pub const ALL: [Process; 6] = [
+    pub const ALL: [Process; 7] = [
         Process::Clock,
         Process::Hal,
         Process::Pose,
         Process::Aic,
         Process::Learner,
         Process::Sim,
+        Process::Recorder,
     ];
 
     /// The name in the CLI, logs, node names and status.
@@ -62,6 +66,7 @@ impl Process {
             Process::Aic => "aic",
             Process::Learner => "learner",
             Process::Sim => "sim",
+            Process::Recorder => "recorder",
         }
     }
 
@@ -81,7 +86,7 @@ impl Process {
 
 /// Bumped whenever a frame's layout or meaning changes; carried in every type name, so a
 /// process built against another version fails to connect instead of misreading bytes.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// Upper bounds on the live sizes a frame can carry.
 pub mod limits {

@@ -8,7 +8,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// The HAL's joint targets (rad), and what the simulator is to do with them.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_JointTargets_v2")]
+#[type_name("aicgait_JointTargets_v3")]
 pub struct JointTargets {
     /// The tick whose command these targets carry.
     pub tick: u64,
@@ -24,6 +24,10 @@ pub struct JointTargets {
     pub _pad: u32,
     /// Joint targets, rad.
     pub targets: [f64; N_MAX],
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 /// What a [`JointTargets`] request asks of the simulator.
@@ -49,6 +53,7 @@ impl Default for JointTargets {
             torque_off: 0,
             _pad: 0,
             targets: [0.0; N_MAX],
+            publish_ns: 0,
         }
     }
 }
@@ -57,7 +62,7 @@ impl Default for JointTargets {
 /// tilt (rad from upright, the HAL's fall detection).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_SimJoints_v2")]
+#[type_name("aicgait_SimJoints_v3")]
 pub struct SimJoints {
     /// The tick this state belongs to.
     pub tick: u64,
@@ -75,6 +80,10 @@ pub struct SimJoints {
     pub velocity: [f64; N_MAX],
     /// Joint efforts, N·m.
     pub effort: [f64; N_MAX],
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 impl Default for SimJoints {
@@ -88,6 +97,7 @@ impl Default for SimJoints {
             position: [0.0; N_MAX],
             velocity: [0.0; N_MAX],
             effort: [0.0; N_MAX],
+            publish_ns: 0,
         }
     }
 }
@@ -95,7 +105,7 @@ impl Default for SimJoints {
 /// One T265 sample in the camera's own conventions (`hal::t265::PoseSample`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_CameraSample_v2")]
+#[type_name("aicgait_CameraSample_v3")]
 pub struct CameraSample {
     /// The tick this sample belongs to.
     pub tick: u64,
@@ -111,8 +121,12 @@ pub struct CameraSample {
     pub tracker_confidence: u32,
     /// Padding.
     pub _pad: u32,
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
-const _: () = assert!(std::mem::size_of::<JointTargets>() == 32 + 8 * N_MAX);
-const _: () = assert!(std::mem::size_of::<SimJoints>() == 32 + 3 * 8 * N_MAX);
-const _: () = assert!(std::mem::size_of::<CameraSample>() == 8 + 13 * 8 + 8);
+const _: () = assert!(std::mem::size_of::<JointTargets>() == 40 + 8 * N_MAX);
+const _: () = assert!(std::mem::size_of::<SimJoints>() == 40 + 3 * 8 * N_MAX);
+const _: () = assert!(std::mem::size_of::<CameraSample>() == 8 + 13 * 8 + 8 + 8);

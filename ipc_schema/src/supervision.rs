@@ -7,7 +7,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// changes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Heartbeat_v2")]
+#[type_name("aicgait_Heartbeat_v3")]
 pub struct Heartbeat {
     /// [`crate::Process`] index.
     pub process: u32,
@@ -39,6 +39,10 @@ pub struct Heartbeat {
     pub hold_last_command_tick: u64,
     /// Ticks handled per second of wall time since the previous heartbeat.
     pub tick_rate_hz: f64,
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 /// [`Heartbeat::waiting_for`] when a process waits for nobody.
@@ -47,7 +51,7 @@ pub const NO_PEER: u32 = u32::MAX;
 /// An operator's command (`gaitctl goal`, `drive`, `estop`, `resume`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Control_v2")]
+#[type_name("aicgait_Control_v3")]
 pub struct Control {
     /// A [`ControlKind`].
     pub kind: u32,
@@ -55,6 +59,10 @@ pub struct Control {
     pub _pad: u32,
     /// Goal: x, y (m, odometry frame). Drive: head (m/s), side (m/s), yaw (rad/s).
     pub args: [f64; 3],
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 /// What an operator's [`Control`] asks.
@@ -87,7 +95,7 @@ impl ControlKind {
 /// The aic's view of the run, published with its heartbeat.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_AicStatus_v2")]
+#[type_name("aicgait_AicStatus_v3")]
 pub struct AicStatus {
     /// The last tick it commanded.
     pub tick: u64,
@@ -127,13 +135,30 @@ pub struct AicStatus {
     pub _pad: u32,
     /// Per modality, RMS over the segments of y − f(ū) at the last update (newest model).
     pub prediction_error: [f64; crate::limits::M_MAX],
+    /// Per modality (M), the reference y_ref of the last tick.
+    pub reference: [f64; crate::limits::M_MAX],
+    /// Per modality, the newest model's estimate x* in the current phase segment.
+    pub estimate: [f64; crate::limits::M_MAX],
+    /// Per modality, the observation γ of the last tick.
+    pub observation: [f64; crate::limits::M_MAX],
+    /// ‖u‖, the Euclidean norm of the gait being run (N·C entries).
+    pub gait_norm: f64,
+    /// The newest model's free energy at the last update (eq. 4 without its constants; 0
+    /// before the first model).
+    pub free_energy: f64,
+    /// Distance from the pose to the goal, m (odometry frame).
+    pub goal_distance: f64,
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
-const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 32);
-const _: () = assert!(std::mem::size_of::<Control>() == 8 + 24);
+const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 32 + 8);
+const _: () = assert!(std::mem::size_of::<Control>() == 8 + 24 + 8);
 const _: () = assert!(
     std::mem::size_of::<AicStatus>()
-        == 8 + 16 + 16 + 24 + 8 + 8 + 32 + 16 + 8 * crate::limits::M_MAX
+        == 8 + 16 + 16 + 24 + 8 + 8 + 32 + 16 + 4 * 8 * crate::limits::M_MAX + 4 * 8
 );
 
 impl Default for AicStatus {
@@ -158,6 +183,13 @@ impl Default for AicStatus {
             m: 0,
             _pad: 0,
             prediction_error: [0.0; crate::limits::M_MAX],
+            reference: [0.0; crate::limits::M_MAX],
+            estimate: [0.0; crate::limits::M_MAX],
+            observation: [0.0; crate::limits::M_MAX],
+            gait_norm: 0.0,
+            free_energy: 0.0,
+            goal_distance: 0.0,
+            publish_ns: 0,
         }
     }
 }
@@ -166,7 +198,7 @@ impl Default for AicStatus {
 /// any change.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_LearnerStatus_v2")]
+#[type_name("aicgait_LearnerStatus_v3")]
 pub struct LearnerStatus {
     /// The increment it collects (or last fitted).
     pub increment: u32,
@@ -189,6 +221,10 @@ pub struct LearnerStatus {
     /// The tick of the last sample it took (lockstep flow control: the aic keeps the learner
     /// within 256 samples, so no sample ever falls out of the service's buffer).
     pub last_sample_tick: u64,
+
+    /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
+    /// harness). A recording's publish time.
+    pub publish_ns: u64,
 }
 
 /// How the learner's journal writes.
@@ -215,4 +251,4 @@ impl JournalState {
     }
 }
 
-const _: () = assert!(std::mem::size_of::<LearnerStatus>() == 7 * 8);
+const _: () = assert!(std::mem::size_of::<LearnerStatus>() == 8 * 8);

@@ -23,6 +23,8 @@ pub struct WalkConfig {
     pub goal: (f64, f64),
     /// Seeds the babbling, the camera's noise and rough ground.
     pub seed: u64,
+    /// Record the run into this MCAP file.
+    pub record: Option<std::path::PathBuf>,
 }
 
 /// One increment of a bootstrap.
@@ -87,6 +89,39 @@ pub enum ExperimentError {
     /// The checkpoint's state does not fit the preset.
     #[error("cannot restore the checkpoint: {0}")]
     Restore(#[from] gait::RestoreError),
+    /// The recording could not be written.
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
+}
+
+/// Starts recording the harness into `path`, if asked: the run described as `command` under
+/// `preset` on `robot`.
+pub fn start_recording(
+    h: &mut Harness,
+    path: Option<&std::path::Path>,
+    info: crate::record::RunInfo,
+) -> Result<(), crate::record::RecordError> {
+    let Some(path) = path else { return Ok(()) };
+    let m = h.aic.controller().sizes().1;
+    let writer = crate::record::RunWriter::create(path, &info, m)?;
+    h.record(writer)
+}
+
+/// What a harness recording says about its run.
+pub fn run_info(
+    command: &str,
+    preset: &Preset,
+    robot: &RobotFile,
+    terrain: Terrain,
+    seed: u64,
+) -> crate::record::RunInfo {
+    crate::record::RunInfo::new("harness", command)
+        .with("preset", &preset.name)
+        .with("robot", &robot.name)
+        .with("terrain", format!("{terrain:?}"))
+        .with("seed", seed)
+        .with("engine", "rapier")
+        .with("clock", "harness")
 }
 
 fn truth(sim: &Sim) -> Pose2 {
@@ -113,6 +148,14 @@ pub fn walk(
     let ctl = Controller::new(&cfg.preset, Ablation::default(), cfg.seed, Start::Bootstrap);
     let aic = AicTask::new(ctl, Strategy::Turngo, cfg.goal);
     let mut h = Harness::new(&cfg.robot, sim, aic, 0, cfg.seed);
+    let info = run_info(
+        "gaitctl experiment walk",
+        &cfg.preset,
+        &cfg.robot,
+        cfg.terrain,
+        cfg.seed,
+    );
+    start_recording(&mut h, cfg.record.as_deref(), info)?;
     let b = &cfg.preset.bootstrap;
     let mut increments: Vec<IncrementReport> = Vec::new();
     // (goal in world coordinates, distance at the stage's start) while tracking.
@@ -180,6 +223,7 @@ pub fn walk(
         sim_seconds: h.sim.time(),
         wall_seconds: wall.elapsed().as_secs_f64(),
     };
+    h.finish_recording()?;
     Ok((report, h))
 }
 
@@ -204,6 +248,8 @@ pub struct NavigateConfig {
     pub scenario: crate::scenario::Scenario,
     /// Seeds the camera's noise and rough ground.
     pub seed: u64,
+    /// Record the run into this MCAP file.
+    pub record: Option<std::path::PathBuf>,
 }
 
 /// What `experiment navigate` reports.
@@ -272,6 +318,15 @@ pub fn navigate(
         o.y + turn.sin() * dx + turn.cos() * dy,
     ));
     h.play(&cfg.scenario)?;
+    let info = run_info(
+        "gaitctl experiment navigate",
+        &cfg.preset,
+        &cfg.robot,
+        cfg.terrain,
+        cfg.seed,
+    )
+    .with("ablation", format!("{:?}", cfg.ablation));
+    start_recording(&mut h, cfg.record.as_deref(), info)?;
     let d0 = distance(w0, cfg.goal);
     // The path is sampled once per gait period, so it measures travel, not the body's sway
     // within a stride.
@@ -314,6 +369,7 @@ pub fn navigate(
         on_tick(&h);
     }
     let d1 = distance(last, cfg.goal);
+    h.finish_recording()?;
     Ok(NavigateReport {
         distance_toward_goal_m: d0 - d1,
         final_distance_m: d1,

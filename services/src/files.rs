@@ -146,12 +146,16 @@ pub fn set_aside(path: &Path) -> PathBuf {
     kept
 }
 
-/// Writes the world model with its checksum, atomically.
-pub fn write_world_model(path: &Path, wm: &WorldModel) -> Result<(), WriteError> {
+/// The world model's file form, with its checksum (as a file or a recording's attachment).
+pub fn world_model_bytes(wm: &WorldModel) -> Vec<u8> {
     let mut wm = wm.clone();
     wm.checksum = Some(world_model_checksum(&wm));
-    let text = serde_json::to_vec(&wm).expect("world model serialises");
-    atomic::write(path, &text).map_err(|source| WriteError::Io {
+    serde_json::to_vec(&wm).expect("world model serialises")
+}
+
+/// Writes the world model with its checksum, atomically.
+pub fn write_world_model(path: &Path, wm: &WorldModel) -> Result<(), WriteError> {
+    atomic::write(path, &world_model_bytes(wm)).map_err(|source| WriteError::Io {
         path: path.into(),
         source,
     })

@@ -15,9 +15,12 @@ use crate::process::clock::Clock;
 use crate::process::hal::{HalConfig, HalTask};
 use crate::process::learner::{FitReport, LearnerTask, SampleError};
 use crate::process::pose::PoseTask;
+use crate::record::channels::Derive;
+use crate::record::{RecordError, RunWriter};
 use gait::Observed;
 use hal::robot::RobotFile;
 use ipc_schema::frames::{MotorCommand, ServoFeedback, Tick};
+use ipc_schema::supervision::AicStatus;
 use sim::t265::T265Emulator;
 use sim::{JointState, Sim};
 
@@ -40,6 +43,64 @@ pub struct Harness {
     joints: Vec<JointState>,
     last_command: MotorCommand,
     first_tick: u64,
+    recording: Option<Box<Recording>>,
+}
+
+/// A harness run being recorded: the frames as the stack's recorder would take them, stamped
+/// with simulated time (k·Δt), so the file is the same to the byte on every run.
+pub struct Recording {
+    writer: RunWriter,
+    status: AicStatus,
+    revision: Option<u64>,
+    models: usize,
+    stage: Option<gait::Stage>,
+    log: Vec<u8>,
+    records: u32,
+}
+
+/// Simulated time of tick `k`, ns.
+fn sim_ns(k: u64) -> u64 {
+    k * crate::process::clock::DT_NS
+}
+
+impl Recording {
+    fn frame<T: Derive>(&mut self, frame: &T, k: u64) -> Result<(), RecordError> {
+        let mut f = *frame;
+        f.set_publish_ns(sim_ns(k));
+        self.writer.frame(&f, sim_ns(k))
+    }
+
+    /// What the aic's task did this tick: its replay records, its status every 100 ms and at
+    /// period boundaries, a joined model's world model, a stage change's log line.
+    fn aic(&mut self, aic: &mut AicTask, observed: &Observed, k: u64) -> Result<(), RecordError> {
+        let t = sim_ns(k);
+        self.log.clear();
+        aic.input_log().drain_into(&mut self.log);
+        for r in crate::process::aic::replay_log::split(&self.log).0 {
+            self.writer.replay_record("harness", self.records, r, t)?;
+            self.records += 1;
+        }
+        let c = aic.controller();
+        if c.models().len() != self.models {
+            self.models = c.models().len();
+            let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
+            self.writer.world_model(&wm, t)?;
+            let line = format!("aic: model {} joined at tick {k}", self.models);
+            self.writer.log_line("aic", &line, t)?;
+        }
+        if self.stage != Some(observed.stage) {
+            self.stage = Some(observed.stage);
+            let line = format!("aic: tick {k}: stage {:?}", observed.stage);
+            self.writer.log_line("aic", &line, t)?;
+        }
+        if k.is_multiple_of(10) || observed.period_boundary {
+            aic.status(&mut self.status);
+            self.status.tick = k;
+            let status = self.status;
+            self.frame(&status, k)?;
+        }
+        Ok(())
+    }
 }
 
 /// What happened in one tick.
@@ -66,6 +127,9 @@ pub enum HarnessError {
         "the scenario kills `{0}` at tick {1}: the in-process harness has no processes to kill (play it on a stack: `gaitctl up --scenario`)"
     )]
     Kill(&'static str, u64),
+    /// The recording could not be written.
+    #[error(transparent)]
+    Record(#[from] RecordError),
 }
 
 impl Harness {
@@ -110,12 +174,14 @@ impl Harness {
             joints,
             last_command: MotorCommand::default(),
             first_tick,
+            recording: None,
         };
-        h.read_sensors(first_tick);
+        h.read_sensors(first_tick)
+            .expect("nothing is recorded before the harness exists");
         h
     }
 
-    fn read_sensors(&mut self, tick: u64) {
+    fn read_sensors(&mut self, tick: u64) -> Result<(), RecordError> {
         self.sim.joint_states(&mut self.joints);
         let table = self.faults.table();
         let delay = hal_faults(table, tick).feedback_delay;
@@ -124,8 +190,41 @@ impl Harness {
         self.pose.set_faults(pose_faults(self.faults.table(), tick));
         let sample = self.camera.sample(&self.sim);
         // A rejected pose sample leaves the last good odometry in place.
-        if let Some(o) = self.pose.step(tick, &sample) {
-            self.aic.take_odometry(&o, tick);
+        let odometry = self.pose.step(tick, &sample);
+        if let Some(o) = &odometry {
+            self.aic.take_odometry(o, tick);
+        }
+        if let Some(r) = &mut self.recording {
+            r.frame(&feedback, tick)?;
+            if let Some(o) = &odometry {
+                r.frame(o, tick)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Records the run from now on into `writer`: every frame, the aic's replay log (which
+    /// starts here), statuses, world models and log lines.
+    pub fn record(&mut self, writer: RunWriter) -> Result<(), RecordError> {
+        self.aic.log_inputs(0);
+        let r = Box::new(Recording {
+            writer,
+            status: AicStatus::default(),
+            revision: None,
+            models: self.aic.controller().models().len(),
+            stage: None,
+            log: Vec::new(),
+            records: 0,
+        });
+        self.recording = Some(r);
+        Ok(())
+    }
+
+    /// Ends the recording: its summary and index are written; the file's path.
+    pub fn finish_recording(&mut self) -> Result<Option<std::path::PathBuf>, RecordError> {
+        match self.recording.take() {
+            Some(r) => Ok(Some(r.writer.finish()?)),
+            None => Ok(None),
         }
     }
 
@@ -151,13 +250,28 @@ impl Harness {
         let mut fit = None;
         if observed.sample {
             let sample = *self.aic.period_sample();
+            if let Some(r) = &mut self.recording {
+                r.frame(&sample, tick.k)?;
+            }
             if let Some((frame, report)) = self.learner.on_sample(&sample)? {
+                if let Some(r) = &mut self.recording {
+                    r.writer.frame(frame, sim_ns(tick.k))?;
+                }
                 self.aic.offer(frame)?;
                 fit = Some(report);
             }
         }
         before_act(&mut self.aic, &observed, &self.sim);
         self.last_command = *self.aic.act(&tick);
+        if let Some(r) = &mut self.recording {
+            r.frame(&tick, tick.k)?;
+            r.frame(&self.last_command, tick.k)?;
+            r.aic(&mut self.aic, &observed, tick.k)?;
+            if r.revision != Some(self.faults.table().revision) {
+                r.revision = Some(self.faults.table().revision);
+                r.frame(self.faults.table(), tick.k)?;
+            }
+        }
         self.hal.at_tick(tick.k, &self.joints);
         let table = self.faults.table();
         self.hal.set_faults(hal_faults(table, tick.k), &self.joints);
@@ -171,7 +285,7 @@ impl Harness {
         );
         let targets = self.hal.step(Some(&self.last_command), tilt);
         self.sim.step(targets);
-        self.read_sensors(tick.k + 1);
+        self.read_sensors(tick.k + 1)?;
         Ok(TickOutcome {
             tick,
             observed,

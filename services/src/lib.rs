@@ -18,6 +18,7 @@ pub mod harness;
 pub mod journal;
 pub mod presets;
 pub mod process;
+pub mod record;
 pub mod scenario;
 pub mod stack;
 pub mod testing;

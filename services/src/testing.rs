@@ -30,3 +30,20 @@ impl Drop for TempDir {
         }
     }
 }
+
+/// What the independent reader of recordings (`scripts/check-recording.py`: Foxglove's Python
+/// `mcap` package and a JSON Schema validator, none of our code) says of `args`.
+pub fn independent_reader(args: &[&str]) -> serde_json::Value {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/check-recording.py");
+    let out = std::process::Command::new("python3")
+        .arg(script)
+        .args(args)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "the independent reader failed (pip install mcap==1.2.2 zstandard==0.26.0 jsonschema==4.26.0, as .ci/run does): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("the reader prints JSON")
+}

@@ -25,6 +25,7 @@ fn short(increments: u32, babble: u32, track: u32, seed: u64) -> WalkConfig {
         terrain: Terrain::Flat,
         goal: (20.0, 0.0),
         seed,
+        record: None,
     }
 }
 
@@ -172,6 +173,7 @@ fn navigate_holds_the_paralysed_leg_at_the_hal_exactly_inside_its_window() {
         // R2, from 3 s to 6 s.
         scenario: services::scenario::Scenario::paralysis(4, 3.0, 6.0, sim::DT),
         seed: 2,
+        record: None,
     };
     let stand = cfg.robot.standing_pose();
     let (mut held, mut outside) = (0, 0);
@@ -226,6 +228,7 @@ fn one_full_default_walk_learns_to_go_toward_the_goal() {
         terrain: Terrain::Flat,
         goal: (20.0, 0.0),
         seed: 1,
+        record: None,
     };
     let (report, _) = experiment::walk(&cfg, |_| {}).unwrap();
     let d: Vec<f64> = report

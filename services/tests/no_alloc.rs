@@ -1,6 +1,8 @@
-//! The fault and plausibility checks add no allocation to the 10 ms path: a counting global
-//! allocator watches the HAL's, the pose reader's and the aic's tick work with faults active,
-//! implausible and stale frames arriving, and the estimate leaning on its prediction.
+//! The fault and plausibility checks and the aic's replay log add no allocation to the 10 ms
+//! path: a counting global allocator watches the HAL's, the pose reader's and the aic's tick
+//! work with faults active, implausible and stale frames arriving, the estimate leaning on its
+//! prediction, and every input going into the replay log (handed over as the shell does, by
+//! swapping buffers).
 //! (One test in this binary, so nothing else allocates on the counted thread meanwhile.)
 
 use gait::reference::Strategy;
@@ -74,6 +76,10 @@ fn faults_and_checks_allocate_nothing_per_tick() {
     let preset = services::presets::load("phantomx-sim").unwrap();
     let ctl = Controller::new(&preset, Ablation::default(), 1, Start::Deploy(models));
     let mut aic = AicTask::new(ctl, Strategy::Turngo, (20.0, 0.0));
+    aic.log_inputs(0);
+    // The writer thread's returned buffers, as the shell gets them back.
+    let mut spare = Vec::with_capacity(1 << 16);
+    let mut logged = 0;
     let cfg = HalConfig {
         soft_start_ticks: 1,
         ..HalConfig::default()
@@ -116,11 +122,20 @@ fn faults_and_checks_allocate_nothing_per_tick() {
             c.sender = 7;
             let verdict = wait.take(&c, k, 18);
             let given = (verdict == services::process::hal::CommandVerdict::ThisTick).then_some(&c);
+            let log = aic.input_log();
+            if log.len() >= services::process::aic::replay_log::HAND_OVER {
+                logged += log.len();
+                log.swap(&mut spare);
+            }
             hal.step(given, 0.0).len()
         });
         total += n;
     }
     assert_eq!(total, 0, "allocations on the tick path");
+    assert!(
+        logged > 500_000,
+        "the replay log took every tick's inputs: {logged} bytes"
+    );
     let counts = aic.counts();
     assert!(
         counts.rejected_feedback >= 10 && counts.stale_odometry > 300,

@@ -10,6 +10,7 @@ use hal::robot::RobotFile;
 use services::presets::Schedule;
 use services::stack::client::Stack;
 use services::stack::domain::Domain;
+use std::path::PathBuf;
 
 /// The domain a stack runs in when none is named.
 pub const DEFAULT_DOMAIN: &str = "default";
@@ -146,4 +147,13 @@ pub fn parse_duration(s: &str) -> Result<f64, String> {
         "s" | "" => Ok(v),
         _ => Err(format!("`{s}`: expected a duration like 3m or 180s")),
     }
+}
+
+/// `--record FILE.mcap`: the run into one MCAP file (simulated time: the same bytes every run).
+#[derive(Args, Clone, Debug)]
+pub struct RecordArg {
+    /// Record every frame of the run into this MCAP file (Foxglove opens it; `gaitctl replay`
+    /// and `gaitctl report` read it).
+    #[arg(long = "record", value_name = "FILE.mcap")]
+    pub path: Option<PathBuf>,
 }

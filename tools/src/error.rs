@@ -62,7 +62,8 @@ input!(
     PresetError,
     hal::robot::RobotError,
     ReadError,
-    ConfigError
+    ConfigError,
+    services::record::reader::ReadError
 );
 other!(
     WriteError,
@@ -70,8 +71,20 @@ other!(
     services::process::ProcessError,
     services::experiment::ExperimentError,
     services::harness::HarnessError,
-    services::stack::bus::BusError
+    services::stack::bus::BusError,
+    services::record::RecordError
 );
+
+impl From<services::record::replay::ReplayError> for CliError {
+    fn from(e: services::record::replay::ReplayError) -> Self {
+        use services::record::replay::ReplayError as E;
+        match e {
+            // The recording named on the command line cannot be replayed.
+            E::Read(_) | E::NoLog(_) | E::Log { .. } => CliError::input(e),
+            _ => CliError::other(e),
+        }
+    }
+}
 
 impl From<ClientError> for CliError {
     fn from(e: ClientError) -> Self {

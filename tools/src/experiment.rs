@@ -1,6 +1,8 @@
 //! `gaitctl experiment …`: learning to walk on the simulated robot.
 
-use crate::args::{BootstrapArgs, RobotArg, StrategyArg, TerrainArg, parse_duration, parse_xy};
+use crate::args::{
+    BootstrapArgs, RecordArg, RobotArg, StrategyArg, TerrainArg, parse_duration, parse_xy,
+};
 use crate::error::CliError;
 use clap::Subcommand;
 use gait::Ablation;
@@ -31,6 +33,8 @@ pub enum ExperimentCommand {
         /// Where world_model.json and checkpoint.json go.
         #[arg(long, default_value = "walk")]
         out: PathBuf,
+        #[command(flatten)]
+        record: RecordArg,
         /// One JSON object on stdout.
         #[arg(long)]
         json: bool,
@@ -93,6 +97,8 @@ pub enum ExperimentCommand {
         seed: u64,
         #[command(flatten)]
         robot: RobotArg,
+        #[command(flatten)]
+        record: RecordArg,
         /// One JSON object on stdout.
         #[arg(long)]
         json: bool,
@@ -117,6 +123,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             seed,
             bootstrap,
             out,
+            record,
             json,
         } => {
             let preset =
@@ -129,6 +136,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                 terrain: terrain.terrain(seed)?,
                 goal,
                 seed,
+                record: record.path.clone(),
             };
             std::fs::create_dir_all(&out)
                 .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
@@ -200,6 +208,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             terrain,
             seed,
             robot,
+            record,
             json,
         } => {
             let (cp, models) = services::files::read_checkpoint(&checkpoint)?;
@@ -264,6 +273,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                 ablation,
                 scenario,
                 seed,
+                record: record.path,
             };
             let report = experiment::navigate(&cfg, &cp, models, |_| {})?;
             if json {

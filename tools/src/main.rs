@@ -12,6 +12,8 @@ mod model;
 mod numfmt;
 mod offline;
 mod operate;
+mod replay;
+mod report;
 mod simcmd;
 mod status;
 mod table1;
@@ -85,6 +87,12 @@ enum Command {
         #[command(subcommand)]
         command: fault::FaultCommand,
     },
+    /// Re-run the controller over a recording's logged inputs: `--verify` checks every command
+    /// bit for bit; `--preset`/`--ablation` write a counterfactual recording.
+    Replay(replay::ReplayArgs),
+    /// The paper's figures from a recording (Fig. 2, 3, 4, 6): PNG, SVG, index.html and the
+    /// data each draws (figures.json).
+    Report(report::ReportArgs),
     /// SIGKILL one process (a drill: the supervisor restarts it).
     Kill(operate::ProcessArg),
     /// Stop one process cleanly (SIGTERM); the supervisor starts it again.
@@ -133,6 +141,8 @@ fn run(command: Command) -> Result<(), CliError> {
         Command::Estop(a) => operate::estop(a),
         Command::Resume(a) => operate::resume(a),
         Command::Fault { command } => fault::run(command),
+        Command::Replay(a) => replay::run(a),
+        Command::Report(a) => report::run(a),
         Command::Kill(a) => operate::signal(a, libc::SIGKILL),
         Command::Restart(a) => operate::signal(a, libc::SIGTERM),
         Command::Learner {

@@ -1,6 +1,6 @@
 //! `gaitctl sim …`: the simulated robot on its own.
 
-use crate::args::{RobotArg, TerrainArg};
+use crate::args::{RecordArg, RobotArg, TerrainArg};
 use crate::error::CliError;
 use clap::Subcommand;
 use services::faults::HalFaults;
@@ -32,6 +32,8 @@ pub enum SimCommand {
         lift: f64,
         #[command(flatten)]
         robot: RobotArg,
+        #[command(flatten)]
+        record: RecordArg,
         /// One JSON object instead of text.
         #[arg(long)]
         json: bool,
@@ -48,6 +50,7 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
         sweep,
         lift,
         robot,
+        record,
         json,
     } = cmd;
     for (flag, value) in [("--sweep", sweep), ("--lift", lift)] {
@@ -88,13 +91,25 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
         n: sim.joint_count() as u32,
         ..Default::default()
     };
+    let mut recording = record
+        .path
+        .as_deref()
+        .map(|p| TripodRecording::create(p, &robot, terrain, seed, &sim))
+        .transpose()?;
     let wall = Instant::now();
-    for _ in 0..ticks {
+    for k in 0..ticks {
         let n = command.n as usize;
         sim::tripod::command_scaled(sim.time(), sweep, lift, &mut command.v[..n]);
+        command.tick = k;
         sim.joint_states(&mut joints);
         hal.set_faults(faults, &joints);
         sim.step(hal.step(Some(&command), sim.body_state().tilt));
+        if let Some(r) = &mut recording {
+            r.tick(k, &command, &mut hal, &sim, &mut joints)?;
+        }
+    }
+    if let Some(r) = recording {
+        r.writer.finish()?;
     }
     let wall_seconds = wall.elapsed().as_secs_f64();
     let end = sim.body_state();
@@ -127,4 +142,67 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
         );
     }
     Ok(())
+}
+
+/// A tripod run into an MCAP file: the ticks, the commands, the servos' feedback and the pose
+/// reader's odometry, in simulated time.
+struct TripodRecording {
+    writer: services::record::RunWriter,
+    camera: sim::t265::T265Emulator,
+    pose: services::process::pose::PoseTask,
+}
+
+impl TripodRecording {
+    fn create(
+        path: &std::path::Path,
+        robot: &hal::robot::RobotFile,
+        terrain: sim::Terrain,
+        seed: u64,
+        sim: &Sim,
+    ) -> Result<Self, CliError> {
+        let info = services::record::RunInfo::new("harness", "gaitctl sim tripod")
+            .with("robot", &robot.name)
+            .with("terrain", format!("{terrain:?}"))
+            .with("seed", seed)
+            .with("engine", "rapier");
+        let m = gait::sensors::POSE_MODALITIES + robot.joint_count();
+        Ok(TripodRecording {
+            writer: services::record::RunWriter::create(path, &info, m)?,
+            camera: sim::t265::T265Emulator::new(sim),
+            pose: services::process::pose::PoseTask::new(robot.t265.mount, seed),
+        })
+    }
+
+    fn tick(
+        &mut self,
+        k: u64,
+        command: &ipc_schema::frames::MotorCommand,
+        hal: &mut HalTask,
+        sim: &Sim,
+        joints: &mut [JointState],
+    ) -> Result<(), CliError> {
+        use ipc_schema::wire::Frame;
+        let ns = k * services::process::clock::DT_NS;
+        // The tripod has no CPG: the tick says only when.
+        let tick = ipc_schema::frames::Tick {
+            k,
+            t_ns: ns,
+            publish_ns: ns,
+            ..Default::default()
+        };
+        self.writer.frame(&tick, ns)?;
+        let mut c = *command;
+        c.set_publish_ns(ns);
+        self.writer.frame(&c, ns)?;
+        sim.joint_states(joints);
+        let mut feedback = hal.feedback(k + 1, joints, 0);
+        feedback.set_publish_ns(ns);
+        self.writer.frame(&feedback, ns)?;
+        let sample = self.camera.sample(sim);
+        if let Some(mut o) = self.pose.step(k + 1, &sample) {
+            o.set_publish_ns(ns);
+            self.writer.frame(&o, ns)?;
+        }
+        Ok(())
+    }
 }

@@ -61,6 +61,11 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
             .map(|i| (gait::sensors::sensor_name(i), a.prediction_error[i]))
             .collect()
     });
+    // The recorder's own account, as of its last chunk (it writes it each second).
+    let recorder: Option<services::process::recorder::RecorderStatus> =
+        std::fs::read(s.state_dir().join(services::process::recorder::STATUS_FILE))
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok());
     if json {
         let procs: Vec<_> = st
             .processes
@@ -121,6 +126,7 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
             })),
             "estimate_resets": a.map(|a| a.resets),
             "prediction_error": prediction.iter().map(|(n, e)| serde_json::json!({"modality": n, "rms": e})).collect::<Vec<_>>(),
+            "recorder": recorder,
         });
         println!("{out}");
         return Ok(());
@@ -200,6 +206,9 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
             );
         }
     }
+    if let Some(r) = &recorder {
+        println!("{}", recorder_line(r));
+    }
     if !faults.entries().is_empty() || !sup.frozen.is_empty() {
         println!("faults:");
         for e in faults.entries() {
@@ -213,6 +222,30 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
         }
     }
     Ok(())
+}
+
+/// "recorder: run-0002.mcap, 41.2 MB, 120331 messages; dropped: none" (or per stream).
+fn recorder_line(r: &services::process::recorder::RecorderStatus) -> String {
+    let messages: u64 = r.written.values().sum();
+    let dropped = if r.dropped.values().all(|n| *n == 0) {
+        "none".to_string()
+    } else {
+        r.dropped
+            .iter()
+            .filter(|(_, n)| **n > 0)
+            .map(|(t, n)| format!("{t} {n}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let live = r
+        .live
+        .as_ref()
+        .map_or(String::new(), |u| format!("; live view on {u}"));
+    format!(
+        "recorder: {}, {:.1} MB, {messages} messages; frames dropped: {dropped}{live}",
+        r.file,
+        r.bytes as f64 / 1e6
+    )
 }
 
 /// `gaitctl learner status`.

@@ -93,6 +93,7 @@ pub fn run(
             terrain: Terrain::Flat,
             goal: (20.0, 0.0),
             seed,
+            record: None,
         };
         experiment::walk(&cfg, |_| {}).map(|(report, h)| {
             let c = h.aic.controller();
@@ -141,6 +142,8 @@ pub fn run(
                 .map(|s| s.1.clone())
                 .unwrap_or_default(),
             seed,
+            // Table I keeps per-run summaries, not 100 full recordings.
+            record: None,
         };
         let run = experiment::navigate(&cfg, cp, models.clone(), |_| {}).map(|report| Run {
             trial: seed,
@@ -168,39 +171,19 @@ pub fn run(
     )
     .map_err(CliError::other)?;
 
-    println!(
+    let table = Table::of(&all);
+    let title = format!(
         "Table I: distance toward the goal (m) in {minutes} minutes, mean (std) over {trials} trials; the paper's beside ours"
     );
+    println!("{title}");
+    print!("{}", table.text());
+    let md = format!("{title}\n\n{}", table.markdown());
+    std::fs::write(out.join("table1.md"), md).map_err(CliError::other)?;
+    table
+        .svg(&out.join("table1.svg"), &title)
+        .map_err(|e| CliError::other(format!("table1.svg: {e}")))?;
     println!(
-        "{:<17} {:<6} {:>24} {:>24} {:>24} {:>24}",
-        "Control", "WM", "Front", "Middle", "Hind", "None"
-    );
-    for (row, a) in ABLATIONS.iter().enumerate() {
-        let (control, wm) = a.rsplit_once('-').expect("ablation names");
-        let mut line = format!("{:<17} {:<6}", control, wm);
-        for (col, (scenario, _)) in SCENARIOS.iter().enumerate() {
-            let xs: Vec<f64> = all
-                .iter()
-                .filter(|r| r.ablation == *a && r.scenario == *scenario)
-                .map(|r| r.report.distance_toward_goal_m)
-                .collect();
-            let mean = xs.iter().sum::<f64>() / xs.len() as f64;
-            let std = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>()
-                / (xs.len().max(2) - 1) as f64)
-                .sqrt();
-            let paper = PAPER.get(row).map_or("      ".to_string(), |p| {
-                format!("{:5.1}({:.1})", p[col].0, p[col].1)
-            });
-            line += &format!(
-                " {:>11} {:>12}",
-                format!("{mean:.1}({std:.1})"),
-                format!("[{paper}]")
-            );
-        }
-        println!("{line}");
-    }
-    println!(
-        "[paper's Table I]; runs in {}/table1.json; {:.1} min wall on {jobs} threads",
+        "[paper's Table I]; runs in {}/table1.json, the table in table1.md and table1.svg; {:.1} min wall on {jobs} threads",
         out.display(),
         wall.elapsed().as_secs_f64() / 60.0
     );
@@ -228,4 +211,128 @@ fn parallel_map<T: Send, R: Send>(jobs: usize, items: Vec<T>, f: impl Fn(T) -> R
     let mut results = results.into_inner().expect("results");
     results.sort_by_key(|(i, _)| *i);
     results.into_iter().map(|(_, r)| r).collect()
+}
+
+/// Table I's cells: per ablation (row) and scenario (column), ours as mean (std) and the
+/// paper's.
+struct Table {
+    rows: Vec<Row>,
+}
+
+/// One ablation: its control and world-model columns, then (ours, the paper's) per scenario.
+type Row = (String, String, Vec<(String, String)>);
+
+impl Table {
+    fn of(all: &[Run]) -> Table {
+        let rows = ABLATIONS
+            .iter()
+            .enumerate()
+            .map(|(row, a)| {
+                let (control, wm) = a.rsplit_once('-').expect("ablation names");
+                let cells = SCENARIOS
+                    .iter()
+                    .enumerate()
+                    .map(|(col, (scenario, _))| {
+                        let xs: Vec<f64> = all
+                            .iter()
+                            .filter(|r| r.ablation == *a && r.scenario == *scenario)
+                            .map(|r| r.report.distance_toward_goal_m)
+                            .collect();
+                        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+                        let std = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>()
+                            / (xs.len().max(2) - 1) as f64)
+                            .sqrt();
+                        let paper = PAPER.get(row).map_or(String::new(), |p| {
+                            format!("{:.1}({:.1})", p[col].0, p[col].1)
+                        });
+                        (format!("{mean:.1}({std:.1})"), paper)
+                    })
+                    .collect();
+                (control.to_string(), wm.to_string(), cells)
+            })
+            .collect();
+        Table { rows }
+    }
+
+    fn text(&self) -> String {
+        let mut out = format!(
+            "{:<17} {:<6} {:>24} {:>24} {:>24} {:>24}\n",
+            "Control", "WM", "Front", "Middle", "Hind", "None"
+        );
+        for (control, wm, cells) in &self.rows {
+            out += &format!("{control:<17} {wm:<6}");
+            for (ours, paper) in cells {
+                let paper = if paper.is_empty() {
+                    "      ".into()
+                } else {
+                    paper.clone()
+                };
+                out += &format!(" {ours:>11} {:>12}", format!("[{paper}]"));
+            }
+            out += "\n";
+        }
+        out
+    }
+
+    fn markdown(&self) -> String {
+        let mut out = String::from("| Control | WM |");
+        for (scenario, _) in SCENARIOS {
+            out += &format!(" {scenario} | {scenario} (paper) |");
+        }
+        out += "\n|---|---|";
+        out += &"---:|---:|".repeat(SCENARIOS.len());
+        out += "\n";
+        for (control, wm, cells) in &self.rows {
+            out += &format!("| {control} | {wm} |");
+            for (ours, paper) in cells {
+                let paper = if paper.is_empty() { "–" } else { paper };
+                out += &format!(" {ours} | {paper} |");
+            }
+            out += "\n";
+        }
+        out
+    }
+
+    fn svg(&self, path: &Path, title: &str) -> Result<(), Box<dyn std::error::Error>> {
+        use plotters::prelude::*;
+        crate::report::register_font();
+        let (w, row_h) = (1100u32, 36i32);
+        let h = (self.rows.len() as i32 + 2) * row_h + 20;
+        let root = SVGBackend::new(path, (w, h as u32)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let style = ("sans-serif", 15).into_font().color(&BLACK);
+        let bold = ("sans-serif", 15)
+            .into_font()
+            .style(FontStyle::Bold)
+            .color(&BLACK);
+        root.draw_text(
+            title,
+            &("sans-serif", 13).into_font().color(&BLACK),
+            (10, 8),
+        )?;
+        let cols: Vec<i32> = vec![10, 170, 240, 455, 670, 885];
+        let header = ["Control", "WM", "Front", "Middle", "Hind", "None"];
+        for (x, text) in cols.iter().zip(header) {
+            root.draw_text(text, &bold, (*x, row_h))?;
+        }
+        for (i, (control, wm, cells)) in self.rows.iter().enumerate() {
+            let y = (i as i32 + 2) * row_h;
+            root.draw(&PathElement::new(
+                vec![(10, y - 8), (w as i32 - 10, y - 8)],
+                BLACK.mix(0.2),
+            ))?;
+            root.draw_text(control, &style, (cols[0], y))?;
+            root.draw_text(wm, &style, (cols[1], y))?;
+            for (c, (ours, paper)) in cells.iter().enumerate() {
+                let text = if paper.is_empty() {
+                    ours.clone()
+                } else {
+                    format!("{ours}  [{paper}]")
+                };
+                root.draw_text(&text, &style, (cols[c + 2], y))?;
+            }
+        }
+        root.present()?;
+        Ok(())
+    }
 }

@@ -57,6 +57,16 @@ pub struct UpArgs {
     /// kills, in time from the stack's first tick (see examples/scenarios/).
     #[arg(long, value_name = "FILE.toml")]
     pub scenario: Option<PathBuf>,
+    /// Record every frame of the run into numbered MCAP files in DIR (a new or empty
+    /// directory): Foxglove opens them; `gaitctl replay` and `report` read them.
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
+    /// Serve the recording's channels (pose, goal, signals, faults, log) to the Foxglove app
+    /// over its WebSocket protocol while the robot walks (default 127.0.0.1:8765; port 0 picks
+    /// one, which `status` shows).
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, requires = "record",
+          default_missing_value = services::record::LIVE_ADDR)]
+    pub foxglove: Option<String>,
 }
 
 /// `--clock`.
@@ -71,7 +81,7 @@ pub enum ClockArg {
 /// `gaitctl process NAME` (hidden: what the supervisor starts).
 #[derive(Args)]
 pub struct ProcessArgs {
-    /// clock, hal, pose, aic, learner or sim.
+    /// clock, hal, pose, aic, learner, sim or recorder.
     pub name: String,
     /// The stack's state directory (its `stack.json` says what to run).
     #[arg(long)]
@@ -125,7 +135,14 @@ impl UpArgs {
             journal_dir: self.journal_dir.as_deref().map(absolute),
             scenario: self.scenario.as_deref().map(absolute),
             scenario_origin: 0,
+            record: self.record.as_deref().map(record_dir).transpose()?,
+            foxglove: self.foxglove.clone(),
         };
+        if cfg.foxglove.is_some() && !cfg!(feature = "foxglove") {
+            return Err(CliError::input(
+                "--foxglove: this gaitctl was built without the live view (the `foxglove` feature, on by default)",
+            ));
+        }
         cfg.preset()?;
         self.robot.load()?;
         if let Some(cp) = &cfg.checkpoint {
@@ -144,6 +161,22 @@ impl UpArgs {
             ..cfg
         })
     }
+}
+
+/// `--record DIR`: created if need be, and refused if it holds a recording already (a new run
+/// is a new directory; a restarted recorder goes on in its own run's).
+fn record_dir(dir: &Path) -> Result<PathBuf, CliError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::input(format!("--record {}: {e}", dir.display())))?;
+    if services::record::reader::files_of(dir).is_ok() {
+        return Err(CliError::input(format!(
+            "--record {}: holds a recording already (run-*.mcap): give a new directory",
+            dir.display()
+        )));
+    }
+    // The previous recorder's state belonged to another run.
+    let _ = std::fs::remove_file(dir.join(services::process::recorder::STATE_FILE));
+    Ok(absolute(dir))
 }
 
 /// `gaitctl up`: supervises the stack until Ctrl-C (or `--until-tick`).
@@ -212,7 +245,7 @@ pub fn down(a: DomainArg) -> Result<(), CliError> {
 pub fn process(a: ProcessArgs) -> Result<(), CliError> {
     let p = Process::from_name(&a.name).ok_or_else(|| {
         CliError::input(format!(
-            "unknown process `{}`: expected clock, hal, pose, aic, learner or sim",
+            "unknown process `{}`: expected clock, hal, pose, aic, learner, sim or recorder",
             a.name
         ))
     })?;

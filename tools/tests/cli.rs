@@ -662,3 +662,72 @@ fn a_bad_scenario_is_refused_naming_file_line_and_field() {
         stderr(&o)
     );
 }
+
+#[test]
+fn recordings_refuse_what_they_cannot_do_and_a_tripod_run_reads_back() {
+    let dir = temp_dir("record");
+    let tripod = dir.join("tripod.mcap");
+    let o = gaitctl(&[
+        "sim",
+        "tripod",
+        "--seconds",
+        "2",
+        "--record",
+        tripod.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let py = services::testing::independent_reader(&[tripod.to_str().unwrap()]);
+    for topic in [
+        "/frames/tick",
+        "/frames/motor_command",
+        "/frames/servo_feedback",
+        "/pose",
+    ] {
+        assert_eq!(py["topics"][topic]["count"], 200, "{topic}: {py}");
+    }
+    // A tripod has no aic: nothing to replay, said so (exit 2).
+    let o = gaitctl(&["replay", tripod.to_str().unwrap(), "--verify"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("has no replay log"), "{}", stderr(&o));
+    let o = gaitctl(&["replay", tripod.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--verify, or --preset"),
+        "{}",
+        stderr(&o)
+    );
+    // Not a recording at all.
+    let bogus = dir.join("bogus.mcap");
+    std::fs::write(&bogus, b"not mcap").unwrap();
+    let o = gaitctl(&[
+        "report",
+        bogus.to_str().unwrap(),
+        "--out",
+        dir.join("r").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("is not an MCAP file"), "{}", stderr(&o));
+    // A run's directory that holds a recording already is not recorded into again.
+    let used = dir.join("used");
+    std::fs::create_dir_all(&used).unwrap();
+    std::fs::copy(&tripod, used.join("run-0001.mcap")).unwrap();
+    let o = gaitctl(&[
+        "up",
+        "--sim",
+        "--domain",
+        &format!("t-rec-used-{}", std::process::id()),
+        "--state-dir",
+        dir.join("state").to_str().unwrap(),
+        "--record",
+        used.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("holds a recording already"),
+        "{}",
+        stderr(&o)
+    );
+    // The live view needs the recorder.
+    let o = gaitctl(&["up", "--sim", "--foxglove"]);
+    assert_eq!(o.status.code(), Some(2));
+}

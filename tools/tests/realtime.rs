@@ -1,7 +1,10 @@
 //! The realtime stack (one test in this binary, so it runs alone): the learner is SIGKILLed and
 //! restarted 5 times within a minute while the robot babbles, and the 10 ms loop does not notice;
 //! then a drill: the learner frozen for 3 s and the middle leg paralysed for 30 s, and again the
-//! loop does not notice, while status shows each fault's start and end.
+//! loop does not notice, while status shows each fault's start and end. The whole run is
+//! recorded (`--record`), with an aic SIGKILLed at the end, and the recording replays bit for
+//! bit: learner kills and freeze, the aic's restart and the paralysis in it (the run ends
+//! babbling: no model joins within it).
 //! Asserted in counts the processes keep (ticks, skipped ticks, ticks without a command), each
 //! compared with a minute without kills on the same stack. This machine stalls at times, kills or
 //! not: a trial is such a pair of minutes, and the bar must hold in one of two trials.
@@ -41,6 +44,7 @@ fn counts(s: &serde_json::Value) -> (u64, u64, u64) {
 fn killing_freezing_the_learner_and_a_paralysis_do_not_disturb_the_10_ms_loop() {
     let domain = format!("t-rt-{}", std::process::id());
     let dir = TempDir::new("aicgait-stack-rt");
+    let rec = TempDir::new("aicgait-stack-rt-rec");
     let mut up = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
         .args([
             "up",
@@ -49,6 +53,8 @@ fn killing_freezing_the_learner_and_a_paralysis_do_not_disturb_the_10_ms_loop() 
             "realtime",
             "--domain",
             &domain,
+            "--record",
+            rec.to_str().unwrap(),
             "--state-dir",
         ])
         .arg(&*dir)
@@ -102,8 +108,28 @@ fn killing_freezing_the_learner_and_a_paralysis_do_not_disturb_the_10_ms_loop() 
     let quiet_rate = quiet_overruns_per_minute(&outcomes);
     let drill = drill(&domain, &dir);
     let last = status(&domain).unwrap();
+    // The aic SIGKILLed: the supervisor restarts it from its checkpoint.
+    assert!(
+        gaitctl(&["kill", "aic", "--domain", &domain])
+            .status
+            .success()
+    );
+    std::thread::sleep(Duration::from_secs(4));
     let _ = gaitctl(&["down", "--domain", &domain]);
     let _ = up.wait();
+    let out = gaitctl(&["replay", rec.to_str().unwrap(), "--verify", "--json"]);
+    assert!(
+        out.status.success(),
+        "the realtime recording replays: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    eprintln!("replay --verify: {v}");
+    assert!(v["incarnations"].as_u64().unwrap() >= 2, "{v}");
+    assert!(
+        v["bus_commands"].as_u64().unwrap() * 10 >= v["commands"].as_u64().unwrap() * 9,
+        "most commands also caught on the bus: {v}"
+    );
     let learner = last["processes"]
         .as_array()
         .unwrap()

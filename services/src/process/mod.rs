@@ -17,6 +17,7 @@ pub mod health;
 pub mod learner;
 pub mod lifecycle;
 pub mod pose;
+pub mod recorder;
 pub mod runner;
 pub mod sim;
 
@@ -38,6 +39,7 @@ pub fn run(process: Process, cfg: &StackConfig) -> Result<(), ProcessError> {
         Process::Aic => runner::run(cfg, aic::shell::AicShell::new),
         Process::Learner => runner::run(cfg, learner::shell::LearnerShell::new),
         Process::Sim => runner::run(cfg, sim::shell::SimShell::new),
+        Process::Recorder => runner::run(cfg, recorder::shell::RecorderShell::new),
     }
 }
 

@@ -31,13 +31,14 @@ use ipc_schema::frames::{
 };
 use ipc_schema::sim_frames::{CameraSample, JointTargets, SimJoints};
 use ipc_schema::supervision::{AicStatus, Control, Heartbeat, LearnerStatus};
+use ipc_schema::wire::Frame;
 use ipc_schema::{Process, SCHEMA_VERSION, service};
 use std::fmt::Debug;
 use std::time::Duration;
 
 /// A frame type and the service that carries it, with its quality of service. Every process
 /// opens a service with these same settings, so opening never fails on a mismatch of ours.
-pub trait Stream: Debug + Copy + ZeroCopySend + 'static {
+pub trait Stream: Debug + Frame {
     /// The service's name.
     const SERVICE: &'static str;
     /// Frames a subscriber that connects late receives at once.
@@ -59,16 +60,23 @@ macro_rules! stream {
     };
 }
 
-// Ticks: the aic, the HAL and tools that follow the clock (`fault list`, tests).
-stream!(Tick, service::TICK, SUBSCRIBERS = 8);
-stream!(TickDone, service::TICK_DONE);
+// The recorder polls (it is never woken): every stream it records holds what it may fall
+// behind by, 1024 frames of the loop's streams (10 s realtime, about 0.5 s lockstep).
+// Ticks: the aic, the HAL, the recorder and tools that follow the clock (`fault list`, tests).
+stream!(Tick, service::TICK, BUFFER = 1024, SUBSCRIBERS = 8);
+stream!(TickDone, service::TICK_DONE, BUFFER = 1024);
 // The loop's streams let a tool's reader (a test, the recorder) fall 1024 ticks behind in
 // lockstep without losing a frame; their own readers take every frame as it comes.
 stream!(ServoFeedback, service::SERVO_FEEDBACK, BUFFER = 1024);
 stream!(Odometry, service::ODOMETRY, BUFFER = 1024);
 stream!(MotorCommand, service::MOTOR_COMMAND, BUFFER = 1024);
-stream!(AicStatus, service::AIC_STATE, SUBSCRIBERS = 8);
-stream!(LearnerStatus, service::LEARNER_STATE, SUBSCRIBERS = 8);
+stream!(AicStatus, service::AIC_STATE, BUFFER = 256, SUBSCRIBERS = 8);
+stream!(
+    LearnerStatus,
+    service::LEARNER_STATE,
+    BUFFER = 64,
+    SUBSCRIBERS = 8
+);
 // The increment's samples stay in the service's history, so a restarted learner recovers them.
 stream!(
     PeriodSample,
@@ -78,8 +86,8 @@ stream!(
 );
 stream!(ModelFrame, service::WORLD_MODEL, HISTORY = 1, BUFFER = 2);
 stream!(JointTargets, service::JOINT_TARGETS, BUFFER = 1024);
-stream!(SimJoints, service::SIM_JOINTS);
-stream!(CameraSample, service::CAMERA);
+stream!(SimJoints, service::SIM_JOINTS, BUFFER = 1024);
+stream!(CameraSample, service::CAMERA, BUFFER = 1024);
 stream!(
     Heartbeat,
     service::HEARTBEAT,
@@ -105,7 +113,7 @@ stream!(
     FaultTable,
     service::FAULTS,
     HISTORY = 1,
-    BUFFER = 4,
+    BUFFER = 64,
     PUBLISHERS = 2,
     SUBSCRIBERS = 8
 );
@@ -382,15 +390,18 @@ pub struct Outbox<T: Stream> {
 }
 
 impl<T: Stream> Outbox<T> {
-    /// Publishes a copy of `frame` and wakes its readers. A reader that is not there (dead,
-    /// restarting) is not an error: the frame waits in the service for its successor.
+    /// Publishes a copy of `frame`, stamped with its publish time, and wakes its readers. A
+    /// reader that is not there (dead, restarting) is not an error: the frame waits in the
+    /// service for its successor.
     pub fn send(&self, frame: &T) -> Result<(), BusError> {
         let fail = |source: Source| BusError::Send {
             service: T::SERVICE,
             source,
         };
+        let mut stamped = *frame;
+        stamped.set_publish_ns(unix_ns());
         self.publisher
-            .send_copy(*frame)
+            .send_copy(stamped)
             .map_err(|e| fail(Box::new(e)))?;
         for n in &self.notifiers {
             let _ = n.notify();
@@ -406,6 +417,14 @@ impl<T: Stream> Outbox<T> {
     pub fn refresh(&self) {
         let _ = self.publisher.update_connections();
     }
+}
+
+/// Now, ns since the Unix epoch (CLOCK_REALTIME through the vDSO: no system call): frames'
+/// publish times and a recording's log times.
+pub fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// A subscriber of `T`.

@@ -67,6 +67,7 @@ fn send_control(
         kind: kind as u32,
         _pad: 0,
         args,
+        publish_ns: 0,
     })?;
     Ok(())
 }

@@ -58,6 +58,14 @@ pub struct StackConfig {
     /// The tick the stack started at (`gaitctl up`): a scenario's time 0.
     #[serde(default)]
     pub scenario_origin: u64,
+    /// Where the recorder writes the run's MCAP files (`gaitctl up --record DIR`); no
+    /// recorder without it.
+    #[serde(default)]
+    pub record: Option<PathBuf>,
+    /// Where the recorder also serves its JSON channels to the Foxglove app
+    /// (`gaitctl up --foxglove HOST:PORT`; needs `record`).
+    #[serde(default)]
+    pub foxglove: Option<String>,
 }
 
 /// The configuration's file in a state directory.

@@ -196,6 +196,9 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
             let _ = std::fs::remove_file(&book_path);
         }
     }
+    // The aic's replay logs and the recorder's status belong to one run.
+    let _ = std::fs::remove_dir_all(crate::process::recorder::shell::replay_dir(cfg));
+    let _ = std::fs::remove_file(cfg.state_dir.join(crate::process::recorder::STATUS_FILE));
     let mut kills = scenario.map_or(Vec::new(), |s| s.kills(cfg.scenario_origin));
     kills.sort_by_key(|k| std::cmp::Reverse(k.0));
     let mut clock = (!kills.is_empty())
@@ -220,6 +223,7 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
 
     let mut slots: Vec<Slot> = Process::ALL
         .into_iter()
+        .filter(|p| *p != Process::Recorder || cfg.record.is_some())
         .map(|p| Slot {
             process: p,
             child: None,
@@ -476,13 +480,13 @@ fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
         path: log_path.clone(),
         source,
     })?;
-    // The 10 ms loop before best-effort work: the learner runs at nice 10 from its first
+    // The 10 ms loop before best-effort work: the learner and the recorder run at nice 10 from their first
     // instruction (its start and journal replay included), the loop's processes (realtime) at -5
     // where the user may raise priority (root, or CAP_SYS_NICE; elsewhere they stay at 0).
     // In lockstep there is no deadline to protect, and a loop that runs flat out at −5 would
     // starve the supervisor and the operator's tools.
     let nice = match (p, cfg.clock) {
-        (Process::Learner, _) => 10,
+        (Process::Learner | Process::Recorder, _) => 10,
         (_, super::config::ClockMode::Realtime) => -5,
         (_, super::config::ClockMode::Lockstep) => 0,
     };
@@ -522,6 +526,8 @@ fn stop_all(slots: &mut [Slot]) {
         Process::Pose,
         Process::Hal,
         Process::Sim,
+        // Last: it takes the frames the others sent as they stopped.
+        Process::Recorder,
     ];
     for p in order {
         let Some(slot) = slots.iter_mut().find(|s| s.process == p) else {
@@ -532,7 +538,11 @@ fn stop_all(slots: &mut [Slot]) {
         };
         // SAFETY: signalling our own child.
         unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-        let grace = if p == Process::Aic { 20 } else { 5 };
+        let grace = if matches!(p, Process::Aic | Process::Recorder) {
+            20
+        } else {
+            5
+        };
         let t0 = Instant::now();
         loop {
             match child.try_wait() {

@@ -8,6 +8,7 @@
 //! joins, every gait period, and at the end.
 
 pub mod checkpoint;
+pub mod replay_log;
 pub mod shell;
 pub mod task;
 

@@ -9,14 +9,13 @@ use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
 use crate::stack::bus::{Bus, Inbox, Outbox};
 use crate::stack::config::{ClockMode, StackConfig};
+use gait::Observed;
 use gait::reference::{Drive, Strategy};
 use gait::world_model::WorldModel;
-use gait::{Observed, Stage};
 use ipc_schema::Process;
 use ipc_schema::frames::{ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick};
 use ipc_schema::supervision::{AicStatus, Control, ControlKind, LearnerStatus};
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
 
 /// Where the aic is in its tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -54,7 +53,6 @@ pub struct AicShell {
     crc: u32,
     last: Option<u64>,
     status: AicStatus,
-    last_status: Instant,
     /// Work for the post-processing step: a checkpoint, a model's join, the status.
     checkpoint_due: bool,
     joined_at: Option<u64>,
@@ -62,6 +60,80 @@ pub struct AicShell {
     final_report: PathBuf,
     /// What the log last said about missing readings and resets.
     said: (u64, u32),
+    /// The replay log's writer, when the stack records.
+    replay: Option<ReplayLogWriter>,
+}
+
+/// The replay log's writer: a thread of its own, as the checkpoint's, so no write waits on
+/// the 10 ms path. Buffers go back and forth: the loop never allocates for them.
+pub struct ReplayLogWriter {
+    full: Option<std::sync::mpsc::SyncSender<Vec<u8>>>,
+    empty: std::sync::mpsc::Receiver<Vec<u8>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl ReplayLogWriter {
+    /// Writes to `aic-<unix ms>-<pid>.log` in `dir` (the recorder reads them in name order).
+    pub fn spawn(dir: &std::path::Path) -> Result<Self, ProcessError> {
+        use std::io::Write;
+        let path = dir.join(format!(
+            "aic-{:013}-{}.log",
+            crate::stack::bus::unix_ns() / 1_000_000,
+            std::process::id()
+        ));
+        let fail = |source| ProcessError::StateFile {
+            path: path.clone(),
+            source,
+        };
+        std::fs::create_dir_all(dir).map_err(fail)?;
+        let mut file = std::fs::File::create(&path).map_err(fail)?;
+        let (full_tx, full_rx) = std::sync::mpsc::sync_channel::<Vec<u8>>(64);
+        let (empty_tx, empty_rx) = std::sync::mpsc::sync_channel::<Vec<u8>>(64);
+        for _ in 0..4 {
+            let _ = empty_tx.send(Vec::with_capacity(1 << 16));
+        }
+        let thread = std::thread::spawn(move || {
+            while let Ok(mut bytes) = full_rx.recv() {
+                if let Err(e) = file.write_all(&bytes) {
+                    eprintln!("aic: replay log {}: {e}", path.display());
+                }
+                bytes.clear();
+                let _ = empty_tx.try_send(bytes);
+            }
+        });
+        Ok(ReplayLogWriter {
+            full: Some(full_tx),
+            empty: empty_rx,
+            thread: Some(thread),
+        })
+    }
+
+    /// Hands the task's records to the thread once they fill half its buffer (some 40 ticks:
+    /// the thread wakes every 0.4 s, not every tick), or all of them when `all`.
+    pub fn take(&mut self, log: &mut super::replay_log::InputLog, all: bool) {
+        if log.is_empty() || (!all && log.len() < super::replay_log::HAND_OVER) {
+            return;
+        }
+        let mut spare = self.empty.try_recv().unwrap_or_default();
+        log.swap(&mut spare);
+        let Some(tx) = &self.full else { return };
+        match tx.try_send(spare) {
+            Ok(()) => {}
+            // A disk that slow: the records stay in the task's buffer for the next pass.
+            Err(std::sync::mpsc::TrySendError::Full(mut bytes)) => log.swap_back(&mut bytes),
+            Err(std::sync::mpsc::TrySendError::Disconnected(_)) => {
+                eprintln!("aic: the replay log's writer is gone")
+            }
+        }
+    }
+
+    /// Waits until everything handed over is written.
+    pub fn finish(&mut self) {
+        self.full = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 impl AicShell {
@@ -85,6 +157,15 @@ impl AicShell {
             task.set_strategy(Strategy::Manual(d));
         }
         let writer = Writer::spawn(cfg.checkpoint_path(), task.controller());
+        // With a recorder, every input goes into the replay log the recorder carries.
+        let replay = cfg
+            .record
+            .is_some()
+            .then(|| {
+                task.log_inputs(std::process::id());
+                ReplayLogWriter::spawn(&crate::process::recorder::shell::replay_dir(cfg))
+            })
+            .transpose()?;
         let wm = {
             let c = task.controller();
             WorldModel::from_models(c.sizes(), c.models(), None)
@@ -110,11 +191,11 @@ impl AicShell {
             crc: world_model_crc(&wm),
             last: task.controller().state().last_tick,
             status: AicStatus::default(),
-            last_status: Instant::now() - Duration::from_secs(1),
             checkpoint_due: false,
             joined_at: None,
             status_due: false,
             final_report: cfg.state_dir.join("aic-final.json"),
+            replay,
             said: (0, 0),
             task,
         })
@@ -241,40 +322,20 @@ impl AicShell {
         self.checkpoint_due |= observed.period_boundary || self.joined_at.is_some();
         self.status_due |= observed.period_boundary
             || self.joined_at.is_some()
-            || self.last_status.elapsed() >= Duration::from_millis(100);
+            // Every 100 ms of the robot's time, as the harness records it: a recording's
+            // signals have the same points in lockstep, realtime and the harness.
+            || tick.k.is_multiple_of(10);
         Ok(())
     }
 
     fn publish_status(&mut self, awaiting: bool) -> Result<(), ProcessError> {
-        let ctl = self.task.controller();
         let s = &mut self.status;
+        self.task.status(s);
         s.tick = self.last.unwrap_or(0);
-        (s.stage, s.increment, s.stage_count) = match ctl.stage() {
-            Stage::Babble { increment, samples } => (0, increment, samples),
-            Stage::Track { increment, periods } => (1, increment, periods),
-            Stage::Deploy => (2, ctl.models().len() as u32, 0),
-        };
-        s.models = ctl.models().len() as u32;
-        s.goal = [self.task.goal().0, self.task.goal().1];
-        let p = self.task.pose();
-        s.pose = [p.x, p.y, p.heading];
         s.awaiting_model = u32::from(awaiting);
         s.world_model_crc = self.crc;
         s.command_digest = self.digest.0;
-        let counts = self.task.counts();
-        s.rejected_feedback = counts.rejected_feedback;
-        s.rejected_odometry = counts.rejected_odometry;
-        s.stale_feedback = counts.stale_feedback;
-        s.stale_odometry = counts.stale_odometry;
-        s.resets = ctl.resets();
-        let absent = ctl.absent();
-        s.leaning = u32::from(absent & 1 != 0)
-            | (u32::from(absent >> gait::sensors::POSE_MODALITIES != 0) << 1);
-        let e = ctl.prediction_error();
-        s.m = e.len() as u32;
-        s.prediction_error[..e.len()].copy_from_slice(e);
         self.status_out.send(s)?;
-        self.last_status = Instant::now();
         Ok(())
     }
 
@@ -369,6 +430,9 @@ impl Lifecycle for AicShell {
             self.publish_status(false)?;
         }
         self.say_what_changed();
+        if let Some(r) = &mut self.replay {
+            r.take(self.task.input_log(), false);
+        }
         Ok(())
     }
 
@@ -384,6 +448,10 @@ impl Lifecycle for AicShell {
         self.writer
             .send(Snapshot::State(self.task.controller().state()));
         self.writer.finish();
+        if let Some(r) = &mut self.replay {
+            r.take(self.task.input_log(), true);
+            r.finish();
+        }
         let report = FinalReport {
             last_tick: self.last,
             commands: self.commands,

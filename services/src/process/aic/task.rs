@@ -2,12 +2,15 @@
 //! reference from the goal and the pose, and runs the controller (which owns the stage
 //! machine); and the rules of its exchanges with the learner.
 
+use super::replay_log::{Aim, InputLog, Kind, Start};
 use gait::controller::JoinError;
 use gait::model::ShapeError;
 use gait::reference::{Bounds, Pose2, Strategy, reference};
 use gait::sensors::{HEAD, PITCH, POSE_MODALITIES, ROLL, SIDE, YAW};
 use gait::{Controller, ForwardModel, Observed};
 use ipc_schema::frames::{ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick};
+use ipc_schema::supervision::AicStatus;
+use ipc_schema::wire::Frame;
 use std::collections::VecDeque;
 
 /// Why a sensor frame was refused.
@@ -48,7 +51,7 @@ pub enum FrameError {
 
 /// The plausible range of each reading and the maximum age of each stream, in the aic's terms
 /// (from the robot file's `[sensors]`, ages in ticks).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SensorLimits {
     /// The ranges.
     pub ranges: hal::robot::Sensors,
@@ -202,7 +205,7 @@ pub enum OfferError {
 /// let mut task = AicTask::new(ctl, Strategy::Turngo, (20.0, 0.0));
 /// assert!(task.take_feedback(&ServoFeedback { n: 18, ..ServoFeedback::default() }, 0));
 /// assert!(task.take_odometry(&Odometry::default(), 0));
-/// let tick = Tick { k: 0, t_ns: 0, p: 1, skipped: 0 };
+/// let tick = Tick { k: 0, t_ns: 0, p: 1, ..Tick::default() };
 /// let observed = task.observe(&tick);
 /// assert!(!task.holds_command(&observed, true));
 /// assert_eq!(task.act(&tick).n, 18);
@@ -228,7 +231,11 @@ pub struct AicTask {
     absent_changes: [(u64, u64); 4],
     absent_change_count: usize,
     /// A scenario's goal and strategy changes still to come, by tick (soonest last).
-    aim_changes: Vec<(u64, crate::scenario::Action)>,
+    aim_changes: Vec<(u64, Aim)>,
+    /// The phase segment of the last tick observed.
+    segment: usize,
+    /// Every input taken, for a replay (off until [`AicTask::log_inputs`]).
+    log: InputLog,
 }
 
 /// Per stream, the frames the aic refused and the ticks it had no fresh reading for.
@@ -271,22 +278,72 @@ impl AicTask {
             absent_changes: [(0, 0); 4],
             absent_change_count: 0,
             aim_changes: Vec::new(),
+            segment: 0,
+            log: InputLog::default(),
         }
+    }
+
+    /// Starts the replay log: a [`Start`] record with everything this task is built from
+    /// (call it once the task is set up, before its first input), then every input it takes.
+    pub fn log_inputs(&mut self, pid: u32) {
+        let ctl = &self.ctl;
+        let mut aim_changes = self.aim_changes.clone();
+        aim_changes.reverse();
+        let start = Start {
+            format: super::replay_log::FORMAT.into(),
+            version: super::replay_log::VERSION,
+            preset: ctl.preset().clone(),
+            checkpoint: crate::files::checkpoint_of(ctl, None),
+            strategy: self.strategy,
+            goal: self.goal,
+            limits: self.limits,
+            aim_changes,
+            pid,
+        };
+        self.log.start(&start);
+        // The frames it holds already (a harness powers up before it records), as offered.
+        if let Some(f) = self.feedback {
+            self.log
+                .record(Kind::Feedback, &[&f.tick.to_le_bytes(), f.as_bytes()]);
+        }
+        if let Some(o) = self.odometry {
+            self.log
+                .record(Kind::Odometry, &[&o.tick.to_le_bytes(), o.as_bytes()]);
+        }
+    }
+
+    /// The replay log's records not yet drained.
+    pub fn input_log(&mut self) -> &mut InputLog {
+        &mut self.log
     }
 
     /// A scenario's goal and strategy changes (absolute ticks): each acts from its tick on,
     /// before that tick's reference is made.
-    pub fn set_aim_changes(&mut self, mut changes: Vec<(u64, crate::scenario::Action)>) {
-        changes.sort_by_key(|c| std::cmp::Reverse(c.0));
-        self.aim_changes = changes;
+    pub fn set_aim_changes(&mut self, changes: Vec<(u64, crate::scenario::Action)>) {
+        let mut aims: Vec<(u64, Aim)> = changes
+            .into_iter()
+            .filter_map(|(k, a)| match a {
+                crate::scenario::Action::Goal(g) => Some((k, Aim::Goal(g))),
+                crate::scenario::Action::Strategy(s) => Some((k, Aim::Strategy(s))),
+                _ => None,
+            })
+            .collect();
+        aims.sort_by_key(|c| std::cmp::Reverse(c.0));
+        self.aim_changes = aims;
+    }
+
+    /// A replay's aim changes, as its [`Start`] has them (soonest first).
+    pub fn set_aims(&mut self, mut aims: Vec<(u64, Aim)>) {
+        aims.sort_by_key(|c| std::cmp::Reverse(c.0));
+        self.aim_changes = aims;
     }
 
     fn apply_aim_changes(&mut self, k: u64) {
         while self.aim_changes.last().is_some_and(|c| c.0 <= k) {
             match self.aim_changes.pop().map(|c| c.1) {
-                Some(crate::scenario::Action::Goal(g)) => self.goal = g,
-                Some(crate::scenario::Action::Strategy(s)) => self.strategy = s,
-                _ => {}
+                Some(Aim::Goal(g)) => self.goal = g,
+                Some(Aim::Strategy(s)) => self.strategy = s,
+                None => {}
             }
         }
     }
@@ -313,6 +370,8 @@ impl AicTask {
     /// A servo feedback frame at tick `k`: kept if valid, else rejected and counted (the last
     /// good one stays). Whether it was kept.
     pub fn take_feedback(&mut self, f: &ServoFeedback, k: u64) -> bool {
+        self.log
+            .record(Kind::Feedback, &[&k.to_le_bytes(), f.as_bytes()]);
         let n = self.ctl.sizes().0;
         let ok = validate_feedback(f, n, k, &self.limits).is_ok();
         if ok {
@@ -325,6 +384,8 @@ impl AicTask {
 
     /// An odometry frame at tick `k`, as [`AicTask::take_feedback`].
     pub fn take_odometry(&mut self, o: &Odometry, k: u64) -> bool {
+        self.log
+            .record(Kind::Odometry, &[&k.to_le_bytes(), o.as_bytes()]);
         let ok = validate_odometry(o, k, &self.limits).is_ok();
         if ok {
             self.odometry = Some(*o);
@@ -374,6 +435,8 @@ impl AicTask {
 
     /// A new goal (odometry frame).
     pub fn set_goal(&mut self, goal: (f64, f64)) {
+        self.log
+            .record(Kind::Goal, &[&goal.0.to_le_bytes(), &goal.1.to_le_bytes()]);
         self.goal = goal;
     }
 
@@ -384,6 +447,10 @@ impl AicTask {
 
     /// turngo, anygo, or the operator's own reference (`gaitctl drive`).
     pub fn set_strategy(&mut self, strategy: Strategy) {
+        if self.log.is_on() {
+            let json = serde_json::to_vec(&strategy).expect("a strategy serialises");
+            self.log.record(Kind::Strategy, &[&json]);
+        }
         self.strategy = strategy;
     }
 
@@ -395,6 +462,7 @@ impl AicTask {
     /// First half of the tick: γ_k from the last valid sensor frames, then the CPG, embedding
     /// and stage machine. Needs a feedback frame ([`AicTask::has_feedback`]).
     pub fn observe(&mut self, tick: &Tick) -> Observed {
+        self.log.record(Kind::Observe, &[tick.as_bytes()]);
         self.apply_aim_changes(tick.k);
         let n = self.ctl.sizes().0;
         let absent = self.absent_at(tick.k, n);
@@ -427,6 +495,7 @@ impl AicTask {
             .ctl
             .observe(tick.k, &self.gamma)
             .expect("sensor frames are checked before the aic");
+        self.segment = observed.phase.segment;
         if observed.sample {
             let (n, m, c) = self.ctl.sizes();
             let (ubar, y) = self.ctl.last_sample();
@@ -463,6 +532,7 @@ impl AicTask {
     /// A model from the learner: it joins at the next period boundary (this tick's if it ends
     /// the babbling stage).
     pub fn offer(&mut self, frame: &ModelFrame) -> Result<(), OfferError> {
+        self.log.record(Kind::Offer, &[frame.as_bytes()]);
         let model = model_from_frame(frame)?;
         Ok(self.ctl.offer_model(model)?)
     }
@@ -481,7 +551,52 @@ impl AicTask {
         self.command.tick = tick.k;
         self.command.n = v.len() as u32;
         self.command.v[..v.len()].copy_from_slice(v);
+        self.log
+            .record(Kind::Act, &[tick.as_bytes(), self.command.as_bytes()]);
         &self.command
+    }
+
+    /// What the task knows of the run, into `s`: stage, models, goal and pose, the streams'
+    /// counts, and the signals a recording plots (reference, estimate and observation per
+    /// modality, ‖u‖, free energy, distance to the goal). The shell adds what only it knows
+    /// (tick, world model CRC, command digest, whether a model is awaited).
+    pub fn status(&self, s: &mut AicStatus) {
+        let ctl = &self.ctl;
+        (s.stage, s.increment, s.stage_count) = match ctl.stage() {
+            gait::Stage::Babble { increment, samples } => (0, increment, samples),
+            gait::Stage::Track { increment, periods } => (1, increment, periods),
+            gait::Stage::Deploy => (2, ctl.models().len() as u32, 0),
+        };
+        s.models = ctl.models().len() as u32;
+        s.goal = [self.goal.0, self.goal.1];
+        let p = self.pose;
+        s.pose = [p.x, p.y, p.heading];
+        let counts = self.counts;
+        s.rejected_feedback = counts.rejected_feedback;
+        s.rejected_odometry = counts.rejected_odometry;
+        s.stale_feedback = counts.stale_feedback;
+        s.stale_odometry = counts.stale_odometry;
+        s.resets = ctl.resets();
+        let absent = ctl.absent();
+        s.leaning = u32::from(absent & 1 != 0) | (u32::from(absent >> POSE_MODALITIES != 0) << 1);
+        let e = ctl.prediction_error();
+        let m = e.len();
+        s.m = m as u32;
+        s.prediction_error[..m].copy_from_slice(e);
+        s.reference[..m].copy_from_slice(&self.y_ref);
+        s.observation[..m].copy_from_slice(&self.gamma);
+        let c = ctl.sizes().2;
+        match ctl.model_states().last() {
+            Some(state) => {
+                for (i, x) in s.estimate[..m].iter_mut().enumerate() {
+                    *x = state.x_star[i * c + self.segment.min(c - 1)];
+                }
+            }
+            None => s.estimate[..m].fill(0.0),
+        }
+        s.gait_norm = ctl.gait().iter().map(|u| u * u).sum::<f64>().sqrt();
+        s.free_energy = ctl.free_energy();
+        s.goal_distance = (self.goal.0 - p.x).hypot(self.goal.1 - p.y);
     }
 }
 

@@ -13,6 +13,7 @@ pub fn tick_at(k: u64, period_ticks: u32, skipped: u32) -> Tick {
         t_ns: k * DT_NS,
         p: ((k + 1) % u64::from(period_ticks)) as u32,
         skipped,
+        publish_ns: 0,
     }
 }
 
@@ -55,7 +56,7 @@ impl Clock {
 /// use ipc_schema::{Process, frames::TickDone};
 /// use services::process::clock::Readiness;
 /// let mut r = Readiness::default();
-/// let done = |k, p: Process| TickDone { k, source: p as u32, _pad: 0 };
+/// let done = |k, p: Process| TickDone { k, source: p as u32, ..TickDone::default() };
 /// r.done(&done(7, Process::Hal));
 /// assert_eq!((r.start_next(), r.missing()), (None, Process::Pose));
 /// r.done(&done(7, Process::Pose));

@@ -228,6 +228,7 @@ impl HalShell {
             k: next,
             source: Process::Hal as u32,
             _pad: 0,
+            publish_ns: 0,
         })?;
         Ok(())
     }

@@ -64,6 +64,7 @@ impl PoseShell {
                 k: c.tick,
                 source: Process::Pose as u32,
                 _pad: 0,
+                publish_ns: 0,
             })?;
             cx.handled(c.tick, monotonic_ns() - t0);
         }

@@ -152,6 +152,7 @@ impl PoseTask {
             heading: o.heading,
             confidence: u32::from(o.confidence),
             _pad: 0,
+            publish_ns: 0,
         })
     }
 }

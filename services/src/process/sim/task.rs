@@ -104,6 +104,7 @@ impl SimTask {
             angular_velocity: s.angular_velocity,
             tracker_confidence: u32::from(s.tracker_confidence),
             _pad: 0,
+            publish_ns: 0,
         };
         self.sample
     }

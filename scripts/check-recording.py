@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""An independent reader of aicgait recordings: Foxglove's own `mcap` package and a JSON Schema
+validator, none of our code. Prints one JSON object: per topic its schema, encodings and
+message count; the metadata; the attachments; how many JSON messages were validated against
+the repository's schema files (services/schemas/), and whether each schema in the file is the
+repository's. With --stream, reads the file with the streaming reader only (a file that lost
+its end: a SIGKILLed recorder) and says where it stopped.
+
+    pip install mcap==1.2.2 zstandard==0.26.0 jsonschema==4.26.0
+    scripts/check-recording.py run-0001.mcap [--stream]
+"""
+import json
+import pathlib
+import sys
+
+import jsonschema
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Message
+
+SCHEMAS = pathlib.Path(__file__).resolve().parent.parent / "services" / "schemas"
+
+
+def repository_schema(name):
+    for path in SCHEMAS.rglob(f"{name}.json"):
+        return json.loads(path.read_text())
+    return None
+
+
+def full(path):
+    out = {"topics": {}, "metadata": {}, "attachments": [], "validated": 0, "schema_mismatch": []}
+    validators = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        for schema, channel, message in reader.iter_messages():
+            t = out["topics"].setdefault(channel.topic, {
+                "count": 0,
+                "schema": schema.name if schema else None,
+                "schema_encoding": schema.encoding if schema else None,
+                "message_encoding": channel.message_encoding,
+            })
+            t["count"] += 1
+            if channel.message_encoding != "json":
+                continue
+            if schema.name not in validators:
+                mine = repository_schema(schema.name)
+                if mine is None or json.loads(schema.data) != mine:
+                    out["schema_mismatch"].append(schema.name)
+                cls = jsonschema.validators.validator_for(mine or {})
+                validators[schema.name] = cls(mine or {})
+            validators[schema.name].validate(json.loads(message.data))
+            out["validated"] += 1
+        for m in reader.iter_metadata():
+            out["metadata"][m.name] = dict(m.metadata)
+        for a in reader.iter_attachments():
+            out["attachments"].append({"name": a.name, "media_type": a.media_type, "bytes": len(a.data)})
+        out["summary"] = summary is not None
+    return out
+
+
+def stream(path):
+    out = {"messages": 0, "topics": {}, "stopped": None}
+    channels = {}
+    with open(path, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                if isinstance(record, Channel):
+                    channels[record.id] = record.topic
+                elif isinstance(record, Message):
+                    out["messages"] += 1
+                    topic = channels.get(record.channel_id, "?")
+                    out["topics"][topic] = out["topics"].get(topic, 0) + 1
+        except Exception as e:  # the streaming reader ends where the file was cut
+            out["stopped"] = f"{type(e).__name__}: {e}"
+    return out
+
+
+if __name__ == "__main__":
+    paths = [a for a in sys.argv[1:] if not a.startswith("--")]
+    if len(paths) != 1:
+        sys.exit("usage: check-recording.py FILE.mcap [--stream]")
+    print(json.dumps(stream(paths[0]) if "--stream" in sys.argv else full(paths[0])))

@@ -1,0 +1,230 @@
+//! The channels of a recording, one set for the MCAP file and the live view: the raw frames of
+//! every stream (their bytes, a schema naming frame type and version), the aic's replay log,
+//! and JSON channels a user reads without our code — Foxglove's own schemas where one fits
+//! (`foxglove.PoseInFrame`, `foxglove.FrameTransform`, `foxglove.Log`), plain JSON objects with
+//! schemas of ours for the plottable signals and the faults.
+
+use crate::stack::bus::Stream;
+use ipc_schema::faults::{FaultRequest, FaultSource, FaultTable, OPEN_END};
+use ipc_schema::frames::{
+    ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick, TickDone,
+};
+use ipc_schema::sim_frames::{CameraSample, JointTargets, SimJoints};
+use ipc_schema::supervision::{AicStatus, Control, Heartbeat, LearnerStatus};
+use serde_json::{Value, json};
+
+/// A JSON channel: its topic and its schema (JSON Schema, named by its `title`).
+#[derive(Debug)]
+pub struct JsonChannel {
+    /// The topic.
+    pub topic: &'static str,
+    /// The schema's name (its `title`).
+    pub schema: &'static str,
+    /// The schema, as shipped in `services/schemas/`.
+    pub schema_json: &'static str,
+}
+
+/// The body's pose in the odometry frame, from the pose reader.
+pub const POSE: JsonChannel = JsonChannel {
+    topic: "/pose",
+    schema: "foxglove.PoseInFrame",
+    schema_json: include_str!("../../schemas/foxglove/foxglove.PoseInFrame.json"),
+};
+/// The goal in the odometry frame, from the aic.
+pub const GOAL: JsonChannel = JsonChannel {
+    topic: "/goal",
+    schema: "foxglove.PoseInFrame",
+    schema_json: include_str!("../../schemas/foxglove/foxglove.PoseInFrame.json"),
+};
+/// `odom` → `base_link`, for the 3D panel.
+pub const TF: JsonChannel = JsonChannel {
+    topic: "/tf",
+    schema: "foxglove.FrameTransform",
+    schema_json: include_str!("../../schemas/foxglove/foxglove.FrameTransform.json"),
+};
+/// The stack's log lines.
+pub const LOG: JsonChannel = JsonChannel {
+    topic: "/log",
+    schema: "foxglove.Log",
+    schema_json: include_str!("../../schemas/foxglove/foxglove.Log.json"),
+};
+/// What the aic plots (each status it publishes).
+pub const SIGNALS: JsonChannel = JsonChannel {
+    topic: "/signals",
+    schema: "aicgait.Signals",
+    schema_json: include_str!("../../schemas/aicgait/aicgait.Signals.json"),
+};
+/// The clock's fault table, each time it changes.
+pub const FAULTS: JsonChannel = JsonChannel {
+    topic: "/faults",
+    schema: "aicgait.Faults",
+    schema_json: include_str!("../../schemas/aicgait/aicgait.Faults.json"),
+};
+/// Every JSON channel.
+pub const JSON_CHANNELS: [&JsonChannel; 6] = [&POSE, &GOAL, &TF, &LOG, &SIGNALS, &FAULTS];
+
+/// The aic's replay log, one record per message.
+pub const REPLAY: &str = "/aic/replay";
+/// The replay log's schema name and encoding.
+pub const REPLAY_SCHEMA: &str = "aicgait_replay_v1";
+/// The raw frames' schema and message encoding: the frame's bytes as shared memory carries
+/// them (`#[repr(C)]`, little-endian, no padding; docs/FORMATS.md).
+pub const RAW_ENCODING: &str = "aicgait-repr-c";
+
+/// The topic of stream `T`'s raw frames, `/frames/<service>`.
+pub fn raw_topic<T: Stream>() -> String {
+    format!("/frames/{}", T::SERVICE.trim_start_matches("aicgait/"))
+}
+
+/// Foxglove's time: `{sec, nsec}`.
+pub fn timestamp(ns: u64) -> Value {
+    json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
+}
+
+/// A rotation about z by `heading`, as a quaternion.
+fn yaw(heading: f64) -> Value {
+    let h = heading / 2.0;
+    json!({ "x": 0.0, "y": 0.0, "z": h.sin(), "w": h.cos() })
+}
+
+/// A stream whose frames also make JSON messages.
+pub trait Derive: Stream {
+    /// The JSON messages of one frame at `ns`, appended to `out`.
+    fn derive(&self, _ns: u64, _out: &mut Vec<(&'static JsonChannel, Value)>) {}
+}
+
+impl Derive for Odometry {
+    fn derive(&self, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>) {
+        let position = json!({ "x": self.x, "y": self.y, "z": 0.0 });
+        out.push((
+            &POSE,
+            json!({
+                "timestamp": timestamp(ns),
+                "frame_id": "odom",
+                "pose": { "position": position, "orientation": yaw(self.heading) },
+            }),
+        ));
+        out.push((
+            &TF,
+            json!({
+                "timestamp": timestamp(ns),
+                "parent_frame_id": "odom",
+                "child_frame_id": "base_link",
+                "translation": position,
+                "rotation": yaw(self.heading),
+            }),
+        ));
+    }
+}
+
+/// The stage's name in signals.
+fn stage_name(stage: u32) -> &'static str {
+    match stage {
+        0 => "babble",
+        1 => "track",
+        _ => "deploy",
+    }
+}
+
+impl Derive for AicStatus {
+    fn derive(&self, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>) {
+        let m = (self.m as usize).min(self.reference.len());
+        out.push((
+            &SIGNALS,
+            json!({
+                "timestamp": timestamp(ns),
+                "tick": self.tick,
+                "stage": stage_name(self.stage),
+                "increment": self.increment,
+                "stage_count": self.stage_count,
+                "models": self.models,
+                "reference": &self.reference[..m],
+                "estimate": &self.estimate[..m],
+                "observation": &self.observation[..m],
+                "prediction_error": &self.prediction_error[..m],
+                "gait_norm": self.gait_norm,
+                "free_energy": self.free_energy,
+                "goal_distance": self.goal_distance,
+                "goal": { "x": self.goal[0], "y": self.goal[1] },
+            }),
+        ));
+        out.push((
+            &GOAL,
+            json!({
+                "timestamp": timestamp(ns),
+                "frame_id": "odom",
+                "pose": {
+                    "position": { "x": self.goal[0], "y": self.goal[1], "z": 0.0 },
+                    "orientation": yaw(0.0),
+                },
+            }),
+        ));
+    }
+}
+
+impl Derive for FaultTable {
+    fn derive(&self, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>) {
+        let faults: Vec<Value> = self
+            .entries()
+            .iter()
+            .map(|e| {
+                let fault = crate::faults::Fault::from_entry(e).ok();
+                json!({
+                    "id": e.id,
+                    "kind": fault.map_or("unknown", |f| f.kind_name()),
+                    "fault": fault,
+                    "start_tick": e.start_tick,
+                    "end_tick": (e.end_tick != OPEN_END).then_some(e.end_tick),
+                    "set_by": if e.source == FaultSource::Scenario as u32 { "scenario" } else { "cli" },
+                })
+            })
+            .collect();
+        out.push((
+            &FAULTS,
+            json!({ "timestamp": timestamp(ns), "revision": self.revision, "faults": faults }),
+        ));
+    }
+}
+
+macro_rules! no_json {
+    ($($t:ty),*) => { $(impl Derive for $t {})* };
+}
+no_json!(
+    Tick,
+    TickDone,
+    ServoFeedback,
+    MotorCommand,
+    PeriodSample,
+    ModelFrame,
+    JointTargets,
+    SimJoints,
+    CameraSample,
+    Heartbeat,
+    Control,
+    LearnerStatus,
+    FaultRequest
+);
+
+/// A log line of `process` as a `foxglove.Log` message: WARNING for lines that say something
+/// was refused, rejected or failed, ERROR for errors, INFO otherwise.
+pub fn log_json(ns: u64, process: &str, line: &str) -> Value {
+    let lower = line.to_ascii_lowercase();
+    let level = if lower.contains("error") || lower.contains("panick") {
+        4
+    } else if ["refused", "rejected", "fail", "stale", "lost", "dropped"]
+        .iter()
+        .any(|w| lower.contains(w))
+    {
+        3
+    } else {
+        2
+    };
+    json!({
+        "timestamp": timestamp(ns),
+        "level": level,
+        "message": line,
+        "name": process,
+        "file": "",
+        "line": 0,
+    })
+}

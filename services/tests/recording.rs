@@ -1,0 +1,260 @@
+//! Harness recordings: the same bytes on every run, replayed bit for bit, a tampered copy
+//! refused at the tick it was tampered with, and read by an independent reader (Foxglove's
+//! Python `mcap` package and a JSON Schema validator, installed by `.ci/run`).
+
+use hal::robot::RobotFile;
+use ipc_schema::frames::MotorCommand;
+use ipc_schema::wire::Frame;
+use services::experiment::{self, NavigateConfig, WalkConfig};
+use services::process::aic::replay_log::{self, Input, Kind};
+use services::record::reader::{self, Item};
+use services::record::replay::{self, ReplayError};
+use services::testing::{TempDir, independent_reader};
+use sim::Terrain;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn robot() -> RobotFile {
+    RobotFile::open("phantomx").unwrap().0
+}
+
+/// Two increments of 12 babbling and 6 tracking periods: 36 periods, 4500 ticks.
+fn short_walk(record: &Path) -> WalkConfig {
+    let mut preset = services::presets::load(services::presets::WALKING).unwrap();
+    preset.bootstrap.increments = 2;
+    preset.bootstrap.babble_periods = 12;
+    preset.bootstrap.track_periods = 6;
+    WalkConfig {
+        preset,
+        robot: robot(),
+        terrain: Terrain::Flat,
+        goal: (20.0, 0.0),
+        seed: 3,
+        record: Some(record.into()),
+    }
+}
+
+/// A copy of `from` with `change` applied to each message's bytes (topic, bytes); the
+/// channels keep their topics and sources.
+fn rewrite(from: &Path, to: &Path, mut change: impl FnMut(&str, &mut Vec<u8>)) {
+    let mut w =
+        mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(to).unwrap())).unwrap();
+    let schema = w.add_schema("copy", "copy", b"").unwrap();
+    let mut channels: BTreeMap<(String, String), u16> = BTreeMap::new();
+    reader::read(from, |item| {
+        let Item::Message {
+            topic,
+            source,
+            sequence,
+            log_ns,
+            publish_ns,
+            data,
+        } = item
+        else {
+            return;
+        };
+        let key = (topic.to_string(), source.to_string());
+        let id = *channels.entry(key).or_insert_with(|| {
+            let meta: BTreeMap<String, String> = if source.is_empty() {
+                BTreeMap::new()
+            } else {
+                [("source".to_string(), source.to_string())].into()
+            };
+            w.add_channel(schema, topic, "copy", &meta).unwrap()
+        });
+        let mut bytes = data.to_vec();
+        change(topic, &mut bytes);
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence,
+            log_time: log_ns,
+            publish_time: publish_ns,
+        };
+        w.write_to_known_channel(&header, &bytes).unwrap();
+    })
+    .unwrap();
+    w.finish().unwrap();
+}
+
+/// Flips the lowest bit of joint 3's command in `bytes`, a MotorCommand's.
+fn nudge(c: &mut MotorCommand) {
+    c.v[3] = f64::from_bits(c.v[3].to_bits() ^ 1);
+}
+
+#[test]
+fn a_harness_recording_is_the_same_to_the_byte_and_replays_bit_for_bit() {
+    let dir = TempDir::new("aicgait-rec-replay");
+    let (a, b) = (dir.join("a.mcap"), dir.join("b.mcap"));
+    let (report, h) = experiment::walk(&short_walk(&a), |_| {}).unwrap();
+    experiment::walk(&short_walk(&b), |_| {}).unwrap();
+    assert_eq!(
+        std::fs::read(&a).unwrap(),
+        std::fs::read(&b).unwrap(),
+        "two runs, one recording to the byte"
+    );
+    assert_eq!(report.increments.len(), 2);
+
+    let v = replay::verify(&a).unwrap();
+    let ticks = h.aic.controller().state().last_tick.unwrap() + 1;
+    assert_eq!(v.commands, ticks, "every tick's command re-computed");
+    assert_eq!(v.bus_commands, ticks, "and each recorded command checked");
+    assert_eq!((v.incarnations, v.offers), (1, 2));
+
+    // One logged command altered: named at its tick.
+    let tampered = dir.join("tampered.mcap");
+    let target = 2_345;
+    rewrite(&a, &tampered, |topic, bytes| {
+        if topic != services::record::channels::REPLAY {
+            return;
+        }
+        if let Ok(Input::Act(tick, mut c)) = replay_log::decode(bytes, 0)
+            && tick.k == target
+        {
+            nudge(&mut c);
+            let t = size_of::<ipc_schema::frames::Tick>();
+            assert_eq!(&bytes[..4], &(Kind::Act as u32).to_le_bytes());
+            bytes[8 + t..].copy_from_slice(c.as_bytes());
+        }
+    });
+    match replay::verify(&tampered) {
+        Err(ReplayError::Differs { tick, what }) => {
+            assert_eq!(tick, target);
+            assert!(what.contains("joint 3 (L2 coxa)"), "{what}");
+        }
+        other => panic!("expected a difference at tick {target}, got {other:?}"),
+    }
+
+    // One command on the bus altered (the log intact): named too.
+    let on_bus = dir.join("bus.mcap");
+    let command_topic = services::record::channels::raw_topic::<MotorCommand>();
+    rewrite(&a, &on_bus, |topic, bytes| {
+        if topic == command_topic {
+            let mut c = MotorCommand::from_bytes(bytes).unwrap();
+            if c.tick == target {
+                nudge(&mut c);
+                bytes.copy_from_slice(c.as_bytes());
+            }
+        }
+    });
+    match replay::verify(&on_bus) {
+        Err(ReplayError::Differs { tick, what }) => {
+            assert_eq!(tick, target);
+            assert!(what.contains("on the bus"), "{what}");
+        }
+        other => panic!("expected a bus difference at tick {target}, got {other:?}"),
+    }
+
+    // A counterfactual under another ablation: a new recording, which verifies itself.
+    let cf = dir.join("cf.mcap");
+    let c = replay::counterfactual(
+        &a,
+        None,
+        Some("open-multi".parse().unwrap()),
+        &cf,
+        services::record::RunInfo::new("replay", "test"),
+    )
+    .unwrap();
+    assert_eq!(c.commands, ticks);
+    assert!(
+        c.differing > 0,
+        "open-loop commands differ from closed-loop ones"
+    );
+    assert_eq!(replay::verify(&cf).unwrap().commands, ticks);
+}
+
+/// Our reader's count per topic.
+fn counts(path: &Path) -> BTreeMap<String, u64> {
+    reader::read(path, |_| {})
+        .unwrap()
+        .into_iter()
+        .flat_map(|f| f.messages)
+        .collect()
+}
+
+#[test]
+fn an_independent_reader_finds_every_channel_and_valid_foxglove_json() {
+    let dir = TempDir::new("aicgait-rec-python");
+    let walk = dir.join("walk.mcap");
+    let (_, h) = experiment::walk(&short_walk(&walk), |_| {}).unwrap();
+    let nav = dir.join("navigate.mcap");
+    let cfg = NavigateConfig {
+        preset: h.aic.controller().preset().clone(),
+        robot: robot(),
+        terrain: Terrain::Flat,
+        goal: (5.0, 0.0),
+        minutes: 0.1,
+        strategy: gait::reference::Strategy::Turngo,
+        ablation: gait::Ablation::default(),
+        // R2 held from 1 s to 3 s: the fault table changes twice.
+        scenario: services::scenario::Scenario::paralysis(4, 1.0, 3.0, sim::DT),
+        seed: 3,
+        record: Some(nav.clone()),
+    };
+    let cp = services::files::checkpoint_of(h.aic.controller(), None);
+    experiment::navigate(&cfg, &cp, h.aic.controller().models().to_vec(), |_| {}).unwrap();
+
+    let walked = h.aic.controller().state().last_tick.unwrap() + 1;
+    for (path, ticks, models) in [(&walk, walked, 2), (&nav, 600, 2)] {
+        let py = independent_reader(&[path.to_str().unwrap()]);
+        let topics = py["topics"].as_object().unwrap();
+        let ours = counts(path);
+        for (topic, n) in &ours {
+            assert_eq!(
+                topics[topic]["count"].as_u64(),
+                Some(*n),
+                "{}: {topic}",
+                path.display()
+            );
+        }
+        assert_eq!(topics.len(), ours.len());
+        // Every frame the harness's streams published: a tick, a command, a feedback frame
+        // (one more: the first, before tick 0) and an odometry frame per tick.
+        let raw = |t: &str| topics[t]["count"].as_u64().unwrap();
+        assert_eq!(raw("/frames/tick"), ticks);
+        assert_eq!(raw("/frames/motor_command"), ticks);
+        assert_eq!(raw("/frames/servo_feedback"), ticks);
+        assert_eq!(raw("/frames/odometry"), ticks);
+        assert_eq!(raw("/pose"), ticks);
+        assert_eq!(raw("/tf"), ticks);
+        assert_eq!(topics["/frames/tick"]["schema"], "aicgait_Tick_v3");
+        assert_eq!(topics["/pose"]["schema"], "foxglove.PoseInFrame");
+        assert_eq!(topics["/tf"]["schema"], "foxglove.FrameTransform");
+        assert_eq!(topics["/log"]["schema"], "foxglove.Log");
+        assert_eq!(topics["/signals"]["schema"], "aicgait.Signals");
+        let json: u64 = ["/pose", "/tf", "/goal", "/log", "/signals", "/faults"]
+            .iter()
+            .filter_map(|t| topics.get(*t))
+            .map(|t| t["count"].as_u64().unwrap())
+            .sum();
+        assert_eq!(
+            py["validated"].as_u64(),
+            Some(json),
+            "every JSON message validated"
+        );
+        assert_eq!(py["schema_mismatch"], serde_json::json!([]));
+        assert_eq!(py["metadata"]["aicgait.run"]["source"], "harness");
+        assert_eq!(py["metadata"]["aicgait.drops"], serde_json::json!({}));
+        assert!(py["summary"].as_bool().unwrap());
+        let attachments = py["attachments"].as_array().unwrap();
+        if path == &walk {
+            assert_eq!(attachments.len(), models, "one world model per join");
+            assert_eq!(attachments[1]["name"], "world_model-2.json");
+        }
+    }
+    let mut faults = Vec::new();
+    reader::read(&nav, |item| {
+        if let Item::Message {
+            topic: "/faults",
+            data,
+            ..
+        } = item
+        {
+            faults.push(String::from_utf8(data.to_vec()).unwrap());
+        }
+    })
+    .unwrap();
+    assert!(
+        faults.iter().any(|f| f.contains("\"kind\":\"paralyse\"")),
+        "{faults:?}"
+    );
+}
