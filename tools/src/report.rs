@@ -376,7 +376,16 @@ fn fig6<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Figures) -> Drawn
 where
     DB::ErrorType: 'static,
 {
-    let title = format!("{} against {}", f.weight_pair.0, f.weight_pair.1);
+    let scale = f
+        .weight_maps
+        .iter()
+        .flat_map(|m| m.cells.iter().flatten())
+        .fold(0.0f64, |a, v| a.max(v.abs()))
+        .max(1e-12);
+    let title = format!(
+        "{} against {} (red +, blue −; full colour at ±{scale:.3})",
+        f.weight_pair.0, f.weight_pair.1
+    );
     let root = root.titled(&title, ("sans-serif", 22))?;
     if f.weight_maps.is_empty() {
         root.draw_text(
@@ -386,12 +395,6 @@ where
         )?;
         return Ok(());
     }
-    let scale = f
-        .weight_maps
-        .iter()
-        .flat_map(|m| m.cells.iter().flatten())
-        .fold(0.0f64, |a, v| a.max(v.abs()))
-        .max(1e-12);
     let panels = root.split_evenly((1, f.weight_maps.len()));
     for (area, map) in panels.iter().zip(&f.weight_maps) {
         let c = map.cells.len();

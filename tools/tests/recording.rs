@@ -35,7 +35,8 @@ fn wait_until(what: &str, stack: &TestStack, mut pred: impl FnMut() -> bool) {
 #[test]
 fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
     let rec = TempDir::new("aicgait-rec-stack");
-    let ticks = 16_000u64;
+    // Some 15 s of lockstep: the recorder's and the aic's restarts land well inside it.
+    let ticks = 30_000u64;
     let until = ticks.to_string();
     let mut stack = TestStack::start(
         "rec",
@@ -66,10 +67,10 @@ fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
         "status shows the recorder: {shown:#}"
     );
     assert!(stack.cmd(&["kill", "recorder"]).status.success());
+    assert!(stack.cmd(&["kill", "aic"]).status.success());
     wait_until("the restarted recorder's file", &stack, || {
         recorder_status(&state).is_some_and(|s| s.file.ends_with("run-0002.mcap"))
     });
-    assert!(stack.cmd(&["kill", "aic"]).status.success());
     stack.wait_finished();
 
     let files = reader::files_of(&rec).unwrap();

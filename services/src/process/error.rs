@@ -62,6 +62,12 @@ pub enum ProcessError {
     /// The learner could not fit an increment's model.
     #[error("learner: {0}")]
     Fit(#[from] crate::process::learner::task::SampleError),
+    /// The recorder's file cannot be written.
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
+    /// The recorder's live view cannot serve.
+    #[error("live view: {0}")]
+    Live(String),
     /// The WaitSet could not be created.
     #[error("cannot create the WaitSet: {0}")]
     WaitSet(WaitSetCreateError),

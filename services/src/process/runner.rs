@@ -166,7 +166,18 @@ pub fn run<S: Lifecycle>(
     };
     shell.stop(&mut cx, why)?;
     cx.health.publish();
+    linger_for_the_recorder(cfg, S::PROCESS);
     Ok(())
+}
+
+/// With a recorder, a process keeps its ports a little after its last frame: iceoryx2 drops
+/// the frames a subscriber has not yet received when their publisher goes (iceoryx2 issue #39),
+/// and the recorder, which polls, would lose a stack's last 50 ms without ever seeing a gap.
+fn linger_for_the_recorder(cfg: &StackConfig, process: Process) {
+    if cfg.record.is_some() && process != Process::Recorder {
+        let poll = crate::process::recorder::shell::POLL;
+        std::thread::sleep(Duration::from_nanos(4 * poll));
+    }
 }
 
 /// When to wake for housekeeping if nothing else comes: after twice [`HOUSEKEEPING`] (a process

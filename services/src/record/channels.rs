@@ -117,8 +117,8 @@ impl Derive for Odometry {
     }
 }
 
-/// The stage's name in signals.
-fn stage_name(stage: u32) -> &'static str {
+/// The name of the stage an [`AicStatus`] carries (0, 1, 2).
+pub fn stage_name(stage: u32) -> &'static str {
     match stage {
         0 => "babble",
         1 => "track",

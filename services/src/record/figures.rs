@@ -2,7 +2,7 @@
 //! series is what the recording holds, point for point, so a test can check a figure's data
 //! against the file rather than trust an image.
 
-use super::channels::raw_topic;
+use super::channels::{raw_topic, stage_name};
 use super::reader::{self, Item, ReadError};
 use ipc_schema::frames::{MotorCommand, Odometry, Tick};
 use ipc_schema::supervision::AicStatus;
@@ -97,14 +97,6 @@ impl Default for FigureChoice {
             joint: 4 * 3 + 1,
             sensor: gait::sensors::HEAD,
         }
-    }
-}
-
-fn stage_name(s: u32) -> &'static str {
-    match s {
-        0 => "babble",
-        1 => "track",
-        _ => "deploy",
     }
 }
 

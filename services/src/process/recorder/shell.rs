@@ -8,7 +8,7 @@ use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
 use crate::record::channels::{Derive, raw_topic};
 use crate::record::reader::file_name;
 use crate::record::writer::Chunks;
-use crate::record::{RecordError, RunInfo, RunWriter};
+use crate::record::{RunInfo, RunWriter};
 use crate::stack::bus::{Bus, Inbox, unix_ns};
 use crate::stack::config::StackConfig;
 use ipc_schema::Process;
@@ -88,12 +88,9 @@ fn serve_live(addr: &str, writer: &mut RunWriter) -> Result<String, ProcessError
 /// This build has no live view.
 #[cfg(not(feature = "foxglove"))]
 fn serve_live(addr: &str, _writer: &mut RunWriter) -> Result<String, ProcessError> {
-    Err(ProcessError::StateFile {
-        path: addr.into(),
-        source: std::io::Error::other(
-            "this build has no live view: build gaitctl with the `foxglove` feature (on by default)",
-        ),
-    })
+    Err(ProcessError::Live(format!(
+        "{addr}: this build has none (build gaitctl with the `foxglove` feature, on by default)"
+    )))
 }
 
 /// What the recorder knows of the world model, to attach it each time a model joins.
@@ -144,16 +141,6 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> ProcessError + '_ {
     }
 }
 
-fn record_error(e: RecordError) -> ProcessError {
-    match e {
-        RecordError::Create { path, source } => ProcessError::StateFile { path, source },
-        RecordError::Write { path, source } => ProcessError::StateFile {
-            path,
-            source: std::io::Error::other(source.to_string()),
-        },
-    }
-}
-
 impl RecorderShell {
     /// Opens every stream and the next file of the run in `cfg.record`.
     pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
@@ -179,8 +166,7 @@ impl RecorderShell {
             .with("domain", &cfg.domain)
             .with("file_number", state.file);
         let path = dir.join(file_name(state.file));
-        let mut writer = RunWriter::create_with(&path, &info, preset.sizes.m, Chunks::OnFlush)
-            .map_err(record_error)?;
+        let mut writer = RunWriter::create_with(&path, &info, preset.sizes.m, Chunks::OnFlush)?;
         let live = match &cfg.foxglove {
             Some(addr) => Some(serve_live(addr, &mut writer)?),
             None => None,
@@ -241,7 +227,7 @@ impl RecorderShell {
                 let missed = state.gaps.seen(&topic, s);
                 writer.dropped(&topic, missed);
             }
-            writer.frame(&f, unix_ns()).map_err(record_error)?;
+            writer.frame(&f, unix_ns())?;
             n += 1;
         }
         Ok(n)
@@ -255,7 +241,7 @@ impl RecorderShell {
             st.gaps.clock_skipped(u64::from(t.skipped));
             let missed = st.gaps.seen(&raw_topic::<Tick>(), t.k);
             w.dropped(&raw_topic::<Tick>(), missed);
-            w.frame(&t, unix_ns()).map_err(record_error)?;
+            w.frame(&t, unix_ns())?;
             n += 1;
         }
         n += Self::drain(w, st, &s.tick_done, |_| None)?;
@@ -272,7 +258,7 @@ impl RecorderShell {
         n += Self::drain(w, st, &s.control, |_| None)?;
         n += Self::drain(w, st, &s.fault_request, |_| None)?;
         while s.model.recv_into(&mut self.model)? {
-            w.frame(&*self.model, unix_ns()).map_err(record_error)?;
+            w.frame(&*self.model, unix_ns())?;
             if let Ok(m) = crate::process::aic::model_from_frame(&self.model) {
                 self.models.offered.insert(self.model.increment, m);
             }
@@ -281,7 +267,7 @@ impl RecorderShell {
         self.tail_replay_logs()?;
         while let Some(a) = self.streams.aic.try_recv()? {
             let now = unix_ns();
-            self.writer().frame(&a, now).map_err(record_error)?;
+            self.writer().frame(&a, now)?;
             self.attach_joined(a.models as usize, now)?;
             n += 1;
         }
@@ -295,7 +281,7 @@ impl RecorderShell {
             return Ok(());
         }
         if let Some(wm) = self.models.world_model(models) {
-            self.writer().world_model(&wm, now).map_err(record_error)?;
+            self.writer().world_model(&wm, now)?;
             self.models.attached = models;
         }
         Ok(())
@@ -333,9 +319,7 @@ impl RecorderShell {
                 let index = self.state.records.entry(source.clone()).or_default();
                 let i = *index;
                 *index += 1;
-                self.writer()
-                    .replay_record(&source, i, r, now)
-                    .map_err(record_error)?;
+                self.writer().replay_record(&source, i, r, now)?;
                 if r.starts_with(
                     &(crate::process::aic::replay_log::Kind::Start as u32).to_le_bytes(),
                 ) {
@@ -376,9 +360,7 @@ impl RecorderShell {
             let bytes = std::mem::take(&mut self.buf);
             let now = unix_ns();
             for line in String::from_utf8_lossy(&bytes).lines() {
-                self.writer()
-                    .log_line(&name, line, now)
-                    .map_err(record_error)?;
+                self.writer().log_line(&name, line, now)?;
             }
             self.buf = bytes;
         }
@@ -393,7 +375,7 @@ impl RecorderShell {
 
     /// Closes the chunk, then saves where the recorder is and what it counted.
     fn flush(&mut self) -> Result<(), ProcessError> {
-        self.writer().flush().map_err(record_error)?;
+        self.writer().flush()?;
         self.save_state()?;
         let w = self.writer.as_ref().expect("open until stop");
         let status = RecorderStatus {
@@ -452,7 +434,7 @@ impl Lifecycle for RecorderShell {
         self.poll()?;
         self.flush()?;
         let w = self.writer.take().expect("open until stop");
-        let path = w.finish().map_err(record_error)?;
+        let path = w.finish()?;
         eprintln!("recorder: {} complete", path.display());
         Ok(())
     }
