@@ -123,9 +123,11 @@ fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["incarnations"].as_u64().unwrap() >= 2, "{v}");
     assert_eq!(v["ticks"], serde_json::json!([0, ticks - 1]), "{v}");
-    // The SIGKILLed aic's last commands never reached its log (they are on the bus only).
-    assert!(v["unlogged"].as_u64().unwrap() < 250, "{v}");
-    assert!(v["commands"].as_u64().unwrap() >= ticks - 250, "{v}");
+    // The SIGKILLed aic's last commands never reached its log (they are on the bus only): some
+    // 40 ticks when its writer thread keeps up, hundreds when lockstep saturates both cores
+    // (585 seen on a loaded machine); counted, not checked.
+    assert!(v["unlogged"].as_u64().unwrap() < ticks / 10, "{v}");
+    assert!(v["commands"].as_u64().unwrap() >= ticks - ticks / 10, "{v}");
     assert!(v["bus_commands"].as_u64().unwrap() > ticks / 2, "{v}");
 }
 
