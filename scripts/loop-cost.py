@@ -12,7 +12,8 @@ A BIN may carry a fault drill to set once its stack runs, after `::`, e.g.
 `target/release/gaitctl::paralyse --leg L2`: the same binary with and without a fault active,
 compared in one run. A BIN ending in `@record` runs its stack with `--record` (the recorder
 writing every frame), one ending in `@foxglove` with `--record --foxglove` and a Foxglove
-WebSocket client (scripts/foxglove-client.py) subscribed to every JSON channel throughout.
+WebSocket client (scripts/foxglove-client.py) subscribed to every JSON channel throughout
+(`@foxglove-nice`: the client at nice 10, as a viewer that is not on the robot's computer).
 
 Prints one table per binary (medians over the rounds), the clock's tick lateness over each run
 (clock-report.json; --strace-seconds 0 leaves strace out, for lateness), and the ratio of the
@@ -91,6 +92,8 @@ def strace_calls(pid, seconds):
 def measure(spec, seconds, strace_seconds):
     binary, _, drill = spec.partition("::")
     binary, _, mode = binary.partition("@")
+    mode_nice = mode == "foxglove-nice"
+    mode = "foxglove" if mode_nice else mode
     domain = f"cost-{os.getpid()}"
     state = tempfile.mkdtemp(prefix="aicgait-cost-")
     extra = []
@@ -123,7 +126,10 @@ def measure(spec, seconds, strace_seconds):
                 except (OSError, ValueError):
                     pass
             here = os.path.dirname(os.path.abspath(__file__))
-            client = subprocess.Popen([sys.executable, os.path.join(here, "foxglove-client.py"), url,
+            # The client at nice 10 where the mode says so: the Foxglove app runs on the
+            # operator's computer, not on the robot's cores at the loop's priority.
+            nice = ["nice", "-n", "10"] if mode_nice else []
+            client = subprocess.Popen([*nice, sys.executable, os.path.join(here, "foxglove-client.py"), url,
                                        "/pose", "/tf", "/goal", "/signals", "/faults", "/log",
                                        "--stay", "--timeout", str(seconds + strace_seconds * 4 + 10)],
                                       stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
