@@ -65,9 +65,7 @@ fn sim_ns(k: u64) -> u64 {
 
 impl Recording {
     fn frame<T: Derive>(&mut self, frame: &T, k: u64) -> Result<(), RecordError> {
-        let mut f = *frame;
-        f.set_publish_ns(sim_ns(k));
-        self.writer.frame(&f, sim_ns(k))
+        self.writer.frame_at(frame, sim_ns(k))
     }
 
     /// What the aic's task did this tick: its replay records, its status every 100 ms and at

@@ -90,6 +90,9 @@ pub fn run(a: ReportArgs) -> Result<(), CliError> {
         &serde_json::to_vec_pretty(&f).expect("serialises"),
     )?;
     write("index.html", index_html(&a.run).as_bytes())?;
+    for file in &f.cut_short {
+        println!("{file}: cut short (its recorder was killed), read to its last complete chunk");
+    }
     println!(
         "report of {} in {}: {} figures, index.html, figures.json",
         a.run.display(),

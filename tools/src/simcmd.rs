@@ -181,27 +181,20 @@ impl TripodRecording {
         sim: &Sim,
         joints: &mut [JointState],
     ) -> Result<(), CliError> {
-        use ipc_schema::wire::Frame;
         let ns = k * services::process::clock::DT_NS;
         // The tripod has no CPG: the tick says only when.
         let tick = ipc_schema::frames::Tick {
             k,
             t_ns: ns,
-            publish_ns: ns,
             ..Default::default()
         };
-        self.writer.frame(&tick, ns)?;
-        let mut c = *command;
-        c.set_publish_ns(ns);
-        self.writer.frame(&c, ns)?;
+        self.writer.frame_at(&tick, ns)?;
+        self.writer.frame_at(command, ns)?;
         sim.joint_states(joints);
-        let mut feedback = hal.feedback(k + 1, joints, 0);
-        feedback.set_publish_ns(ns);
-        self.writer.frame(&feedback, ns)?;
+        self.writer.frame_at(&hal.feedback(k + 1, joints, 0), ns)?;
         let sample = self.camera.sample(sim);
-        if let Some(mut o) = self.pose.step(k + 1, &sample) {
-            o.set_publish_ns(ns);
-            self.writer.frame(&o, ns)?;
+        if let Some(o) = self.pose.step(k + 1, &sample) {
+            self.writer.frame_at(&o, ns)?;
         }
         Ok(())
     }

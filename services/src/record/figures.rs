@@ -77,6 +77,8 @@ pub struct Figures {
     pub weight_pair: (String, String),
     /// Fig. 6: each model of the last world model attached.
     pub weight_maps: Vec<WeightMap>,
+    /// Files that lost their end (a SIGKILLed recorder), read to their last complete chunk.
+    pub cut_short: Vec<String>,
 }
 
 /// Which leg Fig. 3 draws and which joint Fig. 6 maps (default: the right-middle leg, R2).
@@ -138,7 +140,7 @@ pub fn figures(
     let (coxa, femur) = (choice.leg * 3, choice.leg * 3 + 1);
     for file in reader::files_of(path)? {
         progress(&file);
-        reader::read(&file, |item| match item {
+        let read = reader::read(&file, |item| match item {
             Item::Message {
                 topic,
                 publish_ns,
@@ -196,6 +198,9 @@ pub fn figures(
             }
             _ => {}
         })?;
+        for s in read.into_iter().filter(|s| s.cut_short.is_some()) {
+            f.cut_short.push(s.path.display().to_string());
+        }
     }
     f.gaits = gait_loops(&periods, &commands, first_model_tick);
     if let Some(bytes) = last_wm {

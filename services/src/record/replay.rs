@@ -365,7 +365,7 @@ pub fn counterfactual(
                 w.replay_record("replay", records, r, log_ns)?;
                 records += 1;
             }
-            let Some((logged, mut replayed)) = acted else {
+            let Some((logged, replayed)) = acted else {
                 return Ok(());
             };
             result.commands += 1;
@@ -373,8 +373,7 @@ pub fn counterfactual(
                 result.differing += 1;
                 result.first_difference.get_or_insert(logged.tick);
             }
-            replayed.publish_ns = log_ns;
-            w.frame(&replayed, log_ns)?;
+            w.frame_at(&replayed, log_ns)?;
             let c = task.controller();
             if c.models().len() != models {
                 models = c.models().len();
@@ -384,8 +383,7 @@ pub fn counterfactual(
             if logged.tick % 10 == 0 {
                 task.status(&mut status);
                 status.tick = logged.tick;
-                status.publish_ns = log_ns;
-                w.frame(&status, log_ns)?;
+                w.frame_at(&status, log_ns)?;
             }
             Ok(())
         },

@@ -285,6 +285,14 @@ impl RunWriter {
         Ok(())
     }
 
+    /// A frame of a run in simulated time: published and logged at `ns` (the harness, the
+    /// tripod, a replay), so the file is the same on every run.
+    pub fn frame_at<T: Derive>(&mut self, frame: &T, ns: u64) -> Result<(), RecordError> {
+        let mut f = *frame;
+        f.set_publish_ns(ns);
+        self.frame(&f, ns)
+    }
+
     /// One JSON message on `ch`.
     pub fn json(
         &mut self,
@@ -359,11 +367,6 @@ impl RunWriter {
         if frames > 0 {
             *self.dropped.entry(topic.into()).or_default() += frames;
         }
-    }
-
-    /// Frames dropped so far, per topic.
-    pub fn drops(&self) -> &BTreeMap<String, u64> {
-        &self.dropped
     }
 
     /// Messages written so far, per topic.

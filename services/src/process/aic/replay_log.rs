@@ -312,19 +312,3 @@ pub fn decode(record: &[u8], index: usize) -> Result<Input, LogError> {
         ),
     })
 }
-
-/// Reads every record of a log's bytes.
-pub fn read_all(bytes: &[u8]) -> Result<Vec<Input>, LogError> {
-    let (records, used) = split(bytes);
-    if used != bytes.len() {
-        return Err(LogError::Truncated {
-            index: records.len(),
-            offset: used,
-        });
-    }
-    records
-        .iter()
-        .enumerate()
-        .map(|(i, r)| decode(r, i))
-        .collect()
-}
