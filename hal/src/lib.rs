@@ -12,5 +12,7 @@
 
 #![warn(missing_docs)]
 
+pub mod dynamixel;
 pub mod robot;
+pub mod servo;
 pub mod t265;

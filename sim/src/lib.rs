@@ -19,6 +19,7 @@
 
 #![warn(missing_docs)]
 
+pub mod ax_bus;
 pub mod contacts;
 mod effort;
 pub mod t265;

@@ -15,16 +15,7 @@ use rapier3d::prelude::*;
 /// The controller's tick, s.
 pub const DT: f64 = 0.01;
 
-/// What a joint reports, as a servo does: angle (rad), rate (rad/s), effort (N·m).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct JointState {
-    /// Angle, rad.
-    pub position: f64,
-    /// Rate, rad/s.
-    pub velocity: f64,
-    /// Effort, N·m.
-    pub effort: f64,
-}
+pub use hal::servo::JointState;
 
 /// Ground truth of the body in the world frame (z up): position of the body's centre,
 /// rotation (quaternion x, y, z, w), velocities, and velocities in the body frame.

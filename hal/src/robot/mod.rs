@@ -1,5 +1,11 @@
-//! Robot files: body, links, legs, joints, servos and sensor mounting, checked on load.
+//! Robot files: body, links, legs, joints, servos and sensor mounting, and (version 2) the
+//! backends that drive them ([`backends`]), checked on load.
 
+pub mod backends;
+
+use crate::dynamixel::ax::{AxModel, JointMap};
+use crate::servo::JointState;
+use backends::{PoseSourceConfig, ServoBusConfig};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -48,7 +54,8 @@ pub struct Leg {
     pub yaw: f64,
 }
 
-/// One joint of every leg: limits, standing angle and command scale.
+/// One joint of every leg: limits, standing angle and command scale, and how its servo's
+/// angle maps to it (servo = sign · joint + offset).
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Joint {
@@ -58,6 +65,34 @@ pub struct Joint {
     pub stand: f64,
     /// rad per unit of normalised command.
     pub scale: f64,
+    /// +1 or −1: the servo counts the other way round (a mirrored leg).
+    #[serde(default = "one")]
+    pub sign: f64,
+    /// The servo's angle at joint angle 0, rad (its mounting, found by calibration).
+    #[serde(default)]
+    pub offset: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Version 2: one joint's own values over its type's (`[[joint]]`, by name).
+#[derive(Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct JointOverride {
+    /// `L1 coxa` … `R3 tibia`.
+    pub name: String,
+    /// Lower and upper limit, rad.
+    pub limits: Option<[f64; 2]>,
+    /// The standing pose's angle, rad.
+    pub stand: Option<f64>,
+    /// rad per unit of normalised command.
+    pub scale: Option<f64>,
+    /// +1 or −1.
+    pub sign: Option<f64>,
+    /// The servo's angle at joint angle 0, rad.
+    pub offset: Option<f64>,
 }
 
 /// The three joints of a leg.
@@ -82,6 +117,17 @@ pub struct Servo {
     pub kd: f64,
     /// Torque limit, N·m.
     pub max_torque: f64,
+    /// Version 2: the servo model (`AX-12A`, `AX-18A`, `HEBI X5-9`, …), for its conversions.
+    #[serde(default)]
+    pub model: Option<String>,
+    /// Version 2: the simulator reports what an AX would (1024 steps over 300°, its speed and
+    /// load steps), so the simulator backend and the Dynamixel backend see the same numbers.
+    #[serde(default)]
+    pub quantize: bool,
+    /// Version 2: N·m per unit of the AX's Present Load (a PWM-based fraction, 1023 = 1.0):
+    /// a calibration, not a datasheet value (docs/DEPLOY.md). Absent: `max_torque`.
+    #[serde(default)]
+    pub load_to_nm: Option<f64>,
 }
 
 /// Where the tracking camera sits.
@@ -136,6 +182,9 @@ impl Default for Sensors {
 #[derive(Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RobotFile {
+    /// 1 (the simulator only) or 2 (backends, per-joint values, the servo model). Absent: 1.
+    #[serde(default = "version_1")]
+    pub version: u32,
     /// The robot's name.
     pub name: String,
     /// Free text: what the robot is, where its numbers come from.
@@ -156,10 +205,33 @@ pub struct RobotFile {
     /// Plausible readings and their maximum age (absent: [`Sensors::default`]).
     #[serde(default)]
     pub sensors: Sensors,
+    /// Version 2: per-joint values over the joint types'.
+    #[serde(default)]
+    pub joint: Vec<JointOverride>,
+    /// Version 2: the servo bus (absent: the simulator).
+    #[serde(default)]
+    pub servo_bus: ServoBusConfig,
+    /// Version 2: the pose source (absent: the simulator).
+    #[serde(default)]
+    pub pose_source: PoseSourceConfig,
+    /// Every joint's values, the overrides applied (made on load).
+    #[serde(skip)]
+    resolved: Vec<Joint>,
+}
+
+fn version_1() -> u32 {
+    1
 }
 
 /// The robot files shipped under `robots/`, built into the binary, by name.
-pub const BUILTIN: [(&str, &str); 1] = [("phantomx", include_str!("../../robots/phantomx.toml"))];
+pub const BUILTIN: [(&str, &str); 3] = [
+    ("phantomx", include_str!("../../../robots/phantomx.toml")),
+    (
+        "phantomx-ax18",
+        include_str!("../../../robots/phantomx-ax18.toml"),
+    ),
+    ("daisy", include_str!("../../../robots/daisy.toml")),
+];
 
 /// The robot the commands use unless told otherwise.
 pub const DEFAULT: &str = "phantomx";
@@ -255,12 +327,13 @@ impl RobotFile {
 
     /// Parses and checks robot-file text; `path` names it in errors.
     pub fn parse(path: &Path, text: &str) -> Result<Self, RobotError> {
-        let robot: RobotFile = toml::from_str(text).map_err(|e| RobotError::Parse {
+        let mut robot: RobotFile = toml::from_str(text).map_err(|e| RobotError::Parse {
             path: path.into(),
             message: e.to_string(),
         })?;
         robot
-            .validate()
+            .resolve()
+            .and_then(|()| robot.validate())
             .map_err(|(field, found, expected)| RobotError::Invalid {
                 path: path.into(),
                 field,
@@ -270,7 +343,60 @@ impl RobotFile {
         Ok(robot)
     }
 
+    /// Every joint's values: its type's, then its `[[joint]]` entry's.
+    fn resolve(&mut self) -> Result<(), (String, String, &'static str)> {
+        self.resolved = (0..3 * self.legs.len())
+            .map(|n| self.joint_types()[n % 3].1.clone())
+            .collect();
+        if self.legs.len() != 6 {
+            return Ok(()); // validate says why
+        }
+        let names = self.joint_names();
+        for (i, o) in self.joint.iter().enumerate() {
+            let field = |key: &str| format!("joint[{i}].{key}");
+            let n = self.joint_index(&o.name).map_err(|_| {
+                (
+                    field("name"),
+                    format!("{:?}", o.name),
+                    "a joint of this robot, `L1 coxa` … `R3 tibia`",
+                )
+            })?;
+            if self.joint[..i]
+                .iter()
+                .any(|p| self.joint_index(&p.name) == Ok(n))
+            {
+                return Err((field("name"), names[n].clone(), "a joint named once"));
+            }
+            let j = &mut self.resolved[n];
+            j.limits = o.limits.unwrap_or(j.limits);
+            j.stand = o.stand.unwrap_or(j.stand);
+            j.scale = o.scale.unwrap_or(j.scale);
+            j.sign = o.sign.unwrap_or(j.sign);
+            j.offset = o.offset.unwrap_or(j.offset);
+        }
+        Ok(())
+    }
+
     fn validate(&self) -> Result<(), (String, String, &'static str)> {
+        match self.version {
+            1 => {
+                let v2 = !self.joint.is_empty()
+                    || self.servo_bus != ServoBusConfig::Sim
+                    || self.pose_source != PoseSourceConfig::Sim
+                    || self.servo.model.is_some()
+                    || self.servo.quantize
+                    || self.servo.load_to_nm.is_some();
+                if v2 {
+                    return Err((
+                        "version".into(),
+                        "1".into(),
+                        "version = 2 for [[joint]], [servo_bus], [pose_source] and servo.model, quantize, load_to_nm",
+                    ));
+                }
+            }
+            2 => {}
+            v => return Err(("version".into(), v.to_string(), "1 or 2")),
+        }
         let positive = |field: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
@@ -324,25 +450,105 @@ impl RobotFile {
                 "6 legs (L1 L2 L3 R1 R2 R3)",
             ));
         }
-        for (name, j) in self.joint_types() {
+        for (n, j) in self.resolved.iter().enumerate() {
+            let name = self.joint_field(n);
             let [lo, hi] = j.limits;
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return Err((
-                    format!("joints.{name}.limits"),
+                    format!("{name}.limits"),
                     format!("[{lo}, {hi}]"),
                     "[lower, upper] with lower < upper",
                 ));
             }
             if !(lo..=hi).contains(&j.stand) {
                 return Err((
-                    format!("joints.{name}.stand"),
+                    format!("{name}.stand"),
                     j.stand.to_string(),
                     "a standing angle within the limits",
                 ));
             }
-            positive(&format!("joints.{name}.scale"), j.scale)?;
+            positive(&format!("{name}.scale"), j.scale)?;
+            if j.sign != 1.0 && j.sign != -1.0 {
+                return Err((format!("{name}.sign"), j.sign.to_string(), "1 or -1"));
+            }
+            if !j.offset.is_finite() {
+                return Err((
+                    format!("{name}.offset"),
+                    j.offset.to_string(),
+                    "a finite angle, rad",
+                ));
+            }
         }
-        Ok(())
+        if let Some(l) = self.servo.load_to_nm {
+            positive("servo.load_to_nm", l)?;
+        }
+        if self.servo.quantize && !self.is_ax() {
+            return Err((
+                "servo.quantize".into(),
+                "true".into(),
+                "servo.model = \"AX-12A\" or \"AX-18A\" (the counts quantized are the AX's)",
+            ));
+        }
+        if matches!(self.servo_bus, ServoBusConfig::Dynamixel(_)) && !self.is_ax() {
+            return Err((
+                "servo.model".into(),
+                format!("{:?}", self.servo.model.as_deref().unwrap_or("")),
+                "\"AX-12A\" or \"AX-18A\" for a Dynamixel bus",
+            ));
+        }
+        self.servo_bus.validate(self.joint_count())?;
+        self.pose_source.validate()
+    }
+
+    /// Where a joint's values come from, for an error: its `[[joint]]` entry, or its type's.
+    fn joint_field(&self, n: usize) -> String {
+        let names = self.joint_names();
+        match self
+            .joint
+            .iter()
+            .position(|o| self.joint_index(&o.name) == Ok(n))
+        {
+            Some(i) => format!("joint[{i}] ({})", names[n]),
+            None => format!("joints.{}", JOINT_TYPES[n % 3]),
+        }
+    }
+
+    fn is_ax(&self) -> bool {
+        matches!(self.servo.model.as_deref(), Some("AX-12A" | "AX-18A"))
+    }
+
+    /// The AX's conversions, when the servos are AX.
+    pub fn ax_model(&self) -> Option<AxModel> {
+        self.is_ax().then(|| AxModel {
+            load_to_nm: self.servo.load_to_nm.unwrap_or(self.servo.max_torque),
+        })
+    }
+
+    /// Joint `n`'s servo mapping.
+    pub fn joint_map(&self, n: usize) -> JointMap {
+        let j = self.joint(n);
+        JointMap {
+            sign: j.sign,
+            offset: j.offset,
+        }
+    }
+
+    /// What the simulator reports for joint `n`: the true state, or with `servo.quantize` what
+    /// an AX would say of it.
+    pub fn servo_reading(&self, n: usize, s: &JointState) -> JointState {
+        match self.ax_model() {
+            Some(ax) if self.servo.quantize => ax.quantize(s, self.joint_map(n)),
+            _ => *s,
+        }
+    }
+
+    /// The target the simulator holds for joint `n`: as asked, or with `servo.quantize` the
+    /// AX's goal count.
+    pub fn servo_target(&self, n: usize, target: f64) -> f64 {
+        match self.ax_model() {
+            Some(ax) if self.servo.quantize => ax.quantize_target(target, self.joint_map(n)),
+            _ => target,
+        }
     }
 
     fn joint_types(&self) -> [(&'static str, &Joint); 3] {
@@ -353,9 +559,9 @@ impl RobotFile {
         ]
     }
 
-    /// Joint `n` (legs in file order, each coxa, femur, tibia).
+    /// Joint `n` (legs in file order, each coxa, femur, tibia), its overrides applied.
     pub fn joint(&self, n: usize) -> &Joint {
-        self.joint_types()[n % 3].1
+        &self.resolved[n]
     }
 
     /// Joints in command order (legs × 3).
