@@ -13,6 +13,9 @@
 #![warn(missing_docs)]
 
 pub mod dynamixel;
+pub mod hebi;
+pub mod loader;
+pub mod pose;
 pub mod robot;
 pub mod servo;
 pub mod t265;

@@ -11,9 +11,11 @@
 #![warn(missing_docs)]
 
 pub mod atomic;
+#[cfg(feature = "sim")]
 pub mod experiment;
 pub mod faults;
 pub mod files;
+#[cfg(feature = "sim")]
 pub mod harness;
 pub mod journal;
 pub mod presets;

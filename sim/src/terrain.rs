@@ -7,10 +7,11 @@
 use serde::{Deserialize, Serialize};
 
 /// The simulated ground.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Terrain {
     /// A flat floor at height 0.
+    #[default]
     Flat,
     /// Heights uniform in ±`amplitude` (m) at the corners of `cell` × `cell` (m) cells, from `seed`.
     Rough {

@@ -11,6 +11,17 @@ use std::path::PathBuf;
 /// The error a process of the stack ends with (exit status 1 from `gaitctl service`).
 #[derive(Debug, thiserror::Error)]
 pub enum ProcessError {
+    /// `gaitctl process sim` in a build without the simulator.
+    #[error(
+        "this gaitctl was built without the simulator (the `sim` feature): it drives real robots only"
+    )]
+    NoSimulator,
+    /// The servo bus failed as a whole (a port gone, a library's error).
+    #[error(transparent)]
+    ServoBus(#[from] hal::servo::ServoBusError),
+    /// The pose source failed as a whole.
+    #[error(transparent)]
+    PoseSource(#[from] hal::pose::PoseSourceError),
     /// Shared memory: a node, a service, a port, a send or a receive.
     #[error(transparent)]
     Bus(#[from] BusError),

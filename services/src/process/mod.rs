@@ -19,6 +19,7 @@ pub mod lifecycle;
 pub mod pose;
 pub mod recorder;
 pub mod runner;
+#[cfg(feature = "sim")]
 pub mod sim;
 
 pub use error::ProcessError;
@@ -38,7 +39,10 @@ pub fn run(process: Process, cfg: &StackConfig) -> Result<(), ProcessError> {
         Process::Pose => runner::run(cfg, pose::shell::PoseShell::new),
         Process::Aic => runner::run(cfg, aic::shell::AicShell::new),
         Process::Learner => runner::run(cfg, learner::shell::LearnerShell::new),
+        #[cfg(feature = "sim")]
         Process::Sim => runner::run(cfg, sim::shell::SimShell::new),
+        #[cfg(not(feature = "sim"))]
+        Process::Sim => Err(ProcessError::NoSimulator),
         Process::Recorder => runner::run(cfg, recorder::shell::RecorderShell::new),
     }
 }

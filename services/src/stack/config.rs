@@ -45,6 +45,8 @@ pub struct StackConfig {
     /// The clock stops after this many ticks and the stack shuts down.
     pub until_tick: Option<u64>,
     /// The simulated ground.
+    #[cfg(feature = "sim")]
+    #[serde(default)]
     pub terrain: sim::Terrain,
     /// Lockstep: how long a process waits for a live peer before it says so (ms).
     pub patience_ms: u64,

@@ -15,12 +15,12 @@ use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
 use crate::stack::bus::{Bus, Inbox, Outbox};
 use crate::stack::config::StackConfig;
 use hal::robot::RobotFile;
+use hal::servo::JointState;
 use ipc_schema::Process;
 use ipc_schema::faults::FaultTable;
 use ipc_schema::frames::{HalState, MotorCommand, ServoFeedback, Tick, TickDone};
 use ipc_schema::sim_frames::{JointTargets, SimJoints, TargetsKind};
 use ipc_schema::supervision::ControlKind;
-use sim::JointState;
 use std::time::{Duration, Instant};
 
 /// A command this late makes the HAL check that the aic which sent the last one still lives

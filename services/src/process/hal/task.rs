@@ -14,9 +14,9 @@
 
 use crate::faults::{HalFaults, MAX_LATENCY_TICKS};
 use hal::robot::RobotFile;
+use hal::servo::JointState;
 use ipc_schema::frames::{HalState, MotorCommand, ServoFeedback};
 use ipc_schema::sim_frames::{JointTargets, SimJoints, TargetsKind};
-use sim::JointState;
 
 /// The HAL's safety settings.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,0 +1,78 @@
+//! The pose source: one interface over the simulator's emulated T265, a real T265
+//! ([`realsense`]) and an external tracker over UDP ([`udp`]). Polled once per tick, never
+//! blocking; what it rejects it counts, by reason.
+
+pub mod realsense;
+pub mod udp;
+
+use crate::t265::{BodyOdometry, PoseSample};
+
+/// One reading, in the frame its source gives it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PoseReading {
+    /// The T265's own frame (the pose reader converts it: [`crate::t265::to_body`]).
+    Camera(PoseSample),
+    /// Already the body's motion in the body frame and its pose in the odometry frame.
+    Body(BodyOdometry),
+}
+
+/// Readings a source refused, by reason, over its life.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PoseCounters {
+    /// Taken.
+    pub accepted: u64,
+    /// Not of the format (length, magic, version, a NaN, a quaternion that is not one).
+    pub malformed: u64,
+    /// Older than the source's maximum age on arrival (or from a clock far ahead).
+    pub stale: u64,
+    /// A sequence number seen already.
+    pub duplicated: u64,
+    /// A sequence number older than one taken.
+    pub out_of_order: u64,
+    /// Confidence below the minimum.
+    pub low_confidence: u64,
+}
+
+impl PoseCounters {
+    /// All refused.
+    pub fn rejected(&self) -> u64 {
+        self.malformed + self.stale + self.duplicated + self.out_of_order + self.low_confidence
+    }
+}
+
+/// Why a pose source failed as a whole.
+#[derive(Debug, thiserror::Error)]
+pub enum PoseSourceError {
+    /// A socket or device.
+    #[error("pose source {what}: {source}")]
+    Io {
+        /// What was opened.
+        what: String,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// A library that is missing or refuses.
+    #[error(transparent)]
+    Library(#[from] crate::loader::LibraryError),
+    /// The device said no.
+    #[error("pose source {what}: {message}")]
+    Device {
+        /// The device.
+        what: String,
+        /// What it said.
+        message: String,
+    },
+}
+
+/// A source of the robot's pose.
+pub trait PoseSource: Send {
+    /// The newest reading that arrived since the last call, if any (never blocks). `now_ns`
+    /// is the reader's clock (ns since the Unix epoch) for age checks.
+    fn poll(&mut self, now_ns: u64) -> Result<Option<PoseReading>, PoseSourceError>;
+
+    /// What it refused so far.
+    fn counters(&self) -> PoseCounters;
+
+    /// A line for `gaitctl hw probe`: what it is and its state.
+    fn describe(&self) -> String;
+}
