@@ -409,6 +409,26 @@ impl ServoBus for HebiBus {
         Ok(report)
     }
 
+    fn read_all(&mut self, readings: &mut [JointReading]) -> Result<(), ServoBusError> {
+        // SAFETY: as in `exchange`.
+        let got = unsafe { (self.api.next_feedback)(self.group, self.feedback, 100) };
+        for (j, r) in readings.iter_mut().enumerate() {
+            let position = self.position(j).filter(|_| got == SUCCESS).ok_or_else(|| {
+                backend(
+                    &self.cfg.family,
+                    format!("module {} gives no feedback", self.cfg.names[j]),
+                )
+            })?;
+            r.state = JointState {
+                position,
+                velocity: 0.0,
+                effort: 0.0,
+            };
+            r.age_ticks = 0;
+        }
+        Ok(())
+    }
+
     fn enable(&mut self, _joints: u32) -> Result<(), ServoBusError> {
         // A module drives again with the next command that sets its position.
         Ok(())

@@ -12,6 +12,7 @@
 
 #![warn(missing_docs)]
 
+pub mod connect;
 pub mod dynamixel;
 pub mod hebi;
 pub mod loader;

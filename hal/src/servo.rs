@@ -175,6 +175,10 @@ pub trait ServoBus: Send {
         readings: &mut [JointReading],
     ) -> Result<TickReport, ServoBusError>;
 
+    /// Every joint's reading, however many ticks that takes (power-up and bring-up only: it
+    /// writes nothing).
+    fn read_all(&mut self, readings: &mut [JointReading]) -> Result<(), ServoBusError>;
+
     /// Torque back on for the joints whose bit is set, after an alarm shutdown or a relax
     /// (`gaitctl hw` and the HAL's recovery).
     fn enable(&mut self, joints: u32) -> Result<(), ServoBusError>;

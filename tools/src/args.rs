@@ -4,6 +4,7 @@
 
 use crate::error::CliError;
 use clap::{Args, ValueEnum};
+#[cfg(feature = "sim")]
 use gait::Preset;
 use gait::reference::{Drive, Strategy};
 use hal::robot::RobotFile;
@@ -75,6 +76,7 @@ impl BootstrapArgs {
     }
 
     /// The preset with this schedule, checked.
+    #[cfg(feature = "sim")]
     pub fn apply(&self, preset: Preset) -> Result<Preset, CliError> {
         self.schedule().apply(preset).map_err(|e| {
             CliError::input(format!(
@@ -114,6 +116,7 @@ pub struct TerrainArg {
     pub terrain: String,
 }
 
+#[cfg(feature = "sim")]
 impl TerrainArg {
     /// The terrain it names, shaped by `seed`.
     pub fn terrain(&self, seed: u64) -> Result<sim::Terrain, CliError> {
@@ -137,6 +140,7 @@ pub fn parse_xy(s: &str) -> Result<(f64, f64), String> {
 }
 
 /// "3m", "180s" or "180": seconds.
+#[cfg(feature = "sim")]
 pub fn parse_duration(s: &str) -> Result<f64, String> {
     let (num, unit) = s.split_at(s.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(s.len()));
     let v: f64 = num

@@ -69,10 +69,13 @@ other!(
     WriteError,
     services::stack::supervisor::UpError,
     services::process::ProcessError,
-    services::experiment::ExperimentError,
-    services::harness::HarnessError,
     services::stack::bus::BusError,
     services::record::RecordError
+);
+#[cfg(feature = "sim")]
+other!(
+    services::experiment::ExperimentError,
+    services::harness::HarnessError
 );
 
 impl From<services::record::replay::ReplayError> for CliError {

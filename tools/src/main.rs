@@ -3,19 +3,25 @@
 //! place where an error becomes an exit status.
 
 mod args;
+#[cfg(feature = "sim")]
 mod bench;
+#[cfg(feature = "sim")]
 mod benchstack;
 mod error;
+#[cfg(feature = "sim")]
 mod experiment;
 mod fault;
+mod hw;
 mod model;
 mod numfmt;
 mod offline;
 mod operate;
 mod replay;
 mod report;
+#[cfg(feature = "sim")]
 mod simcmd;
 mod status;
+#[cfg(feature = "sim")]
 mod table1;
 mod up;
 
@@ -52,22 +58,30 @@ enum Command {
         command: model::ModelCommand,
     },
     /// Learning to walk on the simulated robot: walk (bootstrap), navigate (deploy).
+    #[cfg(feature = "sim")]
     Experiment {
         #[command(subcommand)]
         command: experiment::ExperimentCommand,
     },
     /// The simulated hexapod on its own.
+    #[cfg(feature = "sim")]
     Sim {
         #[command(subcommand)]
         command: simcmd::SimCommand,
     },
     /// Benchmarks (figures for docs/RESULTS.md).
+    #[cfg(feature = "sim")]
     Bench {
         #[command(subcommand)]
         command: bench::BenchCommand,
     },
     /// Start and supervise the multi-process stack in its own iceoryx2 domain (Ctrl-C stops it).
     Up(Box<up::UpArgs>),
+    /// Bring up a real robot: probe its servos and pose source, jog a joint, stand, relax.
+    Hw {
+        #[command(subcommand)]
+        command: hw::HwCommand,
+    },
     /// Stop the stack of a domain and remove its shared memory.
     Down(DomainArg),
     /// Per process: pid, alive, restarts, last tick, misses, latency, rejected frames; the HAL's
@@ -130,11 +144,15 @@ fn run(command: Command) -> Result<(), CliError> {
     match command {
         Command::Offline(a) => offline::run(a),
         Command::Model { command } => model::run(command),
+        #[cfg(feature = "sim")]
         Command::Experiment { command } => experiment::run(command),
+        #[cfg(feature = "sim")]
         Command::Sim { command } => simcmd::run(command),
+        #[cfg(feature = "sim")]
         Command::Bench { command } => bench::run(command),
         Command::Up(a) => up::up(*a),
         Command::Down(a) => up::down(a),
+        Command::Hw { command } => hw::run(command),
         Command::Status(a) => status::status(a),
         Command::Goal(a) => operate::goal(a),
         Command::Drive(a) => operate::drive(a),

@@ -15,7 +15,9 @@ use std::time::{Duration, Instant};
 /// `gaitctl up`.
 #[derive(Args)]
 pub struct UpArgs {
-    /// Run against the simulated hexapod (the only backend in this build).
+    /// Run against the simulated hexapod, whatever backends the robot file names. Without it
+    /// the robot file's servo bus and pose source drive the robot (a version 2 file:
+    /// robots/phantomx-ax18.toml, robots/daisy.toml).
     #[arg(long)]
     pub sim: bool,
     /// Realtime (10 ms ticks) or lockstep (as fast as the machine allows, deterministic).
@@ -130,6 +132,8 @@ impl UpArgs {
             ablation: self.ablation,
             schedule: self.bootstrap.schedule(),
             until_tick: self.until_tick,
+            hardware: !self.sim,
+            #[cfg(feature = "sim")]
             terrain: sim::Terrain::Flat,
             patience_ms: 2000,
             journal_dir: self.journal_dir.as_deref().map(absolute),
@@ -179,14 +183,42 @@ fn record_dir(dir: &Path) -> Result<PathBuf, CliError> {
     Ok(absolute(dir))
 }
 
-/// `gaitctl up`: supervises the stack until Ctrl-C (or `--until-tick`).
-pub fn up(a: UpArgs) -> Result<(), CliError> {
-    if !a.sim {
+/// A robot's stack: its robot file names hardware, the clock is realtime, nothing else
+/// drives the same bus.
+fn check_hardware(a: &UpArgs, cfg: &StackConfig) -> Result<(), CliError> {
+    let (robot, _) = a.robot.load()?;
+    if !hal::connect::is_hardware(&robot) {
+        return Err(CliError::input(format!(
+            "robot `{}` has no servo bus to drive (a version 1 file, or [servo_bus] backend = \"sim\"): run `gaitctl up --sim`, or give a robot file with its backends (robots/phantomx-ax18.toml, robots/daisy.toml; docs/DEPLOY.md)",
+            robot.name
+        )));
+    }
+    if matches!(
+        robot.pose_source,
+        hal::robot::backends::PoseSourceConfig::Sim
+    ) {
         return Err(CliError::input(
-            "this build has no servo or T265 backend: run `gaitctl up --sim`",
+            "the robot file drives real servos with the simulator's pose source: set [pose_source] backend = \"t265\" or \"udp\"",
         ));
     }
+    if cfg.clock == ClockMode::Lockstep {
+        return Err(CliError::input(
+            "--clock lockstep runs the simulator only: a robot runs in realtime",
+        ));
+    }
+    crate::hw::refuse_if_driven(&robot, None)
+}
+
+/// `gaitctl up`: supervises the stack until Ctrl-C (or `--until-tick`).
+pub fn up(a: UpArgs) -> Result<(), CliError> {
     let cfg = a.config()?;
+    if cfg.hardware {
+        check_hardware(&a, &cfg)?;
+    } else if !cfg!(feature = "sim") {
+        return Err(CliError::input(
+            "--sim: this gaitctl was built without the simulator (the `sim` feature, on by default)",
+        ));
+    }
     let exe = std::env::current_exe()
         .map_err(|e| CliError::other(format!("cannot find the gaitctl binary: {e}")))?;
     eprintln!(

@@ -115,9 +115,18 @@ impl<P: Port> DynamixelBus<P> {
     /// Takes the bus at start: every servo's status return level set to 1 and its return
     /// delay to 0 (EEPROM: written only when they differ), torque on.
     pub fn start(port: P, cfg: DynamixelSettings) -> Result<Self, ServoBusError> {
+        let mut bus = Self::attach(port, cfg);
+        for j in 0..bus.cfg.ids.len() {
+            bus.configure(j)?;
+        }
+        Ok(bus)
+    }
+
+    /// Takes the bus as it is, writing nothing (`gaitctl hw probe`).
+    pub fn attach(port: P, cfg: DynamixelSettings) -> Self {
         let n = cfg.ids.len();
         let schedule = Schedule::plan(&cfg.model, n, cfg.budget_us, cfg.max_reads_per_tick);
-        let mut bus = DynamixelBus {
+        DynamixelBus {
             port,
             schedule,
             next: 0,
@@ -130,11 +139,7 @@ impl<P: Port> DynamixelBus<P> {
             answer: [0; MAX_PACKET],
             messages: Vec::new(),
             cfg,
-        };
-        for j in 0..n {
-            bus.configure(j)?;
         }
-        Ok(bus)
     }
 
     /// The plan of each tick.
@@ -390,6 +395,24 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
     ) -> Result<TickReport, ServoBusError> {
         self.write_targets(command)?;
         self.read_due(readings)
+    }
+
+    fn read_all(&mut self, readings: &mut [JointReading]) -> Result<(), ServoBusError> {
+        let mut report = TickReport::default();
+        for (j, reading) in readings.iter_mut().enumerate() {
+            let Some((error, at)) = self.read(self.cfg.ids[j], ax::READ_START, ax::READ_LEN)?
+            else {
+                return Err(ServoBusError::Backend {
+                    port: self.cfg.port.clone(),
+                    message: format!(
+                        "servo id {} ({}) does not answer",
+                        self.cfg.ids[j], self.cfg.names[j]
+                    ),
+                });
+            };
+            self.take_reading(j, error, at, reading, &mut report);
+        }
+        Ok(())
     }
 
     fn enable(&mut self, joints: u32) -> Result<(), ServoBusError> {

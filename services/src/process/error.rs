@@ -19,6 +19,9 @@ pub enum ProcessError {
     /// The servo bus failed as a whole (a port gone, a library's error).
     #[error(transparent)]
     ServoBus(#[from] hal::servo::ServoBusError),
+    /// Another process drives the servo bus.
+    #[error(transparent)]
+    BusLock(#[from] hal::connect::LockError),
     /// The pose source failed as a whole.
     #[error(transparent)]
     PoseSource(#[from] hal::pose::PoseSourceError),

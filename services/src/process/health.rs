@@ -68,6 +68,11 @@ impl Health {
         self.hb.rejected += 1;
     }
 
+    /// `n` frames refused at once (a pose source's count since the last tick).
+    pub fn rejected_n(&mut self, n: u64) {
+        self.hb.rejected += n;
+    }
+
     /// Deadlines missed (ticks skipped, ticks without a command).
     pub fn missed(&mut self, n: u64) {
         self.hb.deadline_misses += n;

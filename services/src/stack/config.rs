@@ -44,6 +44,10 @@ pub struct StackConfig {
     pub schedule: crate::presets::Schedule,
     /// The clock stops after this many ticks and the stack shuts down.
     pub until_tick: Option<u64>,
+    /// The robot file's servo bus and pose source drive a real robot: no `sim` process
+    /// (`gaitctl up` without `--sim`, a robot file of version 2 with its backends).
+    #[serde(default)]
+    pub hardware: bool,
     /// The simulated ground.
     #[cfg(feature = "sim")]
     #[serde(default)]
@@ -125,6 +129,17 @@ pub enum ConfigError {
 }
 
 impl StackConfig {
+    /// The ground the robot walks on, for a recording's metadata.
+    pub fn ground(&self) -> String {
+        if self.hardware {
+            return "real".into();
+        }
+        #[cfg(feature = "sim")]
+        return format!("{:?}", self.terrain);
+        #[cfg(not(feature = "sim"))]
+        "simulated (this build has no simulator)".into()
+    }
+
     /// Where a state directory keeps it.
     pub fn path(state_dir: &Path) -> PathBuf {
         state_dir.join(FILE)

@@ -224,6 +224,7 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
     let mut slots: Vec<Slot> = Process::ALL
         .into_iter()
         .filter(|p| *p != Process::Recorder || cfg.record.is_some())
+        .filter(|p| *p != Process::Sim || !cfg.hardware)
         .map(|p| Slot {
             process: p,
             child: None,

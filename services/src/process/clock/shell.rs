@@ -87,7 +87,12 @@ impl ClockShell {
             period_ticks: cfg.preset()?.period_ticks(),
             until_tick: cfg.until_tick,
             state_dir: cfg.state_dir.clone(),
-            ticks: bus.outbox(&[Process::Aic, Process::Hal])?,
+            // On a robot the pose reader polls its source at each tick.
+            ticks: bus.outbox(if cfg.hardware {
+                &[Process::Aic, Process::Hal, Process::Pose]
+            } else {
+                &[Process::Aic, Process::Hal]
+            })?,
             done: bus.inbox()?,
             ready: Readiness::default(),
             grid: None,

@@ -1,5 +1,7 @@
-//! The HAL's shell over the simulator's joints (on a robot, the servo bus): ticks and commands
-//! in; joint targets to the servos, then servo feedback and `tick_done` out.
+//! The HAL's shell over the simulator's joints, or on a robot over the servo bus the robot
+//! file names (hal::connect): ticks and commands in; joint targets to the servos, then servo
+//! feedback and `tick_done` out. The simulator answers each request over the bus; a real bus
+//! answers within the call ([`DirectBus`]), so the same phases run for both.
 //!
 //! Each tick waits for its command until it arrives, a newer tick arrives (realtime), or the
 //! aic that sent the last one is found dead (its pid is in every command, checked at each
@@ -7,7 +9,7 @@
 //! deterministic even while the aic waits for a model.
 
 use super::task::{CommandVerdict, CommandWait, HalConfig, HalTask, ServoLink, SimAnswer};
-use crate::faults::hal_faults;
+use crate::faults::{hal_faults, sim_faults};
 use crate::process::clock::shell::{lockstep_clock, newest_tick};
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
@@ -15,7 +17,9 @@ use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
 use crate::stack::bus::{Bus, Inbox, Outbox};
 use crate::stack::config::StackConfig;
 use hal::robot::RobotFile;
+use hal::robot::backends::{AlarmPolicy, ServoBusConfig};
 use hal::servo::JointState;
+use hal::servo::{JointReading, ServoBus, ServoCommand, StopPolicy, TickReport};
 use ipc_schema::Process;
 use ipc_schema::faults::FaultTable;
 use ipc_schema::frames::{HalState, MotorCommand, ServoFeedback, Tick, TickDone};
@@ -26,6 +30,9 @@ use std::time::{Duration, Instant};
 /// A command this late makes the HAL check that the aic which sent the last one still lives
 /// (in realtime a command follows its tick within about 0.1 ms).
 const LATE_COMMAND: Duration = Duration::from_millis(5);
+
+/// A soft-start step on a real bus: one tick.
+const STEP: Duration = Duration::from_millis(10);
 
 /// Where the HAL is in its work.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -44,6 +51,103 @@ enum Phase {
     Stepping(u64),
     /// A simulator restarted between ticks: its `Start` request is out.
     Restarting,
+}
+
+/// A robot's servo bus, driven from the HAL's own loop.
+struct DirectBus {
+    /// No `gaitctl hw` drives the bus meanwhile.
+    _lock: hal::connect::BusLock,
+    bus: Box<dyn ServoBus>,
+    readings: Vec<JointReading>,
+    /// The last request's readings are in and not yet taken.
+    answered: bool,
+    /// What the clock's table asks of the servos' torque this tick.
+    torque_limit: Vec<f64>,
+    /// Bit n: joint n shut itself down (an AX alarm): its leg limp until `gaitctl resume`.
+    shut_down: u32,
+    on_alarm: AlarmPolicy,
+    on_stop: StopPolicy,
+    /// Ticks' bus reports not yet logged (postprocess).
+    pending: TickReport,
+    /// Soft-start steps are one per tick's length apart.
+    last_step: Option<Instant>,
+    warnings: Vec<String>,
+}
+
+impl DirectBus {
+    fn open(robot: &RobotFile) -> Result<Option<Self>, ProcessError> {
+        let Some(lock) = hal::connect::lock_bus(robot)? else {
+            return Ok(None);
+        };
+        let Some((bus, warnings)) = hal::connect::servo_bus(robot, hal::connect::Open::Drive)?
+        else {
+            return Ok(None);
+        };
+        let (on_alarm, on_stop) = match &robot.servo_bus {
+            ServoBusConfig::Dynamixel(d) => (d.on_alarm, d.on_stop),
+            ServoBusConfig::Hebi(h) => (AlarmPolicy::Limp, h.on_stop),
+            ServoBusConfig::Sim => unreachable!("opened a bus"),
+        };
+        let n = robot.joint_count();
+        Ok(Some(DirectBus {
+            _lock: lock,
+            bus,
+            readings: vec![JointReading::default(); n],
+            answered: false,
+            torque_limit: vec![f64::INFINITY; n],
+            shut_down: 0,
+            on_alarm,
+            on_stop,
+            pending: TickReport::default(),
+            last_step: None,
+            warnings,
+        }))
+    }
+
+    /// One request: a step moves the servos; a start only reads where they are.
+    fn request(
+        &mut self,
+        kind: TargetsKind,
+        targets: &[f64],
+        torque_off: u32,
+    ) -> Result<(), ProcessError> {
+        if kind == TargetsKind::SoftStart {
+            self.last_step = Some(Instant::now());
+        }
+        if kind != TargetsKind::Start {
+            let command = ServoCommand {
+                targets,
+                torque_off,
+                torque_limit: &self.torque_limit,
+            };
+            let r = self.bus.exchange(&command, &mut self.readings)?;
+            self.shut_down |= r.new_shutdowns;
+            let p = &mut self.pending;
+            (p.read, p.timeouts, p.corrupted) = (
+                p.read + r.read,
+                p.timeouts + r.timeouts,
+                p.corrupted + r.corrupted,
+            );
+            (p.new_errors, p.new_shutdowns) = (
+                p.new_errors | r.new_errors,
+                p.new_shutdowns | r.new_shutdowns,
+            );
+        }
+        self.answered = true;
+        Ok(())
+    }
+
+    /// A soft-start step came less than a tick ago.
+    fn too_early(&self) -> bool {
+        self.last_step.is_some_and(|t| t.elapsed() < STEP)
+    }
+
+    /// The legs whose servos shut down, as a limp mask by leg.
+    fn limp_legs(&self) -> u32 {
+        (0..6)
+            .filter(|l| self.shut_down & (0b111 << (3 * l)) != 0)
+            .fold(0, |m, l| m | 1 << l)
+    }
 }
 
 /// The `hal` process.
@@ -79,6 +183,8 @@ pub struct HalShell {
     held_at: Option<u64>,
     /// When the current tick started, for its latency.
     t0: u64,
+    /// On a robot: its servo bus.
+    direct: Option<DirectBus>,
 }
 
 impl HalShell {
@@ -86,7 +192,12 @@ impl HalShell {
     pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
         let (robot, _) = RobotFile::open(&cfg.robot)?;
         let n = robot.joint_count();
+        let direct = match cfg.hardware {
+            true => DirectBus::open(&robot)?,
+            false => None,
+        };
         Ok(HalShell {
+            direct,
             cfg: cfg.clone(),
             robot,
             task: None,
@@ -132,6 +243,9 @@ impl HalShell {
 
     fn send_request(&mut self, kind: TargetsKind, tick: u64) -> Result<(), ProcessError> {
         let torque_off = self.task.as_ref().map_or(0, HalTask::torque_off);
+        if let Some(d) = &mut self.direct {
+            return d.request(kind, &self.targets, torque_off);
+        }
         let request = self.link.request(kind, tick, &self.targets, torque_off);
         self.targets_out.send(request)?;
         Ok(())
@@ -139,6 +253,15 @@ impl HalShell {
 
     /// The servos' frames: the answer to the pending request, if it came.
     fn answered(&mut self) -> Result<bool, ProcessError> {
+        if let Some(d) = &mut self.direct {
+            if !std::mem::take(&mut d.answered) {
+                return Ok(false);
+            }
+            for (j, r) in self.joints.iter_mut().zip(&d.readings) {
+                *j = r.state;
+            }
+            return Ok(true);
+        }
         while let Some(f) = self.joints_in.try_recv()? {
             match self.link.on_joints(&f) {
                 SimAnswer::Answer => {
@@ -175,6 +298,13 @@ impl HalShell {
 
     /// Power-up: the servos' state (the simulator keeps it in its service's history).
     fn power_up(&mut self) -> Result<bool, ProcessError> {
+        if let Some(d) = &mut self.direct {
+            d.bus.read_all(&mut d.readings)?;
+            for (j, r) in self.joints.iter_mut().zip(&d.readings) {
+                *j = r.state;
+            }
+            return self.powered_up().map(|()| true);
+        }
         let Some(f) = self.joints_in.latest()? else {
             return Ok(false);
         };
@@ -187,6 +317,12 @@ impl HalShell {
         }
         self.link.powered_up(&f);
         self.read_joints(&f);
+        self.powered_up()?;
+        Ok(true)
+    }
+
+    /// The task from the joints as measured at power-up, and the soft start.
+    fn powered_up(&mut self) -> Result<(), ProcessError> {
         let mut task = HalTask::new(&self.robot, HalConfig::default(), &self.positions());
         if let Some(s) = self.cfg.scenario()? {
             task.set_estops(&s.estops(self.cfg.scenario_origin));
@@ -198,8 +334,7 @@ impl HalShell {
         }
         self.targets = self.positions();
         self.task = Some(task);
-        self.soft_start_or_start()?;
-        Ok(true)
+        self.soft_start_or_start()
     }
 
     /// The next soft-start request, or (ramp done) the `Start` request of the first tick.
@@ -264,7 +399,20 @@ impl HalShell {
             // The HAL's deadline misses: ticks the aic's command did not arrive for.
             cx.health.missed(1);
         }
-        let faults = hal_faults(&self.faults, k);
+        let mut faults = hal_faults(&self.faults, k);
+        if let Some(d) = &mut self.direct {
+            // The simulator's faults act on the real servos here: the torque limit.
+            let n = d.torque_limit.len();
+            d.torque_limit
+                .copy_from_slice(&sim_faults(&self.faults, k).torque_limit[..n]);
+            if d.limp_legs() != 0
+                && d.on_alarm == AlarmPolicy::Hold
+                && self.last_state != HalState::EStop
+            {
+                self.task.as_mut().expect("made at power-up").estop();
+            }
+            faults.limp |= d.limp_legs();
+        }
         let task = self.task.as_mut().expect("made at power-up");
         task.at_tick(k, &self.joints);
         task.set_faults(faults, &self.joints);
@@ -286,6 +434,9 @@ impl HalShell {
     fn advance(&mut self, cx: &mut Context) -> Result<bool, ProcessError> {
         match self.phase {
             Phase::PowerUp => self.power_up(),
+            // A real bus answers at once: its ramp goes one step per tick's length, as the
+            // slew limit assumes (the clock's ticks wake the HAL meanwhile).
+            Phase::SoftStart if self.direct.as_ref().is_some_and(DirectBus::too_early) => Ok(false),
             Phase::SoftStart => Ok(self.answered()? && {
                 self.soft_start_or_start()?;
                 true
@@ -377,6 +528,13 @@ impl Lifecycle for HalShell {
                 match ControlKind::from_u32(c.kind) {
                     Some(ControlKind::EStop) => self.task().estop(),
                     Some(ControlKind::Resume) => {
+                        if let Some(d) = &mut self.direct
+                            && d.shut_down != 0
+                        {
+                            d.bus.enable(d.shut_down)?;
+                            eprintln!("hal: servos re-enabled after their shutdown");
+                            d.shut_down = 0;
+                        }
                         let measured = self.positions();
                         self.task().resume(&measured);
                     }
@@ -417,6 +575,28 @@ impl Lifecycle for HalShell {
         if let Some(k) = self.held_at.take() {
             eprintln!("hal: no command for 3 ticks, holding the standing pose (tick {k})");
         }
+        if let Some(d) = &mut self.direct {
+            for w in d.warnings.drain(..) {
+                eprintln!("hal: {w}");
+            }
+            let r = std::mem::take(&mut d.pending);
+            let names = self.robot.joint_names();
+            for j in (0..names.len()).filter(|j| (r.new_errors | r.new_shutdowns) & (1 << j) != 0) {
+                let e = d.readings[j].errors;
+                let what = if d.readings[j].shut_down {
+                    "shut down (torque off): its leg is limp; `gaitctl resume` re-enables it"
+                } else {
+                    "reports"
+                };
+                eprintln!("hal: {} servo {what}; errors: {e}", names[j]);
+            }
+            if r.timeouts + r.corrupted > 0 {
+                eprintln!(
+                    "hal: servo bus: {} reads unanswered, {} answers corrupted",
+                    r.timeouts, r.corrupted
+                );
+            }
+        }
         Ok(())
     }
 
@@ -430,6 +610,9 @@ impl Lifecycle for HalShell {
     fn stop(&mut self, _cx: &mut Context, why: StopReason) -> Result<(), ProcessError> {
         if why == StopReason::Orphaned && self.task.is_some() {
             self.hold_standing_pose();
+        }
+        if let Some(d) = &mut self.direct {
+            d.bus.stop(d.on_stop)?;
         }
         Ok(())
     }

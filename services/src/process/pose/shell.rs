@@ -1,18 +1,20 @@
-//! The pose reader's shell: camera samples in (on a robot, the T265), odometry and `tick_done`
-//! out.
+//! The pose reader's shell: camera samples in (from the simulator), or on a robot the pose
+//! source the robot file names (a T265, an external tracker), polled at each tick; odometry and
+//! `tick_done` out.
 
 use super::task::{CameraVerdict, PoseTask};
 use crate::faults::pose_faults;
-use crate::process::clock::shell::lockstep_clock;
+use crate::process::clock::shell::{lockstep_clock, newest_tick};
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, Wait};
 use crate::stack::bus::{Bus, Inbox, Outbox};
 use crate::stack::config::StackConfig;
+use hal::pose::{PoseReading, PoseSource};
 use hal::robot::RobotFile;
 use ipc_schema::Process;
 use ipc_schema::faults::FaultTable;
-use ipc_schema::frames::{Odometry, TickDone};
+use ipc_schema::frames::{Odometry, Tick, TickDone};
 use ipc_schema::sim_frames::CameraSample;
 
 /// The `pose` process.
@@ -25,12 +27,39 @@ pub struct PoseShell {
     faults_seen: bool,
     odometry_out: Outbox<Odometry>,
     done_out: Outbox<TickDone>,
+    /// On a robot: its pose source, read at each tick.
+    source: Option<Source>,
+}
+
+/// A robot's pose source and the ticks it is read at.
+struct Source {
+    source: Box<dyn PoseSource>,
+    ticks: Inbox<Tick>,
+    handled: Option<u64>,
+    rejected: u64,
+    /// The stack's first tick (a checkpoint's next).
+    first: u64,
+    said_up: bool,
 }
 
 impl PoseShell {
     /// Ports and the camera's mount from the robot file.
     pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
         let (robot, _) = RobotFile::open(&cfg.robot)?;
+        let source = match cfg.hardware {
+            true => match hal::connect::pose_source(&robot)? {
+                Some(source) => Some(Source {
+                    source,
+                    ticks: bus.inbox()?,
+                    handled: None,
+                    rejected: 0,
+                    first: crate::process::aic::checkpoint::first_tick(cfg)?,
+                    said_up: false,
+                }),
+                None => None,
+            },
+            false => None,
+        };
         Ok(PoseShell {
             task: PoseTask::new(robot.t265.mount, cfg.seed),
             camera: bus.inbox()?,
@@ -40,7 +69,54 @@ impl PoseShell {
             // As the HAL's feedback: read at the aic's tick, waking nobody.
             odometry_out: bus.outbox(&[])?,
             done_out: bus.outbox(lockstep_clock(cfg))?,
+            source,
         })
+    }
+
+    fn done(&mut self, k: u64) -> Result<(), ProcessError> {
+        self.done_out.send(&TickDone {
+            k,
+            source: Process::Pose as u32,
+            _pad: 0,
+            publish_ns: 0,
+        })?;
+        Ok(())
+    }
+
+    /// A robot: at each new tick, the newest reading the source has, as that tick's odometry.
+    fn read_source(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
+        let s = self.source.as_mut().expect("a robot's source");
+        if !s.said_up {
+            // The realtime clock starts once the HAL and the pose reader are up.
+            s.said_up = true;
+            let first = match s.ticks.latest()? {
+                Some(t) => t.k + 1,
+                None => s.first,
+            };
+            return self.done(first).map(|()| Flow::Continue);
+        }
+        let Some(tick) = newest_tick(&s.ticks, s.handled)? else {
+            return Ok(Flow::Continue);
+        };
+        let t0 = monotonic_ns();
+        s.handled = Some(tick.k);
+        self.task.set_faults(pose_faults(&self.faults, tick.k));
+        let odometry = match s.source.poll(crate::stack::bus::unix_ns())? {
+            Some(PoseReading::Camera(sample)) => self.task.step(tick.k, &sample),
+            Some(PoseReading::Body(o)) => self.task.step_body(tick.k, &o),
+            None => None,
+        };
+        let refused = s.source.counters().rejected();
+        if refused > s.rejected {
+            cx.health.rejected_n(refused - s.rejected);
+            s.rejected = refused;
+        }
+        if let Some(o) = odometry {
+            self.odometry_out.send(&o)?;
+        }
+        self.done(tick.k + 1)?;
+        cx.handled(tick.k, monotonic_ns() - t0);
+        Ok(Flow::Continue)
     }
 
     fn read(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
@@ -52,6 +128,9 @@ impl PoseShell {
         if !self.faults_seen {
             return Ok(Flow::Continue);
         }
+        if self.source.is_some() {
+            return self.read_source(cx);
+        }
         while let Some(c) = self.camera.try_recv()? {
             let t0 = monotonic_ns();
             self.task.set_faults(pose_faults(&self.faults, c.tick));
@@ -60,12 +139,7 @@ impl PoseShell {
                 CameraVerdict::Odometry(o) => self.odometry_out.send(&o)?,
                 CameraVerdict::Rejected => cx.health.rejected(),
             }
-            self.done_out.send(&TickDone {
-                k: c.tick,
-                source: Process::Pose as u32,
-                _pad: 0,
-                publish_ns: 0,
-            })?;
+            self.done(c.tick)?;
             cx.handled(c.tick, monotonic_ns() - t0);
         }
         Ok(Flow::Continue)
@@ -85,7 +159,7 @@ impl Lifecycle for PoseShell {
     fn wait(&self) -> Wait {
         // Once the stream runs, a silent camera is a stalled simulator (the clock, in turn,
         // waits for this reader).
-        if self.task.started() {
+        if self.task.started() && self.source.is_none() {
             Wait::For(Process::Sim)
         } else {
             Wait::Frames

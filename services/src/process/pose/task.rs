@@ -3,7 +3,7 @@
 //! the camera's stream as it arrives ([`PoseFaults`]), so the same drill works on a robot.
 
 use crate::faults::{MAX_LATENCY_TICKS, PoseFaults, pose_noise};
-use hal::t265::{CONFIDENCE_FAILED, PoseSample};
+use hal::t265::{BodyOdometry, CONFIDENCE_FAILED, PoseSample};
 use ipc_schema::frames::Odometry;
 use ipc_schema::sim_frames::CameraSample;
 
@@ -118,6 +118,52 @@ impl PoseTask {
     /// fault an older tick's), or None (rejected and counted, or nothing that old yet).
     pub fn step(&mut self, tick: u64, sample: &PoseSample) -> Option<Odometry> {
         let fresh = self.convert(tick, &self.corrupt(tick, sample));
+        self.delayed(tick, fresh)
+    }
+
+    /// One reading already in the body frame (an external tracker's), at tick `tick`: as
+    /// [`PoseTask::step`], the faults acting on its body-frame velocities.
+    pub fn step_body(&mut self, tick: u64, o: &BodyOdometry) -> Option<Odometry> {
+        let f = &self.faults;
+        let noise = if f.noise != (0.0, 0.0) {
+            pose_noise(self.seed, tick)
+        } else {
+            [0.0; 6]
+        };
+        let mut v = [o.head, o.side, o.up, o.roll_rate, o.pitch_rate, o.yaw_rate];
+        for i in 0..3 {
+            v[i] += f.bias.0[i] + f.noise.0 * noise[i];
+            v[3 + i] += f.bias.1[i] + f.noise.1 * noise[3 + i];
+        }
+        let finite = v
+            .iter()
+            .chain(&[o.x, o.y, o.heading])
+            .all(|x| x.is_finite());
+        let fresh = if !finite || f.dropout || o.confidence == CONFIDENCE_FAILED {
+            self.rejected += 1;
+            None
+        } else {
+            Some(Odometry {
+                tick,
+                head: v[0],
+                side: v[1],
+                roll_rate: v[3],
+                pitch_rate: v[4],
+                yaw_rate: v[5],
+                x: o.x,
+                y: o.y,
+                heading: o.heading,
+                confidence: u32::from(o.confidence),
+                _pad: 0,
+                publish_ns: 0,
+            })
+        };
+        self.last = Some(tick);
+        self.delayed(tick, fresh)
+    }
+
+    /// This tick's odometry, or under a pose-latency fault an older tick's.
+    fn delayed(&mut self, tick: u64, fresh: Option<Odometry>) -> Option<Odometry> {
         let ring = self.recent.len() as u64;
         self.recent[(tick % ring) as usize] = (tick, fresh);
         let back = tick.saturating_sub(u64::from(self.faults.latency.min(MAX_LATENCY_TICKS)));

@@ -160,8 +160,15 @@ impl RecorderShell {
             .with("preset", &preset.name)
             .with("robot", &cfg.robot)
             .with("seed", cfg.seed)
-            .with("terrain", format!("{:?}", cfg.terrain))
-            .with("engine", "rapier")
+            .with("terrain", cfg.ground())
+            .with(
+                "engine",
+                if cfg.hardware {
+                    "none (a real robot)"
+                } else {
+                    "rapier"
+                },
+            )
             .with("clock", format!("{:?}", cfg.clock))
             .with("domain", &cfg.domain)
             .with("file_number", state.file);
