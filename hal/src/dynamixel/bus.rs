@@ -435,6 +435,17 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
     fn stop(&mut self, policy: StopPolicy) -> Result<(), ServoBusError> {
         if policy == StopPolicy::TorqueOff {
             self.write_byte(BROADCAST, address::TORQUE_ENABLE, 0)?;
+            // A broadcast has no answer: one read behind it shows it went out and was taken
+            // (bytes still queued when the port closes may be lost).
+            let id = self.cfg.ids[0];
+            if let Some((_, at)) = self.read(id, address::TORQUE_ENABLE, 1)?
+                && self.answer[at] != 0
+            {
+                return Err(ServoBusError::Backend {
+                    port: self.cfg.port.clone(),
+                    message: format!("servo id {id} kept its torque on after the torque-off broadcast"),
+                });
+            }
         }
         Ok(())
     }

@@ -561,6 +561,8 @@ impl Lifecycle for HalShell {
 
     fn wait(&self) -> Wait {
         match self.phase {
+            // A real bus answers within the call: between steps the HAL waits for ticks.
+            _ if self.direct.is_some() && !matches!(self.phase, Phase::Command(..)) => Wait::Frames,
             Phase::PowerUp
             | Phase::SoftStart
             | Phase::Starting(_)

@@ -1,0 +1,141 @@
+//! A real robot's commands against an emulated one: the PhantomX's AX servos on the AX bus
+//! emulator behind a pseudo-terminal, an external tracker's datagrams on loopback UDP.
+//! `gaitctl hw probe`, `jog` and `relax`; a second user of the bus refused; then `gaitctl up
+//! --robot FILE` (no `--sim`) drives the emulated servos in realtime (one test in this binary,
+//! so it runs alone).
+
+mod common;
+use common::{TempDir, gaitctl};
+
+use hal::dynamixel::ax::RAD_PER_COUNT;
+use hal::dynamixel::schedule::BusModel;
+use hal::pose::udp::Datagram;
+use sim::ax_bus::{AxBus, Served};
+use std::net::UdpSocket;
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// The shipped PhantomX file with the emulator's port and a loopback pose source.
+fn robot_file(dir: &TempDir, port: &str, udp: &str) -> String {
+    let (_, text) = hal::robot::RobotFile::open("phantomx-ax18").unwrap();
+    let text = text
+        .replace("port = \"/dev/ttyUSB0\"", &format!("port = \"{port}\"\nreply_timeout_ms = 5.0"))
+        .replace(
+            "[pose_source]\nbackend = \"t265\"",
+            &format!("[pose_source]\nbackend = \"udp\"\nbind = \"{udp}\"\nmax_age_ms = 200.0"),
+        );
+    let path = dir.join("phantomx-emulated.toml");
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = gaitctl(args);
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "gaitctl {args:?}: {out}{err}");
+    out.into_owned()
+}
+
+/// A tracker sending the robot standing still at 100 Hz until dropped.
+struct Tracker(Arc<AtomicBool>, Option<std::thread::JoinHandle<()>>);
+
+impl Tracker {
+    fn start(to: String) -> Tracker {
+        let stop = Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        let t = std::thread::spawn(move || {
+            let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+            let mut sequence = 0;
+            while !s.load(Ordering::Relaxed) {
+                sequence += 1;
+                let d = Datagram {
+                    sequence,
+                    source_ns: services::stack::bus::unix_ns(),
+                    confidence: 3,
+                    position: [0.0, 0.0, 0.1],
+                    orientation: [0.0, 0.0, 0.0, 1.0],
+                    velocity: [0.0; 3],
+                    angular_velocity: [0.0; 3],
+                };
+                let _ = tx.send_to(&d.encode(), &to);
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        });
+        Tracker(stop, Some(t))
+    }
+}
+
+impl Drop for Tracker {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+        let _ = self.1.take().map(|t| t.join());
+    }
+}
+
+#[test]
+fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
+    let dir = TempDir::new("aicgait-hw-t");
+    let (master, slave) = serialport::TTYPort::pair().unwrap();
+    let port = serialport::SerialPort::name(&slave).unwrap();
+    drop(slave); // gaitctl opens it by its path, as a robot's /dev/ttyUSB0
+    let (robot, _) = hal::robot::RobotFile::open("phantomx-ax18").unwrap();
+    let hal::robot::backends::ServoBusConfig::Dynamixel(d) = &robot.servo_bus else { unreachable!() };
+    let model = BusModel { baud: 1_000_000, usb_latency_us: 1000.0, return_delay_us: 0.0 };
+    let served = Served::start(master, AxBus::new(&d.ids, model));
+    let udp = {
+        let probe = UdpSocket::bind("127.0.0.1:0").unwrap();
+        probe.local_addr().unwrap().to_string()
+    };
+    let file = robot_file(&dir, &port, &udp);
+
+    // Probe writes nothing: the servos keep their factory settings.
+    let out = ok(&["hw", "probe", "--robot", &file]);
+    assert!(out.contains("18 of 18 servos answer") && out.contains("AX-18A"), "{out}");
+    assert!(out.contains("L1 coxa"), "{out}");
+    served.with(|b| assert!(b.servos.iter().all(|s| s.eeprom_writes == 0 && !s.torque_on())));
+
+    // Jog: L1 femur (servo id 4) to 0.5 rad; the bus is set up for driving on the way.
+    ok(&["hw", "jog", "--robot", &file, "--joint", "L1 femur", "--to", "0.5", "--speed", "5"]);
+    let goal = 512 + (0.5 / RAD_PER_COUNT).round() as u16;
+    served.wait_until(|b| b.servos.iter().find(|s| s.table[3] == 4).unwrap().goal() == goal);
+    let o = gaitctl(&["hw", "jog", "--robot", &file, "--joint", "L1 femur", "--to", "2.5"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("within [-1.7, 1.7]"), "{err}");
+
+    // A second user of the bus is refused while the first holds it.
+    let held = hal::robot::RobotFile::parse(std::path::Path::new(&file), &std::fs::read_to_string(&file).unwrap()).unwrap();
+    let lock = hal::connect::lock_bus(&held).unwrap();
+    let o = gaitctl(&["hw", "relax", "--robot", &file]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("is driven by another process (pid"), "{err}");
+    drop(lock);
+    ok(&["hw", "relax", "--robot", &file]);
+    served.wait_until(|b| b.servos.iter().all(|s| !s.torque_on()));
+
+    // The stack on the emulated robot, realtime, 3 s.
+    let _tracker = Tracker::start(udp.clone());
+    let state = dir.join("state");
+    let domain = format!("t-hw-{}", std::process::id());
+    let ticks_before = served.with(|b| b.stats.ticks);
+    let t0 = Instant::now();
+    let status = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+        .args(["up", "--robot", &file, "--domain", &domain, "--until-tick", "300", "--state-dir"])
+        .arg(&state)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    let log = |p: &str| std::fs::read_to_string(state.join(format!("logs/{p}.log"))).unwrap_or_default();
+    assert!(status.success(), "up failed after {:?}: hal {} pose {}", t0.elapsed(), log("hal"), log("pose"));
+    let ticks = served.with(|b| b.stats.ticks) - ticks_before;
+    // The soft start's 100 steps, then a SYNC_WRITE per tick (the clock may skip a few).
+    assert!(ticks >= 300, "{ticks} bus ticks: {}", log("hal"));
+    let final_: serde_json::Value = serde_json::from_slice(&std::fs::read(state.join("aic-final.json")).unwrap()).unwrap();
+    assert!(final_["commands"].as_u64().unwrap() >= 250, "{final_}");
+    assert!(!log("hal").contains("does not answer"), "{}", log("hal"));
+    assert!(!std::fs::read_dir(&state).unwrap().any(|e| e.unwrap().file_name() == "sim"), "no simulator ran");
+    let stack: serde_json::Value = serde_json::from_slice(&std::fs::read(state.join("stack.json")).unwrap()).unwrap();
+    assert_eq!(stack["hardware"], true);
+}
