@@ -25,10 +25,7 @@ pub type OpenedBus = (Box<dyn ServoBus>, Vec<String>);
 
 /// The robot file's servo bus, opened; with the warnings found on the way (a slow adapter,
 /// EEPROM settings rewritten). `None`: the simulator.
-pub fn servo_bus(
-    robot: &RobotFile,
-    how: Open,
-) -> Result<Option<OpenedBus>, ServoBusError> {
+pub fn servo_bus(robot: &RobotFile, how: Open) -> Result<Option<OpenedBus>, ServoBusError> {
     match &robot.servo_bus {
         ServoBusConfig::Sim => Ok(None),
         ServoBusConfig::Dynamixel(d) => {

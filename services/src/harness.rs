@@ -44,6 +44,17 @@ pub struct Harness {
     last_command: MotorCommand,
     first_tick: u64,
     recording: Option<Box<Recording>>,
+    /// Between the HAL and the robot: the simulator's joints directly, or a servo bus.
+    servos: Option<Box<dyn SimServos>>,
+}
+
+/// A servo bus between the harness's HAL and the simulated robot (e.g. the Dynamixel backend
+/// on the AX bus emulator, sim::ax_bus::EmulatedServos): each tick the targets go out, the
+/// robot steps, and the readings come back as the bus has them.
+pub trait SimServos {
+    /// One tick: `targets` to the servos, the robot stepped Δt, `joints` what the bus read
+    /// (a joint not read this tick keeps its last reading).
+    fn step(&mut self, sim: &mut Sim, targets: &[f64], joints: &mut [JointState]);
 }
 
 /// A harness run being recorded: the frames as the stack's recorder would take them, stamped
@@ -173,14 +184,23 @@ impl Harness {
             last_command: MotorCommand::default(),
             first_tick,
             recording: None,
+            servos: None,
         };
         h.read_sensors(first_tick)
             .expect("nothing is recorded before the harness exists");
         h
     }
 
+    /// From now on the servos are this bus, not the simulator's joints.
+    pub fn with_servos(mut self, servos: Box<dyn SimServos>) -> Self {
+        self.servos = Some(servos);
+        self
+    }
+
     fn read_sensors(&mut self, tick: u64) -> Result<(), RecordError> {
-        self.sim.joint_states(&mut self.joints);
+        if self.servos.is_none() {
+            self.sim.joint_states(&mut self.joints);
+        }
         let table = self.faults.table();
         let delay = hal_faults(table, tick).feedback_delay;
         let feedback = self.hal.feedback(tick, &self.joints, delay);
@@ -282,7 +302,10 @@ impl Harness {
             self.hal.torque_off(),
         );
         let targets = self.hal.step(Some(&self.last_command), tilt);
-        self.sim.step(targets);
+        match &mut self.servos {
+            Some(bus) => bus.step(&mut self.sim, targets, &mut self.joints),
+            None => self.sim.step(targets),
+        }
         self.read_sensors(tick.k + 1)?;
         Ok(TickOutcome {
             tick,

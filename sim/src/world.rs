@@ -204,7 +204,15 @@ impl Sim {
     /// One tick: these joint targets (rad, joint order of the robot file) for Δt.
     pub fn step(&mut self, targets: &[f64]) {
         assert_eq!(targets.len(), self.joints.len(), "one target per joint");
-        self.physics_step(targets);
+        // With `servo.quantize` the servos hold what an AX holds: its goal count.
+        if self.robot.servo.quantize {
+            let held: Vec<f64> = (0..targets.len())
+                .map(|n| self.robot.servo_target(n, targets[n]))
+                .collect();
+            self.physics_step(&held);
+        } else {
+            self.physics_step(targets);
+        }
         self.tick += 1;
         self.recentre_ground();
     }
@@ -512,9 +520,15 @@ impl Sim {
         }
     }
 
+    /// Joint n as its servo reports it: [`Sim::true_joint_state`], or with `servo.quantize`
+    /// what an AX would say of it.
+    pub fn joint_state(&self, n: usize) -> JointState {
+        self.robot.servo_reading(n, &self.true_joint_state(n))
+    }
+
     /// Joint n's angle and rate, from the two links' poses, and its effort: the torque its
     /// servo applied during the last step (crate::effort).
-    pub fn joint_state(&self, n: usize) -> JointState {
+    pub fn true_joint_state(&self, n: usize) -> JointState {
         let j = &self.joints[n];
         let (p, c) = (&self.bodies[j.parent], &self.bodies[j.child]);
         let f1 = *p.position() * j.frame1;

@@ -21,7 +21,10 @@ use std::time::{Duration, Instant};
 fn robot_file(dir: &TempDir, port: &str, udp: &str) -> String {
     let (_, text) = hal::robot::RobotFile::open("phantomx-ax18").unwrap();
     let text = text
-        .replace("port = \"/dev/ttyUSB0\"", &format!("port = \"{port}\"\nreply_timeout_ms = 5.0"))
+        .replace(
+            "port = \"/dev/ttyUSB0\"",
+            &format!("port = \"{port}\"\nreply_timeout_ms = 5.0"),
+        )
         .replace(
             "[pose_source]\nbackend = \"t265\"",
             &format!("[pose_source]\nbackend = \"udp\"\nbind = \"{udp}\"\nmax_age_ms = 200.0"),
@@ -33,7 +36,10 @@ fn robot_file(dir: &TempDir, port: &str, udp: &str) -> String {
 
 fn ok(args: &[&str]) -> String {
     let o = gaitctl(args);
-    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    let (out, err) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
     assert!(o.status.success(), "gaitctl {args:?}: {out}{err}");
     out.into_owned()
 }
@@ -81,8 +87,14 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
     let port = serialport::SerialPort::name(&slave).unwrap();
     drop(slave); // gaitctl opens it by its path, as a robot's /dev/ttyUSB0
     let (robot, _) = hal::robot::RobotFile::open("phantomx-ax18").unwrap();
-    let hal::robot::backends::ServoBusConfig::Dynamixel(d) = &robot.servo_bus else { unreachable!() };
-    let model = BusModel { baud: 1_000_000, usb_latency_us: 1000.0, return_delay_us: 0.0 };
+    let hal::robot::backends::ServoBusConfig::Dynamixel(d) = &robot.servo_bus else {
+        unreachable!()
+    };
+    let model = BusModel {
+        baud: 1_000_000,
+        usb_latency_us: 1000.0,
+        return_delay_us: 0.0,
+    };
     let served = Served::start(master, AxBus::new(&d.ids, model));
     let udp = {
         let probe = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -92,24 +104,47 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
 
     // Probe writes nothing: the servos keep their factory settings.
     let out = ok(&["hw", "probe", "--robot", &file]);
-    assert!(out.contains("18 of 18 servos answer") && out.contains("AX-18A"), "{out}");
+    assert!(
+        out.contains("18 of 18 servos answer") && out.contains("AX-18A"),
+        "{out}"
+    );
     assert!(out.contains("L1 coxa"), "{out}");
-    served.with(|b| assert!(b.servos.iter().all(|s| s.eeprom_writes == 0 && !s.torque_on())));
+    served.with(|b| {
+        assert!(
+            b.servos
+                .iter()
+                .all(|s| s.eeprom_writes == 0 && !s.torque_on())
+        )
+    });
 
     // Jog: L1 femur (servo id 4) to 0.5 rad; the bus is set up for driving on the way.
-    ok(&["hw", "jog", "--robot", &file, "--joint", "L1 femur", "--to", "0.5", "--speed", "5"]);
+    ok(&[
+        "hw", "jog", "--robot", &file, "--joint", "L1 femur", "--to", "0.5", "--speed", "5",
+    ]);
     let goal = 512 + (0.5 / RAD_PER_COUNT).round() as u16;
     served.wait_until(|b| b.servos.iter().find(|s| s.table[3] == 4).unwrap().goal() == goal);
-    let o = gaitctl(&["hw", "jog", "--robot", &file, "--joint", "L1 femur", "--to", "2.5"]);
+    let o = gaitctl(&[
+        "hw", "jog", "--robot", &file, "--joint", "L1 femur", "--to", "2.5",
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("within [-1.7, 1.7]"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("within [-1.7, 1.7]"),
+        "{err}"
+    );
 
     // A second user of the bus is refused while the first holds it.
-    let held = hal::robot::RobotFile::parse(std::path::Path::new(&file), &std::fs::read_to_string(&file).unwrap()).unwrap();
+    let held = hal::robot::RobotFile::parse(
+        std::path::Path::new(&file),
+        &std::fs::read_to_string(&file).unwrap(),
+    )
+    .unwrap();
     let lock = hal::connect::lock_bus(&held).unwrap();
     let o = gaitctl(&["hw", "relax", "--robot", &file]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("is driven by another process (pid"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("is driven by another process (pid"),
+        "{err}"
+    );
     drop(lock);
     ok(&["hw", "relax", "--robot", &file]);
     served.wait_until(|b| b.servos.iter().all(|s| !s.torque_on()));
@@ -121,21 +156,44 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
     let ticks_before = served.with(|b| b.stats.ticks);
     let t0 = Instant::now();
     let status = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
-        .args(["up", "--robot", &file, "--domain", &domain, "--until-tick", "300", "--state-dir"])
+        .args([
+            "up",
+            "--robot",
+            &file,
+            "--domain",
+            &domain,
+            "--until-tick",
+            "300",
+            "--state-dir",
+        ])
         .arg(&state)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .status()
         .unwrap();
-    let log = |p: &str| std::fs::read_to_string(state.join(format!("logs/{p}.log"))).unwrap_or_default();
-    assert!(status.success(), "up failed after {:?}: hal {} pose {}", t0.elapsed(), log("hal"), log("pose"));
+    let log =
+        |p: &str| std::fs::read_to_string(state.join(format!("logs/{p}.log"))).unwrap_or_default();
+    assert!(
+        status.success(),
+        "up failed after {:?}: hal {} pose {}",
+        t0.elapsed(),
+        log("hal"),
+        log("pose")
+    );
     let ticks = served.with(|b| b.stats.ticks) - ticks_before;
     // The soft start's 100 steps, then a SYNC_WRITE per tick (the clock may skip a few).
     assert!(ticks >= 300, "{ticks} bus ticks: {}", log("hal"));
-    let final_: serde_json::Value = serde_json::from_slice(&std::fs::read(state.join("aic-final.json")).unwrap()).unwrap();
+    let final_: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(state.join("aic-final.json")).unwrap()).unwrap();
     assert!(final_["commands"].as_u64().unwrap() >= 250, "{final_}");
     assert!(!log("hal").contains("does not answer"), "{}", log("hal"));
-    assert!(!std::fs::read_dir(&state).unwrap().any(|e| e.unwrap().file_name() == "sim"), "no simulator ran");
-    let stack: serde_json::Value = serde_json::from_slice(&std::fs::read(state.join("stack.json")).unwrap()).unwrap();
+    assert!(
+        !std::fs::read_dir(&state)
+            .unwrap()
+            .any(|e| e.unwrap().file_name() == "sim"),
+        "no simulator ran"
+    );
+    let stack: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(state.join("stack.json")).unwrap()).unwrap();
     assert_eq!(stack["hardware"], true);
 }

@@ -443,7 +443,9 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
             {
                 return Err(ServoBusError::Backend {
                     port: self.cfg.port.clone(),
-                    message: format!("servo id {id} kept its torque on after the torque-off broadcast"),
+                    message: format!(
+                        "servo id {id} kept its torque on after the torque-off broadcast"
+                    ),
                 });
             }
         }
