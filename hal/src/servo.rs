@@ -189,6 +189,12 @@ pub trait ServoBus: Send {
     /// What is on the bus, servo by servo (slow: for bring-up, never on the tick's path).
     fn probe(&mut self) -> Result<Vec<ProbedServo>, ServoBusError>;
 
+    /// What is wrong with joint `j`'s servo now (errors, a shutdown, too hot, silent), if
+    /// anything.
+    fn joint_warning(&self, _j: usize) -> Option<String> {
+        None
+    }
+
     /// Warnings found at start (a slow adapter, a servo's settings rewritten), said once.
     fn warnings(&mut self) -> Vec<String> {
         Vec::new()

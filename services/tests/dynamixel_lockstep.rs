@@ -51,6 +51,7 @@ impl EmulatedServos {
         let mut s = DynamixelSettings::of(robot).unwrap();
         s.model.usb_latency_us = usb_latency_us;
         s.reply_timeout_us = 200_000; // the host's scheduling, not the bus (sim/tests/dynamixel.rs)
+        s.wall_budget = None;
         let (master, slave) = TTYPort::pair().unwrap();
         let model = BusModel {
             return_delay_us: 0.0,

@@ -19,6 +19,7 @@ fn settings(usb_latency_us: f64) -> DynamixelSettings {
     // Wall time on a pseudo-terminal is the host's scheduling, not the bus: a loaded test
     // machine answers late, which a robot's 3 ms would count as silence.
     s.reply_timeout_us = 50_000;
+    s.wall_budget = None;
     s
 }
 
@@ -217,4 +218,43 @@ fn the_schedule_fits_the_tick_at_1_mbps_with_1_ms_and_with_0_1_ms_usb_latency() 
             s.read_every_ticks() - 1
         );
     }
+}
+
+/// On a robot a tick's reads stop at the bus budget in wall time: a silent servo costs its
+/// reply timeout once, and the round-robin goes on from there next tick.
+#[test]
+fn a_silent_servo_never_holds_a_tick_beyond_its_wall_budget() {
+    let mut s = settings(100.0);
+    s.reply_timeout_us = 20_000;
+    s.wall_budget = Some(std::time::Duration::from_millis(7));
+    let (master, slave) = TTYPort::pair().unwrap();
+    let served = Served::start(
+        master,
+        AxBus::new(
+            &s.ids,
+            BusModel {
+                return_delay_us: 0.0,
+                ..s.model
+            },
+        ),
+    );
+    let mut backend = DynamixelBus::start(slave, s).unwrap();
+    served.with(|b| b.servo(2).silent = true); // joint 0, read first
+    let mut readings = [JointReading {
+        age_ticks: u32::MAX,
+        ..Default::default()
+    }; 18];
+    let t0 = std::time::Instant::now();
+    let r = tick(&mut backend, &mut readings);
+    let took = t0.elapsed();
+    assert_eq!(
+        (r.timeouts, r.read),
+        (1, 0),
+        "the timeout used the tick's budget"
+    );
+    assert!(took < std::time::Duration::from_millis(100), "{took:?}");
+    served.with(|b| b.servo(2).silent = false);
+    let r = tick(&mut backend, &mut readings);
+    assert!(r.read >= 1, "the next tick reads on, from joint 1");
+    assert_eq!(readings[1].age_ticks, 0, "joint 1 was next in turn");
 }

@@ -66,6 +66,13 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
         std::fs::read(s.state_dir().join(services::process::recorder::STATUS_FILE))
             .ok()
             .and_then(|b| serde_json::from_slice(&b).ok());
+    // A robot's servos, as the HAL last wrote them.
+    let servos: Option<services::process::hal::ServoStatus> = std::fs::read(
+        s.state_dir()
+            .join(services::process::hal::SERVO_STATUS_FILE),
+    )
+    .ok()
+    .and_then(|b| serde_json::from_slice(&b).ok());
     if json {
         let procs: Vec<_> = st
             .processes
@@ -127,6 +134,7 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
             "estimate_resets": a.map(|a| a.resets),
             "prediction_error": prediction.iter().map(|(n, e)| serde_json::json!({"modality": n, "rms": e})).collect::<Vec<_>>(),
             "recorder": recorder,
+            "servos": servos,
         });
         println!("{out}");
         return Ok(());
@@ -209,6 +217,9 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
     if let Some(r) = &recorder {
         println!("{}", recorder_line(r));
     }
+    if let Some(sv) = &servos {
+        println!("{}", servo_line(sv));
+    }
     if !faults.entries().is_empty() || !sup.frozen.is_empty() {
         println!("faults:");
         for e in faults.entries() {
@@ -222,6 +233,25 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
         }
     }
     Ok(())
+}
+
+/// "servos: oldest reading 4 ticks; 1203 reads, 0 unanswered, 0 corrupted; L1 femur: …".
+fn servo_line(s: &services::process::hal::ServoStatus) -> String {
+    let oldest = s.joints.iter().map(|j| j.age_ticks).max().unwrap_or(0);
+    let trouble: Vec<String> = s
+        .joints
+        .iter()
+        .filter_map(|j| j.warning.as_ref().map(|w| format!("{}: {w}", j.joint)))
+        .collect();
+    let trouble = if trouble.is_empty() {
+        "no servo errors".to_string()
+    } else {
+        trouble.join("; ")
+    };
+    format!(
+        "servos: oldest reading {oldest} ticks; {} reads, {} unanswered, {} corrupted; {trouble}",
+        s.reads, s.timeouts, s.corrupted
+    )
 }
 
 /// "recorder: run-0002.mcap, 41.2 MB, 120331 messages; dropped: none" (or per stream).

@@ -196,4 +196,16 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
     let stack: serde_json::Value =
         serde_json::from_slice(&std::fs::read(state.join("stack.json")).unwrap()).unwrap();
     assert_eq!(stack["hardware"], true);
+    // The HAL's account of the servos (what `gaitctl status` shows).
+    let servos: services::process::hal::ServoStatus =
+        serde_json::from_slice(&std::fs::read(state.join("servos.json")).unwrap()).unwrap();
+    assert_eq!(servos.joints.len(), 18);
+    assert!(servos.reads > 500 && servos.corrupted == 0, "{servos:?}");
+    assert!(
+        servos
+            .joints
+            .iter()
+            .all(|j| j.age_ticks <= 4 && j.errors == "none"),
+        "{servos:?}"
+    );
 }

@@ -38,6 +38,9 @@ pub struct DynamixelSettings {
     pub reply_timeout_us: u64,
     /// Warn at this temperature, °C (the AX shuts down at its limit, 70 °C by default).
     pub warn_temperature_c: f64,
+    /// A tick's reads stop when this much wall time has gone (silent servos cost a reply
+    /// timeout each); `None` where wall time is not the bus's (a pseudo-terminal's emulator).
+    pub wall_budget: Option<Duration>,
     /// Warn outside this supply voltage, V.
     pub warn_voltage: [f64; 2],
 }
@@ -65,6 +68,7 @@ impl DynamixelSettings {
             max_reads_per_tick: d.max_reads_per_tick,
             reply_timeout_us: (d.reply_timeout_ms * 1000.0) as u64,
             warn_temperature_c: d.warn_temperature_c,
+            wall_budget: Some(Duration::from_micros((d.budget_ms * 1000.0) as u64)),
             warn_voltage: d.warn_voltage,
         })
     }
@@ -291,7 +295,13 @@ impl<P: Port> DynamixelBus<P> {
         }
         let mut report = TickReport::default();
         let n = self.cfg.ids.len();
+        // Silent servos cost a reply timeout each: the tick's reads stop at its bus budget in
+        // wall time too, and go on from there next tick.
+        let started = Instant::now();
         for _ in 0..self.schedule.reads_per_tick {
+            if self.cfg.wall_budget.is_some_and(|b| started.elapsed() >= b) {
+                break;
+            }
             let j = self.next;
             self.next = (self.next + 1) % n;
             let (timeouts, corrupted) = (self.counters.timeouts, self.counters.corrupted);
@@ -488,6 +498,10 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
             });
         }
         Ok(found)
+    }
+
+    fn joint_warning(&self, j: usize) -> Option<String> {
+        self.warning(j)
     }
 
     fn warnings(&mut self) -> Vec<String> {

@@ -72,6 +72,11 @@ struct DirectBus {
     /// Soft-start steps are one per tick's length apart.
     last_step: Option<Instant>,
     warnings: Vec<String>,
+    /// Reads, unanswered reads, corrupted answers since start.
+    totals: (u64, u64, u64),
+    /// When `servos.json` was last written.
+    saved: Option<Instant>,
+    names: Vec<String>,
 }
 
 impl DirectBus {
@@ -101,6 +106,9 @@ impl DirectBus {
             pending: TickReport::default(),
             last_step: None,
             warnings,
+            totals: (0, 0, 0),
+            saved: None,
+            names: robot.joint_names(),
         }))
     }
 
@@ -123,18 +131,40 @@ impl DirectBus {
             let r = self.bus.exchange(&command, &mut self.readings)?;
             self.shut_down |= r.new_shutdowns;
             let p = &mut self.pending;
-            (p.read, p.timeouts, p.corrupted) = (
-                p.read + r.read,
-                p.timeouts + r.timeouts,
-                p.corrupted + r.corrupted,
-            );
-            (p.new_errors, p.new_shutdowns) = (
-                p.new_errors | r.new_errors,
-                p.new_shutdowns | r.new_shutdowns,
-            );
+            p.read += r.read;
+            p.timeouts += r.timeouts;
+            p.corrupted += r.corrupted;
+            p.new_errors |= r.new_errors;
+            p.new_shutdowns |= r.new_shutdowns;
+            let t = &mut self.totals;
+            t.0 += u64::from(r.read);
+            t.1 += u64::from(r.timeouts);
+            t.2 += u64::from(r.corrupted);
         }
         self.answered = true;
         Ok(())
+    }
+
+    /// The servos as they are now, for `servos.json`.
+    fn status(&self) -> super::ServoStatus {
+        super::ServoStatus {
+            reads: self.totals.0,
+            timeouts: self.totals.1,
+            corrupted: self.totals.2,
+            joints: self
+                .names
+                .iter()
+                .zip(&self.readings)
+                .enumerate()
+                .map(|(j, (name, r))| super::JointStatus {
+                    joint: name.clone(),
+                    age_ticks: r.age_ticks,
+                    errors: r.errors.to_string(),
+                    shut_down: r.shut_down,
+                    warning: self.bus.joint_warning(j),
+                })
+                .collect(),
+        }
     }
 
     /// A soft-start step came less than a tick ago.
@@ -412,6 +442,10 @@ impl HalShell {
                 self.task.as_mut().expect("made at power-up").estop();
             }
             faults.limp |= d.limp_legs();
+            // An e-stop on a robot whose file says `on_stop = "torque_off"`: every leg limp.
+            if d.on_stop == StopPolicy::TorqueOff && self.last_state == HalState::EStop {
+                faults.limp = 0b11_1111;
+            }
         }
         let task = self.task.as_mut().expect("made at power-up");
         task.at_tick(k, &self.joints);
@@ -582,21 +616,33 @@ impl Lifecycle for HalShell {
                 eprintln!("hal: {w}");
             }
             let r = std::mem::take(&mut d.pending);
-            let names = self.robot.joint_names();
+            let names = &d.names;
             for j in (0..names.len()).filter(|j| (r.new_errors | r.new_shutdowns) & (1 << j) != 0) {
-                let e = d.readings[j].errors;
-                let what = if d.readings[j].shut_down {
-                    "shut down (torque off): its leg is limp; `gaitctl resume` re-enables it"
+                let why = d
+                    .bus
+                    .joint_warning(j)
+                    .unwrap_or_else(|| format!("errors: {}", d.readings[j].errors));
+                let then = if d.readings[j].shut_down {
+                    ": its leg is limp until `gaitctl resume`"
                 } else {
-                    "reports"
+                    ""
                 };
-                eprintln!("hal: {} servo {what}; errors: {e}", names[j]);
+                eprintln!("hal: {} {why}{then}", names[j]);
             }
             if r.timeouts + r.corrupted > 0 {
                 eprintln!(
                     "hal: servo bus: {} reads unanswered, {} answers corrupted",
                     r.timeouts, r.corrupted
                 );
+            }
+            if d.saved
+                .is_none_or(|t| t.elapsed() >= Duration::from_secs(1))
+            {
+                d.saved = Some(Instant::now());
+                let path = self.cfg.state_dir.join(super::SERVO_STATUS_FILE);
+                let json = serde_json::to_vec_pretty(&d.status()).expect("serialises");
+                crate::atomic::write(&path, &json)
+                    .map_err(|source| ProcessError::StateFile { path, source })?;
             }
         }
         Ok(())
