@@ -170,14 +170,15 @@ pub fn run<S: Lifecycle>(
     Ok(())
 }
 
-/// With a recorder, a process keeps its ports a second after its last frame: iceoryx2 drops
+/// With a recorder, a process keeps its ports 2 s after its last frame: iceoryx2 drops
 /// the frames a subscriber has not yet received when their publisher goes (iceoryx2 issue #39),
 /// and the recorder, which polls, would lose a stack's last 50 ms without ever seeing a gap.
 fn linger_for_the_recorder(cfg: &StackConfig, process: Process) {
     if cfg.record.is_some() && process != Process::Recorder {
         let poll = crate::process::recorder::shell::POLL;
-        // 20 polls: the recorder runs at nice 10 and, on a loaded machine, polls late.
-        std::thread::sleep(Duration::from_nanos(20 * poll));
+        // 40 polls: the recorder runs at nice 10 and, on a loaded machine, polls late (with 20,
+        // a CI run lost a stack's last 95 odometry frames unseen).
+        std::thread::sleep(Duration::from_nanos(40 * poll));
     }
 }
 

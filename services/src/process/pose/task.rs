@@ -143,20 +143,17 @@ impl PoseTask {
             self.rejected += 1;
             None
         } else {
-            Some(Odometry {
-                tick,
-                head: v[0],
-                side: v[1],
-                roll_rate: v[3],
-                pitch_rate: v[4],
-                yaw_rate: v[5],
-                x: o.x,
-                y: o.y,
-                heading: o.heading,
-                confidence: u32::from(o.confidence),
-                _pad: 0,
-                publish_ns: 0,
-            })
+            let [head, side, up, roll_rate, pitch_rate, yaw_rate] = v;
+            let faulted = BodyOdometry {
+                head,
+                side,
+                up,
+                roll_rate,
+                pitch_rate,
+                yaw_rate,
+                ..*o
+            };
+            Some(odometry(tick, &faulted))
         };
         self.last = Some(tick);
         self.delayed(tick, fresh)
@@ -185,20 +182,24 @@ impl PoseTask {
             self.rejected += 1;
             return None;
         }
-        let o = hal::t265::to_body(sample, self.mount);
-        Some(Odometry {
-            tick,
-            head: o.head,
-            side: o.side,
-            roll_rate: o.roll_rate,
-            pitch_rate: o.pitch_rate,
-            yaw_rate: o.yaw_rate,
-            x: o.x,
-            y: o.y,
-            heading: o.heading,
-            confidence: u32::from(o.confidence),
-            _pad: 0,
-            publish_ns: 0,
-        })
+        Some(odometry(tick, &hal::t265::to_body(sample, self.mount)))
+    }
+}
+
+/// The odometry frame of tick `tick`.
+fn odometry(tick: u64, o: &BodyOdometry) -> Odometry {
+    Odometry {
+        tick,
+        head: o.head,
+        side: o.side,
+        roll_rate: o.roll_rate,
+        pitch_rate: o.pitch_rate,
+        yaw_rate: o.yaw_rate,
+        x: o.x,
+        y: o.y,
+        heading: o.heading,
+        confidence: u32::from(o.confidence),
+        _pad: 0,
+        publish_ns: 0,
     }
 }
