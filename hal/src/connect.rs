@@ -9,7 +9,6 @@ use crate::pose::{PoseSource, PoseSourceError};
 use crate::robot::RobotFile;
 use crate::robot::backends::{PoseSourceConfig, ServoBusConfig};
 use crate::servo::{ServoBus, ServoBusError};
-use std::path::Path;
 
 /// How a bus is opened.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -68,14 +67,6 @@ pub fn pose_source(robot: &RobotFile) -> Result<Option<Box<dyn PoseSource>>, Pos
 /// Whether the robot file drives hardware (its servo bus is not the simulator's).
 pub fn is_hardware(robot: &RobotFile) -> bool {
     robot.servo_bus != ServoBusConfig::Sim
-}
-
-/// A port or device in use by another process: a stack's HAL or another `gaitctl hw`.
-pub fn port_of(robot: &RobotFile) -> Option<&Path> {
-    match &robot.servo_bus {
-        ServoBusConfig::Dynamixel(d) => Some(&d.port),
-        _ => None,
-    }
 }
 
 /// The servo bus a robot file names, held by one process at a time (a stack's HAL, a

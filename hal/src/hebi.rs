@@ -310,11 +310,6 @@ impl HebiBus {
         }
     }
 
-    /// The library's version.
-    pub fn version(&self) -> (i32, i32, i32) {
-        self.version
-    }
-
     fn set_position(&self, j: usize, joint: Option<f64>) {
         let r = &self.commands[j];
         match joint {

@@ -217,6 +217,12 @@ fn round_robin_bootstrap_figures() {
     let t0 = std::time::Instant::now();
     let (direct, dx) = r2s(make());
     let (rr, rx) = r2s(make().with_servos(Box::new(EmulatedServos::new(&robot, 1000.0))));
+    assert_eq!((direct.len(), rr.len()), (3, 3), "every increment fitted");
+    assert_eq!(
+        direct[0].to_bits(),
+        rr[0].to_bits(),
+        "babbling around the zero gait reads no feedback"
+    );
     println!(
         "{ticks} ticks ({:.0} s): heading R² per increment, simulator backend {direct:.3?} (walked {dx:.2} m), Dynamixel round-robin 4/tick {rr:.3?} (walked {rx:.2} m)",
         t0.elapsed().as_secs_f64()

@@ -137,12 +137,8 @@ pub struct BusStats {
     pub bad_packets: u64,
     /// The longest tick's modelled bus time, µs.
     pub max_tick_us: f64,
-    /// The last complete tick's modelled bus time, µs.
-    pub last_tick_us: f64,
     /// Ticks whose modelled bus time exceeded the tick.
     pub overruns: u64,
-    /// Reads answered in the last complete tick.
-    pub last_tick_reads: u32,
 }
 
 /// The bus: servos by id.
@@ -156,7 +152,6 @@ pub struct AxBus {
     /// What it saw.
     pub stats: BusStats,
     this_tick_us: f64,
-    this_tick_reads: u32,
 }
 
 impl AxBus {
@@ -168,7 +163,6 @@ impl AxBus {
             tick_us: 10_000.0,
             stats: BusStats::default(),
             this_tick_us: 0.0,
-            this_tick_reads: 0,
         }
     }
 
@@ -183,16 +177,13 @@ impl AxBus {
     fn end_tick(&mut self) {
         let s = &mut self.stats;
         if s.ticks > 0 {
-            s.last_tick_us = self.this_tick_us;
             s.max_tick_us = s.max_tick_us.max(self.this_tick_us);
-            s.last_tick_reads = self.this_tick_reads;
             if self.this_tick_us > self.tick_us {
                 s.overruns += 1;
             }
         }
         s.ticks += 1;
         self.this_tick_us = 0.0;
-        self.this_tick_reads = 0;
     }
 
     /// Takes the bytes that arrived (`pending` keeps a packet's head until its tail comes);
@@ -269,9 +260,6 @@ impl AxBus {
                     ..self.model
                 };
                 self.this_tick_us += m.transaction_us(len, n);
-                if instr == instruction::READ {
-                    self.this_tick_reads += 1;
-                }
             }
             None if id != BROADCAST && instr != instruction::WRITE => {
                 // The host waits for an answer that never comes: the model counts its timeout

@@ -176,6 +176,18 @@ fn error_bits_a_silent_servo_a_corrupted_answer_and_an_alarm_shutdown() {
 /// The schedule of each tick under the bus model, at 1 Mbps: everything fits the tick.
 #[test]
 fn the_schedule_fits_the_tick_at_1_mbps_with_1_ms_and_with_0_1_ms_usb_latency() {
+    // FTDI's default latency timer: one read a tick, and the tick's bus time beyond it.
+    let ftdi = BusModel {
+        baud: 1_000_000,
+        usb_latency_us: 16_000.0,
+        return_delay_us: 0.0,
+    };
+    let s = hal::dynamixel::schedule::Schedule::plan(&ftdi, 18, 7_000.0, 18);
+    println!(
+        "usb latency 16000 µs: sync write {:.0} µs, read {:.0} µs, {} reads/tick, plan {:.0} µs",
+        s.sync_write.1, s.read.1, s.reads_per_tick, s.busy_us
+    );
+    assert!(s.reads_per_tick == 1 && s.busy_us > 10_000.0);
     for (latency_us, reads) in [(1000.0, 4), (100.0, 18)] {
         let (served, mut backend) = bus(latency_us);
         let s = *backend.schedule();

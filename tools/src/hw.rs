@@ -92,10 +92,7 @@ pub fn run(c: HwCommand) -> Result<(), CliError> {
 }
 
 /// Refuses when another process (a stack's HAL, another `hw`) drives the robot's bus.
-pub fn refuse_if_driven(
-    robot: &RobotFile,
-    _state: Option<&std::path::Path>,
-) -> Result<(), CliError> {
+pub fn refuse_if_driven(robot: &RobotFile) -> Result<(), CliError> {
     connect::lock_bus(robot).map(drop).map_err(CliError::input)
 }
 

@@ -206,7 +206,7 @@ fn check_hardware(a: &UpArgs, cfg: &StackConfig) -> Result<(), CliError> {
             "--clock lockstep runs the simulator only: a robot runs in realtime",
         ));
     }
-    crate::hw::refuse_if_driven(&robot, None)
+    crate::hw::refuse_if_driven(&robot)
 }
 
 /// `gaitctl up`: supervises the stack until Ctrl-C (or `--until-tick`).

@@ -6,7 +6,7 @@
 use super::ax::{self, AxModel, JointMap, address};
 use super::port::Port;
 use super::protocol::{self, BROADCAST, MAX_PACKET, instruction};
-use super::schedule::{BusModel, Schedule, write_bytes};
+use super::schedule::{BusModel, Schedule};
 use crate::servo::{
     JointReading, ProbedServo, ServoBus, ServoBusError, ServoCommand, ServoErrors, StopPolicy,
     TickReport,
@@ -73,6 +73,9 @@ impl DynamixelSettings {
         })
     }
 }
+
+/// Where a status packet's parameters start.
+const PARAMS: usize = 5;
 
 /// What the backend knows of one servo between its reads.
 #[derive(Clone, Copy, Debug, Default)]
@@ -181,9 +184,9 @@ impl<P: Port> DynamixelBus<P> {
         self.send(id, instruction::WRITE, 3)
     }
 
-    /// READ of `len` bytes at `addr`: the parameters, or `None` (no answer in time, or a
-    /// corrupted one: counted).
-    fn read(&mut self, id: u8, addr: u8, len: u8) -> Result<Option<(u8, usize)>, ServoBusError> {
+    /// READ of `len` bytes at `addr`: the status's error byte, its parameters in
+    /// `self.answer[PARAMS..]`; or `None` (no answer in time, or a corrupted one: counted).
+    fn read(&mut self, id: u8, addr: u8, len: u8) -> Result<Option<u8>, ServoBusError> {
         self.params[..2].copy_from_slice(&[addr, len]);
         self.send(id, instruction::READ, 2)?;
         let want = protocol::status_len(len as usize);
@@ -197,7 +200,7 @@ impl<P: Port> DynamixelBus<P> {
             return Ok(None);
         }
         match protocol::read_status(&self.answer[..got], id, len as usize) {
-            Ok((error, _)) => Ok(Some((error, 5))),
+            Ok((error, _)) => Ok(Some(error)),
             Err(_) => {
                 self.counters.corrupted += 1;
                 Ok(None)
@@ -211,7 +214,7 @@ impl<P: Port> DynamixelBus<P> {
         // A servo at status return level 0 answers pings only: set level 1 blindly first
         // when a read goes unanswered.
         let level = match self.read(id, address::STATUS_RETURN_LEVEL, 1)? {
-            Some((_, at)) => Some(self.answer[at]),
+            Some(_) => Some(self.answer[PARAMS]),
             None => None,
         };
         if level != Some(1) {
@@ -222,9 +225,9 @@ impl<P: Port> DynamixelBus<P> {
             ));
         }
         match self.read(id, address::RETURN_DELAY, 1)? {
-            Some((_, at)) if self.answer[at] == 0 => {}
-            Some((_, at)) => {
-                let was = self.answer[at];
+            Some(_) if self.answer[PARAMS] == 0 => {}
+            Some(_) => {
+                let was = self.answer[PARAMS];
                 self.write_byte(id, address::RETURN_DELAY, 0)?;
                 self.messages.push(format!(
                     "servo {id}: return delay {} µs → 0 (EEPROM)",
@@ -306,8 +309,8 @@ impl<P: Port> DynamixelBus<P> {
             self.next = (self.next + 1) % n;
             let (timeouts, corrupted) = (self.counters.timeouts, self.counters.corrupted);
             match self.read(self.cfg.ids[j], ax::READ_START, ax::READ_LEN)? {
-                Some((error, at)) => {
-                    self.take_reading(j, error, at, &mut readings[j], &mut report);
+                Some(error) => {
+                    self.take_reading(j, error, &mut readings[j], &mut report);
                     report.read += 1;
                 }
                 None => {
@@ -324,12 +327,11 @@ impl<P: Port> DynamixelBus<P> {
         &mut self,
         j: usize,
         error: u8,
-        at: usize,
         reading: &mut JointReading,
         report: &mut TickReport,
     ) {
         self.counters.reads += 1;
-        let a = &self.answer[at..at + ax::READ_LEN as usize];
+        let a = &self.answer[PARAMS..PARAMS + ax::READ_LEN as usize];
         let word = |i: usize| u16::from_le_bytes([a[i], a[i + 1]]);
         let (limit, position, speed, load) = (word(0), word(2), word(4), word(6));
         let seen = &mut self.seen[j];
@@ -363,12 +365,6 @@ impl<P: Port> DynamixelBus<P> {
             seen.warned = true;
             report.new_errors |= 1 << j;
         }
-    }
-
-    /// What a joint's servo said last: temperature (°C), voltage (V), errors, silent reads.
-    pub fn servo_health(&self, j: usize) -> (f64, f64, ServoErrors, u32) {
-        let s = &self.seen[j];
-        (s.temperature, s.voltage, s.errors, s.misses)
     }
 
     /// A warning for joint `j`'s servo, if its temperature or voltage is out of the robot
@@ -410,8 +406,7 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
     fn read_all(&mut self, readings: &mut [JointReading]) -> Result<(), ServoBusError> {
         let mut report = TickReport::default();
         for (j, reading) in readings.iter_mut().enumerate() {
-            let Some((error, at)) = self.read(self.cfg.ids[j], ax::READ_START, ax::READ_LEN)?
-            else {
+            let Some(error) = self.read(self.cfg.ids[j], ax::READ_START, ax::READ_LEN)? else {
                 return Err(ServoBusError::Backend {
                     port: self.cfg.port.clone(),
                     message: format!(
@@ -420,7 +415,7 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
                     ),
                 });
             };
-            self.take_reading(j, error, at, reading, &mut report);
+            self.take_reading(j, error, reading, &mut report);
         }
         Ok(())
     }
@@ -448,9 +443,7 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
             // A broadcast has no answer: one read behind it shows it went out and was taken
             // (bytes still queued when the port closes may be lost).
             let id = self.cfg.ids[0];
-            if let Some((_, at)) = self.read(id, address::TORQUE_ENABLE, 1)?
-                && self.answer[at] != 0
-            {
+            if self.read(id, address::TORQUE_ENABLE, 1)?.is_some() && self.answer[PARAMS] != 0 {
                 return Err(ServoBusError::Backend {
                     port: self.cfg.port.clone(),
                     message: format!(
@@ -466,7 +459,7 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
         let mut found = Vec::new();
         for j in 0..self.cfg.ids.len() {
             let id = self.cfg.ids[j];
-            let Some((error, at)) = self.read(id, address::MODEL_NUMBER, 3)? else {
+            let Some(error) = self.read(id, address::MODEL_NUMBER, 3)? else {
                 found.push(ProbedServo {
                     joint: self.cfg.names[j].clone(),
                     id: id.to_string(),
@@ -478,12 +471,12 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
                 });
                 continue;
             };
-            let number = u16::from_le_bytes([self.answer[at], self.answer[at + 1]]);
-            let firmware = self.answer[at + 2];
+            let a = &self.answer[PARAMS..];
+            let (number, firmware) = (u16::from_le_bytes([a[0], a[1]]), a[2]);
             let (voltage, temperature) = match self.read(id, address::PRESENT_VOLTAGE, 2)? {
-                Some((_, at)) => (
-                    f64::from(self.answer[at]) / 10.0,
-                    f64::from(self.answer[at + 1]),
+                Some(_) => (
+                    f64::from(self.answer[PARAMS]) / 10.0,
+                    f64::from(self.answer[PARAMS + 1]),
                 ),
                 None => (f64::NAN, f64::NAN),
             };
@@ -516,6 +509,3 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
         w
     }
 }
-
-/// Bytes of the torque and limit writes a tick may add to the schedule (one per changed servo).
-pub const TORQUE_WRITE_BYTES: usize = write_bytes(2);

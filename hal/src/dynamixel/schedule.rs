@@ -27,11 +27,6 @@ pub const fn sync_write_bytes(servos: usize) -> usize {
 /// Bytes of one round-robin READ instruction and of its answer.
 pub const READ_BYTES: (usize, usize) = (8, status_len(READ_LEN as usize));
 
-/// Bytes of a WRITE of `data` bytes (torque enable, torque limit; no answer at status level 1).
-pub const fn write_bytes(data: usize) -> usize {
-    7 + data
-}
-
 impl BusModel {
     /// One byte on the wire, µs.
     pub fn byte_us(&self) -> f64 {

@@ -77,10 +77,12 @@ struct DirectBus {
     /// When `servos.json` was last written.
     saved: Option<Instant>,
     names: Vec<String>,
+    /// To the thread that writes `servos.json`.
+    status_out: std::sync::mpsc::Sender<Vec<u8>>,
 }
 
 impl DirectBus {
-    fn open(robot: &RobotFile) -> Result<Option<Self>, ProcessError> {
+    fn open(robot: &RobotFile, state_dir: &std::path::Path) -> Result<Option<Self>, ProcessError> {
         let Some(lock) = hal::connect::lock_bus(robot)? else {
             return Ok(None);
         };
@@ -109,6 +111,7 @@ impl DirectBus {
             totals: (0, 0, 0),
             saved: None,
             names: robot.joint_names(),
+            status_out: status_writer(state_dir.join(super::SERVO_STATUS_FILE)),
         }))
     }
 
@@ -180,6 +183,20 @@ impl DirectBus {
     }
 }
 
+/// A thread that writes each `servos.json` it is handed, atomically: an fsync never stalls
+/// the HAL's loop. It ends with the HAL.
+fn status_writer(path: std::path::PathBuf) -> std::sync::mpsc::Sender<Vec<u8>> {
+    let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
+    std::thread::spawn(move || {
+        for json in rx {
+            if let Err(e) = crate::atomic::write(&path, &json) {
+                eprintln!("hal: cannot write {}: {e}", path.display());
+            }
+        }
+    });
+    tx
+}
+
 /// The `hal` process.
 pub struct HalShell {
     cfg: StackConfig,
@@ -223,7 +240,7 @@ impl HalShell {
         let (robot, _) = RobotFile::open(&cfg.robot)?;
         let n = robot.joint_count();
         let direct = match cfg.hardware {
-            true => DirectBus::open(&robot)?,
+            true => DirectBus::open(&robot, &cfg.state_dir)?,
             false => None,
         };
         Ok(HalShell {
@@ -615,9 +632,10 @@ impl Lifecycle for HalShell {
             for w in d.warnings.drain(..) {
                 eprintln!("hal: {w}");
             }
-            let r = std::mem::take(&mut d.pending);
-            let names = &d.names;
-            for j in (0..names.len()).filter(|j| (r.new_errors | r.new_shutdowns) & (1 << j) != 0) {
+            // Shutdowns and new errors are said as they come; the counts once a second.
+            let (errors, shutdowns) = (d.pending.new_errors, d.pending.new_shutdowns);
+            (d.pending.new_errors, d.pending.new_shutdowns) = (0, 0);
+            for j in (0..d.names.len()).filter(|j| (errors | shutdowns) & (1 << j) != 0) {
                 let why = d
                     .bus
                     .joint_warning(j)
@@ -627,22 +645,22 @@ impl Lifecycle for HalShell {
                 } else {
                     ""
                 };
-                eprintln!("hal: {} {why}{then}", names[j]);
-            }
-            if r.timeouts + r.corrupted > 0 {
-                eprintln!(
-                    "hal: servo bus: {} reads unanswered, {} answers corrupted",
-                    r.timeouts, r.corrupted
-                );
+                eprintln!("hal: {} {why}{then}", d.names[j]);
             }
             if d.saved
                 .is_none_or(|t| t.elapsed() >= Duration::from_secs(1))
             {
                 d.saved = Some(Instant::now());
-                let path = self.cfg.state_dir.join(super::SERVO_STATUS_FILE);
+                let r = std::mem::take(&mut d.pending);
+                if r.timeouts + r.corrupted > 0 {
+                    eprintln!(
+                        "hal: servo bus: {} reads unanswered, {} answers corrupted in the last second",
+                        r.timeouts, r.corrupted
+                    );
+                }
+                // The file is written (and fsynced) off the loop's thread.
                 let json = serde_json::to_vec_pretty(&d.status()).expect("serialises");
-                crate::atomic::write(&path, &json)
-                    .map_err(|source| ProcessError::StateFile { path, source })?;
+                let _ = d.status_out.send(json);
             }
         }
         Ok(())
