@@ -128,7 +128,21 @@ fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
     // (585 seen on a loaded machine); counted, not checked.
     assert!(v["unlogged"].as_u64().unwrap() < ticks / 10, "{v}");
     assert!(v["commands"].as_u64().unwrap() >= ticks - ticks / 10, "{v}");
-    assert!(v["bus_commands"].as_u64().unwrap() > ticks / 2, "{v}");
+    // How many commands the recorder caught depends on how long its restart took (19 000 ticks
+    // passed meanwhile on a loaded CI machine), so the check is accounting, not a share: every
+    // tick's command is recorded or counted as dropped, and every recorded one is checked
+    // against the log unless the SIGKILLed aic never logged it.
+    let on_bus = counted["/frames/motor_command"];
+    // (At least: a restarted aic may command again a tick its predecessor commanded.)
+    assert!(
+        on_bus + dropped("/frames/motor_command") >= ticks,
+        "commands recorded plus dropped: {status:?}"
+    );
+    let checked = v["bus_commands"].as_u64().unwrap();
+    assert!(
+        checked > 0 && on_bus - checked <= v["unlogged"].as_u64().unwrap(),
+        "{on_bus} on the bus: {v}"
+    );
 }
 
 #[test]
