@@ -6,7 +6,7 @@
 //! angular velocity are given in that frame, rotation maps camera axes to it. The body frame is x
 //! forward, y left, z up; the odometry frame is z up, x along the heading at start.
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use glam::{DMat3, DQuat, DVec3};
 
 /// Tracker confidence as the T265 reports it.
 pub const CONFIDENCE_FAILED: u8 = 0;
@@ -58,28 +58,25 @@ pub struct BodyOdometry {
 
 /// Body axes to camera axes: camera x (right) = −body y, camera y (up) = body z, camera z (back)
 /// = −body x. A proper rotation; its transpose maps back.
-pub fn body_to_camera() -> Matrix3<f64> {
-    Matrix3::new(0.0, -1.0, 0.0, 0.0, 0.0, 1.0, -1.0, 0.0, 0.0)
+pub fn body_to_camera() -> DMat3 {
+    // Columns: body x, y and z in camera axes.
+    DMat3::from_cols(DVec3::NEG_Z, DVec3::NEG_X, DVec3::Y)
 }
 
 /// The pose reader's conversion. `mount` is the camera position in the body frame.
 pub fn to_body(s: &PoseSample, mount: [f64; 3]) -> BodyOdometry {
     let a = body_to_camera();
-    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-        s.rotation[3],
-        s.rotation[0],
-        s.rotation[1],
-        s.rotation[2],
-    ));
+    let [x, y, z, w] = s.rotation;
+    let q = DQuat::from_xyzw(x, y, z, w).normalize();
     // Body orientation in the odometry frame: R = Aᵀ R_t A.
-    let r = a.transpose() * q.to_rotation_matrix().matrix() * a;
+    let r = a.transpose() * DMat3::from_quat(q) * a;
     let rt = r.transpose();
-    let omega_body = rt * (a.transpose() * Vector3::from(s.angular_velocity));
-    let v_cam_body = rt * (a.transpose() * Vector3::from(s.velocity));
-    let r_mount = Vector3::from(mount);
+    let omega_body = rt * (a.transpose() * DVec3::from_array(s.angular_velocity));
+    let v_cam_body = rt * (a.transpose() * DVec3::from_array(s.velocity));
+    let r_mount = DVec3::from_array(mount);
     // The camera moves with the body: v_cam = v_origin + ω × r_mount.
-    let v_body = v_cam_body - omega_body.cross(&r_mount);
-    let p_cam = a.transpose() * Vector3::from(s.translation);
+    let v_body = v_cam_body - omega_body.cross(r_mount);
+    let p_cam = a.transpose() * DVec3::from_array(s.translation);
     let p = p_cam - r * r_mount;
     BodyOdometry {
         head: v_body.x,
@@ -91,7 +88,7 @@ pub fn to_body(s: &PoseSample, mount: [f64; 3]) -> BodyOdometry {
         x: p.x,
         y: p.y,
         z: p.z,
-        heading: r[(1, 0)].atan2(r[(0, 0)]),
+        heading: r.x_axis.y.atan2(r.x_axis.x),
         confidence: s.tracker_confidence,
     }
 }
@@ -100,23 +97,19 @@ pub fn to_body(s: &PoseSample, mount: [f64; 3]) -> BodyOdometry {
 /// odometry frame (the emulator's side): rotation R (body to odometry), camera position p,
 /// camera velocity v and angular velocity ω, all odometry-frame.
 pub fn sample_from_odometry_frame(
-    rotation: &Rotation3<f64>,
-    camera_position: Vector3<f64>,
-    camera_velocity: Vector3<f64>,
-    angular_velocity: Vector3<f64>,
+    rotation: DMat3,
+    camera_position: DVec3,
+    camera_velocity: DVec3,
+    angular_velocity: DVec3,
     tracker_confidence: u8,
 ) -> PoseSample {
     let a = body_to_camera();
-    let rt = a * rotation.matrix() * a.transpose();
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rt));
-    let t = a * camera_position;
-    let v = a * camera_velocity;
-    let w = a * angular_velocity;
+    let q = DQuat::from_mat3(&(a * rotation * a.transpose()));
     PoseSample {
-        translation: [t.x, t.y, t.z],
-        rotation: [q.i, q.j, q.k, q.w],
-        velocity: [v.x, v.y, v.z],
-        angular_velocity: [w.x, w.y, w.z],
+        translation: (a * camera_position).to_array(),
+        rotation: q.to_array(),
+        velocity: (a * camera_velocity).to_array(),
+        angular_velocity: (a * angular_velocity).to_array(),
         tracker_confidence,
     }
 }
@@ -129,9 +122,10 @@ mod tests {
     fn axes_follow_the_t265_convention() {
         // Body forward is camera −z, body left is camera −x, body up is camera +y.
         let a = body_to_camera();
-        assert_eq!(a * Vector3::x(), -Vector3::z());
-        assert_eq!(a * Vector3::y(), -Vector3::x());
-        assert_eq!(a * Vector3::z(), Vector3::y());
+        assert_eq!(a * DVec3::X, DVec3::NEG_Z);
+        assert_eq!(a * DVec3::Y, DVec3::NEG_X);
+        assert_eq!(a * DVec3::Z, DVec3::Y);
+        assert_eq!(a.determinant(), 1.0, "a proper rotation");
     }
 
     #[test]
@@ -139,17 +133,17 @@ mod tests {
         // Heading 30°, moving 0.1 m/s forward and 0.02 m/s left while yawing at 0.5 rad/s; the
         // camera is 0.1 m ahead and 0.04 m above the body origin, so it moves faster sideways.
         let heading = 30f64.to_radians();
-        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), heading);
-        let mount = [0.1, 0.0, 0.04];
-        let omega = Vector3::new(0.0, 0.0, 0.5);
-        let v_origin = r * Vector3::new(0.1, 0.02, 0.0);
-        let v_cam = v_origin + omega.cross(&(r * Vector3::from(mount)));
-        let p_origin = Vector3::new(2.0, -1.0, 0.13);
-        let p_cam = p_origin + r * Vector3::from(mount);
-        let s = sample_from_odometry_frame(&r, p_cam, v_cam, omega, CONFIDENCE_HIGH);
+        let r = DMat3::from_rotation_z(heading);
+        let mount = DVec3::new(0.1, 0.0, 0.04);
+        let omega = DVec3::new(0.0, 0.0, 0.5);
+        let v_origin = r * DVec3::new(0.1, 0.02, 0.0);
+        let v_cam = v_origin + omega.cross(r * mount);
+        let p_origin = DVec3::new(2.0, -1.0, 0.13);
+        let p_cam = p_origin + r * mount;
+        let s = sample_from_odometry_frame(r, p_cam, v_cam, omega, CONFIDENCE_HIGH);
         // In camera terms the yaw rate is about +y (up) and forward motion is along −z.
         assert!((s.angular_velocity[1] - 0.5).abs() < 1e-12);
-        let o = to_body(&s, mount);
+        let o = to_body(&s, mount.to_array());
         for (found, expected) in [
             (o.head, 0.1),
             (o.side, 0.02),

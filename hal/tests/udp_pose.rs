@@ -2,7 +2,7 @@
 //! malformed, stale, duplicated and out-of-order ones are refused and counted.
 
 use hal::pose::udp::{Datagram, UdpPoseSource};
-use hal::pose::{PoseReading, PoseSource};
+use hal::pose::{Pose, PoseReading, PoseSource};
 use hal::robot::backends::UdpPoseConfig;
 use std::net::UdpSocket;
 
@@ -24,7 +24,10 @@ fn datagram(sequence: u64, t_ms: f64) -> Datagram {
 
 fn body(r: Option<PoseReading>) -> hal::t265::BodyOdometry {
     match r {
-        Some(PoseReading::Body(o)) => o,
+        Some(PoseReading {
+            pose: Pose::Body(o),
+            ..
+        }) => o,
         other => panic!("odometry expected, got {other:?}"),
     }
 }
@@ -86,11 +89,13 @@ fn datagrams_become_odometry_and_bad_ones_are_counted_by_reason() {
         ),
         (2, 1, 1, 1, 2, 1)
     );
-    // Several good ones in one tick: the newest is the reading.
+    // Several good ones in one tick: the newest is the reading, its age from its source time.
     send(&datagram(6, 510.0));
     send(&datagram(7, 520.0));
     settle();
-    let o = body(source.poll(NOW + 520_000_000).unwrap());
+    let r = source.poll(NOW + 523_000_000).unwrap();
+    assert_eq!(r.map(|r| r.age_ns), Some(Some(3_000_000)), "3 ms old");
+    let o = body(r);
     assert!((o.x - 0.104).abs() < 1e-9, "{o:?}");
     assert!(
         source.describe().contains("4 datagrams taken, 6 refused"),
@@ -119,7 +124,7 @@ fn a_marker_off_the_body_origin_is_moved_back_to_it() {
         velocity: [0.0, 0.1, 0.0],
         angular_velocity: [0.0, 0.0, 1.0],
     };
-    let o = judge.take(&d.encode(), NOW).unwrap();
+    let o = body(judge.take(&d.encode(), NOW));
     assert!(o.head.abs() < 1e-12 && o.side.abs() < 1e-12, "{o:?}");
     assert!(o.x.abs() < 1e-12 && (o.z - 0.1).abs() < 1e-12);
 }

@@ -91,7 +91,7 @@ fn hebi_modules_take_the_command_lifetime_and_their_feedback_maps_to_the_legs() 
 }
 
 #[test]
-fn a_t265_stream_arrives_and_its_lost_tracking_is_rejected_by_the_pose_reader() {
+fn a_t265_stream_arrives_aged_and_its_lost_tracking_is_rejected_by_the_pose_reader() {
     let lib = standins();
     let cfg = T265Config {
         library: lib.to_str().unwrap().into(),
@@ -99,13 +99,22 @@ fn a_t265_stream_arrives_and_its_lost_tracking_is_rejected_by_the_pose_reader() 
     };
     let mut camera = T265Source::open(&cfg).unwrap();
     let mut reader = services::process::pose::PoseTask::new([0.1, 0.0, 0.04], 1);
+    let tick_ns = 10_000_000;
     let mut taken = 0;
-    for k in 0..50 {
-        let Some(hal::pose::PoseReading::Camera(sample)) = camera.poll(0).unwrap() else {
-            panic!("a pose each poll")
-        };
-        if let Some(o) = reader.step(k, &sample) {
+    for k in 100..150 {
+        let reading = camera.poll(services::stack::bus::unix_ns()).unwrap();
+        let reading = reading.expect("a pose each poll");
+        // Stamped in global time 20 ms before it was handed out, less the moments between
+        // the reader reading its clock and the poll: some two ticks old.
+        let age = reading.age_ns.expect("global time is the host's clock");
+        assert!((19_000_000..1_000_000_000).contains(&age), "age {age} ns");
+        if let Some(o) = reader.read(k, &reading, tick_ns) {
             assert!((o.head - 0.1).abs() < 1e-6, "forward at 0.1 m/s: {o:?}");
+            assert_eq!(
+                o.tick,
+                k - age / tick_ns,
+                "stamped with the tick it was measured"
+            );
             taken += 1;
         }
     }
@@ -114,6 +123,14 @@ fn a_t265_stream_arrives_and_its_lost_tracking_is_rejected_by_the_pose_reader() 
         (45, 5),
         "every 10th pose has confidence 0"
     );
+    // On the camera's own clock a frame's age is unknown: it is the tick it arrived at.
+    let hw = T265Config {
+        serial: "STANDIN-HWCLOCK".into(),
+        ..cfg.clone()
+    };
+    let r = T265Source::open(&hw).unwrap().poll(0).unwrap().unwrap();
+    assert_eq!(r.age_ns, None);
+    assert_eq!(reader.read(200, &r, tick_ns).map(|o| o.tick), Some(200));
     let wrong = T265Config {
         serial: "0000".into(),
         ..cfg

@@ -161,13 +161,24 @@ fn probe(r: &RobotArg) -> Result<(), CliError> {
     match connect::pose_source(&robot) {
         Ok(Some(mut source)) => {
             let t0 = Instant::now();
-            let mut readings = 0;
+            let (mut readings, mut last) = (0, None);
             while t0.elapsed() < Duration::from_millis(500) {
                 let now = services::stack::bus::unix_ns();
-                readings += usize::from(source.poll(now).map_err(CliError::other)?.is_some());
+                if let Some(r) = source.poll(now).map_err(CliError::other)? {
+                    (readings, last) = (readings + 1, Some(r));
+                }
                 std::thread::sleep(Duration::from_millis(10));
             }
-            println!("pose: {} ({readings} readings in 0.5 s)", source.describe());
+            // The age tells whether the clocks agree (docs/FORMATS.md, "Clock alignment").
+            let age = match last.map(|r| r.age_ns) {
+                Some(Some(ns)) => format!(", the last {:.1} ms old", ns as f64 / 1e6),
+                Some(None) => ", of unknown age (the source's own clock)".into(),
+                None => String::new(),
+            };
+            println!(
+                "pose: {} ({readings} readings in 0.5 s{age})",
+                source.describe()
+            );
         }
         Ok(None) => println!("pose: the simulator's"),
         Err(e) => println!("pose: {e}"),

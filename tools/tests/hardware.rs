@@ -102,8 +102,14 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
     };
     let file = robot_file(&dir, &port, &udp);
 
+    let _tracker = Tracker::start(udp.clone());
+
     // Probe writes nothing: the servos keep their factory settings.
     let out = ok(&["hw", "probe", "--robot", &file]);
+    assert!(
+        out.contains("pose: external pose over UDP") && out.contains("ms old)"),
+        "the tracker's datagrams and their age: {out}"
+    );
     assert!(
         out.contains("18 of 18 servos answer") && out.contains("AX-18A"),
         "{out}"
@@ -150,7 +156,6 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
     served.wait_until(|b| b.servos.iter().all(|s| !s.torque_on()));
 
     // The stack on the emulated robot, realtime, 3 s.
-    let _tracker = Tracker::start(udp.clone());
     let state = dir.join("state");
     let domain = format!("t-hw-{}", std::process::id());
     let ticks_before = served.with(|b| b.stats.ticks);

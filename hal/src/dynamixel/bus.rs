@@ -77,6 +77,9 @@ impl DynamixelSettings {
 /// Where a status packet's parameters start.
 const PARAMS: usize = 5;
 
+/// Reads off the tick's path ask a silent servo this many times.
+pub const SETUP_ATTEMPTS: usize = 3;
+
 /// What the backend knows of one servo between its reads.
 #[derive(Clone, Copy, Debug, Default)]
 struct ServoSeen {
@@ -208,12 +211,24 @@ impl<P: Port> DynamixelBus<P> {
         }
     }
 
+    /// [`Self::read`] off the tick's path (start, probe, stop): a reply lost or late once (a
+    /// noisy bus, a host stalled past the reply timeout) is asked again, up to
+    /// [`SETUP_ATTEMPTS`] times, before the servo counts as silent.
+    fn read_patiently(&mut self, id: u8, addr: u8, len: u8) -> Result<Option<u8>, ServoBusError> {
+        for _ in 1..SETUP_ATTEMPTS {
+            if let Some(error) = self.read(id, addr, len)? {
+                return Ok(Some(error));
+            }
+        }
+        self.read(id, addr, len)
+    }
+
     /// One servo at start: found, its EEPROM settings as needed, torque on.
     fn configure(&mut self, j: usize) -> Result<(), ServoBusError> {
         let id = self.cfg.ids[j];
         // A servo at status return level 0 answers pings only: set level 1 blindly first
         // when a read goes unanswered.
-        let level = match self.read(id, address::STATUS_RETURN_LEVEL, 1)? {
+        let level = match self.read_patiently(id, address::STATUS_RETURN_LEVEL, 1)? {
             Some(_) => Some(self.answer[PARAMS]),
             None => None,
         };
@@ -224,7 +239,7 @@ impl<P: Port> DynamixelBus<P> {
                 level.map_or("unknown".into(), |l| l.to_string())
             ));
         }
-        match self.read(id, address::RETURN_DELAY, 1)? {
+        match self.read_patiently(id, address::RETURN_DELAY, 1)? {
             Some(_) if self.answer[PARAMS] == 0 => {}
             Some(_) => {
                 let was = self.answer[PARAMS];
@@ -406,7 +421,8 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
     fn read_all(&mut self, readings: &mut [JointReading]) -> Result<(), ServoBusError> {
         let mut report = TickReport::default();
         for (j, reading) in readings.iter_mut().enumerate() {
-            let Some(error) = self.read(self.cfg.ids[j], ax::READ_START, ax::READ_LEN)? else {
+            let Some(error) = self.read_patiently(self.cfg.ids[j], ax::READ_START, ax::READ_LEN)?
+            else {
                 return Err(ServoBusError::Backend {
                     port: self.cfg.port.clone(),
                     message: format!(
@@ -443,7 +459,11 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
             // A broadcast has no answer: one read behind it shows it went out and was taken
             // (bytes still queued when the port closes may be lost).
             let id = self.cfg.ids[0];
-            if self.read(id, address::TORQUE_ENABLE, 1)?.is_some() && self.answer[PARAMS] != 0 {
+            if self
+                .read_patiently(id, address::TORQUE_ENABLE, 1)?
+                .is_some()
+                && self.answer[PARAMS] != 0
+            {
                 return Err(ServoBusError::Backend {
                     port: self.cfg.port.clone(),
                     message: format!(
@@ -459,7 +479,7 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
         let mut found = Vec::new();
         for j in 0..self.cfg.ids.len() {
             let id = self.cfg.ids[j];
-            let Some(error) = self.read(id, address::MODEL_NUMBER, 3)? else {
+            let Some(error) = self.read_patiently(id, address::MODEL_NUMBER, 3)? else {
                 found.push(ProbedServo {
                     joint: self.cfg.names[j].clone(),
                     id: id.to_string(),
@@ -473,13 +493,14 @@ impl<P: Port> ServoBus for DynamixelBus<P> {
             };
             let a = &self.answer[PARAMS..];
             let (number, firmware) = (u16::from_le_bytes([a[0], a[1]]), a[2]);
-            let (voltage, temperature) = match self.read(id, address::PRESENT_VOLTAGE, 2)? {
-                Some(_) => (
-                    f64::from(self.answer[PARAMS]) / 10.0,
-                    f64::from(self.answer[PARAMS + 1]),
-                ),
-                None => (f64::NAN, f64::NAN),
-            };
+            let (voltage, temperature) =
+                match self.read_patiently(id, address::PRESENT_VOLTAGE, 2)? {
+                    Some(_) => (
+                        f64::from(self.answer[PARAMS]) / 10.0,
+                        f64::from(self.answer[PARAMS + 1]),
+                    ),
+                    None => (f64::NAN, f64::NAN),
+                };
             found.push(ProbedServo {
                 joint: self.cfg.names[j].clone(),
                 id: id.to_string(),

@@ -7,13 +7,46 @@ pub mod udp;
 
 use crate::t265::{BodyOdometry, PoseSample};
 
-/// One reading, in the frame its source gives it.
+/// One reading: the pose in the frame its source gives it, and how old it was when polled.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum PoseReading {
+pub struct PoseReading {
+    /// The body's motion and pose (velocities, angular velocities, position, heading) and the
+    /// source's confidence in them.
+    pub pose: Pose,
+    /// From the moment the source measured it to the poll, ns; None when the source's clock
+    /// is not the reader's (a T265 left on its hardware clock), so only its arrival is known.
+    pub age_ns: Option<u64>,
+}
+
+/// A pose in its source's frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Pose {
     /// The T265's own frame (the pose reader converts it: [`crate::t265::to_body`]).
     Camera(PoseSample),
     /// Already the body's motion in the body frame and its pose in the odometry frame.
     Body(BodyOdometry),
+}
+
+impl PoseReading {
+    /// The source's confidence, 0 (failed) to 3 (high).
+    pub fn confidence(&self) -> u8 {
+        match &self.pose {
+            Pose::Camera(s) => s.tracker_confidence,
+            Pose::Body(o) => o.confidence,
+        }
+    }
+
+    /// Its age in whole ticks of `tick_ns` (0 when unknown: it arrived since the last poll).
+    ///
+    /// ```
+    /// use hal::pose::{Pose, PoseReading};
+    /// let r = PoseReading { pose: Pose::Body(Default::default()), age_ns: Some(25_000_000) };
+    /// assert_eq!(r.age_ticks(10_000_000), 2);
+    /// assert_eq!(PoseReading { age_ns: None, ..r }.age_ticks(10_000_000), 0);
+    /// ```
+    pub fn age_ticks(&self, tick_ns: u64) -> u64 {
+        self.age_ns.map_or(0, |a| a / tick_ns.max(1))
+    }
 }
 
 /// Readings a source refused, by reason, over its life.

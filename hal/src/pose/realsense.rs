@@ -2,7 +2,7 @@
 //! the T265), loaded at run time: a pipeline with the pose stream (6DOF) only, polled once per
 //! tick without blocking; the newest pose of the frames that arrived is the reading.
 
-use super::{PoseCounters, PoseReading, PoseSource, PoseSourceError};
+use super::{Pose, PoseCounters, PoseReading, PoseSource, PoseSourceError};
 use crate::loader::{LibraryError, Loaded};
 use crate::robot::backends::T265Config;
 use crate::t265::PoseSample;
@@ -14,6 +14,12 @@ pub const API_VERSION: c_int = 2 * 10000 + 53 * 100 + 1;
 pub const STREAM_POSE: c_int = 8;
 /// `RS2_FORMAT_6DOF`.
 pub const FORMAT_6DOF: c_int = 18;
+
+/// `RS2_TIMESTAMP_DOMAIN_SYSTEM_TIME`: a frame stamped by the host's clock on arrival.
+pub const TIMESTAMP_SYSTEM_TIME: c_int = 1;
+/// `RS2_TIMESTAMP_DOMAIN_GLOBAL_TIME`: the camera's clock mapped onto the host's (the T265's
+/// default); the other domain, the camera's own clock, says nothing of a frame's age.
+pub const TIMESTAMP_GLOBAL_TIME: c_int = 2;
 
 /// `rs2_vector`.
 #[repr(C)]
@@ -84,6 +90,8 @@ struct Api {
     extract_frame: unsafe extern "C" fn(*mut c_void, c_int, Err) -> *mut c_void,
     pose_data: unsafe extern "C" fn(*const c_void, *mut Rs2Pose, Err),
     release_frame: unsafe extern "C" fn(*mut c_void),
+    timestamp: unsafe extern "C" fn(*const c_void, Err) -> f64,
+    timestamp_domain: unsafe extern "C" fn(*const c_void, Err) -> c_int,
     error_message: unsafe extern "C" fn(*const c_void) -> *const c_char,
     free_error: unsafe extern "C" fn(*mut c_void),
     api_version: unsafe extern "C" fn(Err) -> c_int,
@@ -112,6 +120,8 @@ impl Api {
                 extract_frame: lib.function("rs2_extract_frame")?,
                 pose_data: lib.function("rs2_pose_frame_get_pose_data")?,
                 release_frame: lib.function("rs2_release_frame")?,
+                timestamp: lib.function("rs2_get_frame_timestamp")?,
+                timestamp_domain: lib.function("rs2_get_frame_timestamp_domain")?,
                 error_message: lib.function("rs2_get_error_message")?,
                 free_error: lib.function("rs2_free_error")?,
                 api_version: lib.function("rs2_get_api_version")?,
@@ -211,17 +221,36 @@ impl T265Source {
         }
     }
 
-    /// The pose of one frame, if it is a pose frame.
-    fn pose_of(&self, frame: *mut c_void) -> Option<Rs2Pose> {
+    /// The pose of one frame, if it is a pose frame, and when it was measured.
+    fn pose_of(&self, frame: *mut c_void) -> Option<(Rs2Pose, Option<u64>)> {
         let mut pose = Rs2Pose::default();
         let mut e: *mut c_void = std::ptr::null_mut();
         // SAFETY: `frame` is a live frame of this pipeline.
         unsafe { (self.api.pose_data)(frame, &mut pose, &mut e) };
-        self.api.take_error(e).is_none().then_some(pose)
+        self.api
+            .take_error(e)
+            .is_none()
+            .then(|| (pose, self.measured_ns(frame)))
     }
 
-    /// The newest pose of a frameset (or of a single frame).
-    fn newest_pose(&self, frames: *mut c_void) -> Option<Rs2Pose> {
+    /// When `frame` was measured, ns since the Unix epoch, if its clock is the host's.
+    fn measured_ns(&self, frame: *mut c_void) -> Option<u64> {
+        let mut e: *mut c_void = std::ptr::null_mut();
+        // SAFETY: `frame` is a live frame of this pipeline.
+        let domain = unsafe { (self.api.timestamp_domain)(frame, &mut e) };
+        if self.api.take_error(e).is_some()
+            || !matches!(domain, TIMESTAMP_SYSTEM_TIME | TIMESTAMP_GLOBAL_TIME)
+        {
+            return None;
+        }
+        // SAFETY: as above; the timestamp is in ms.
+        let ms = unsafe { (self.api.timestamp)(frame, &mut e) };
+        (self.api.take_error(e).is_none() && ms.is_finite() && ms > 0.0)
+            .then_some((ms * 1e6) as u64)
+    }
+
+    /// The newest pose of a frameset (or of a single frame), and when it was measured.
+    fn newest_pose(&self, frames: *mut c_void) -> Option<(Rs2Pose, Option<u64>)> {
         let mut e: *mut c_void = std::ptr::null_mut();
         // SAFETY: `frames` is a live frame; extracted frames are released here.
         unsafe {
@@ -256,7 +285,7 @@ pub fn sample_of(p: &Rs2Pose) -> PoseSample {
 }
 
 impl PoseSource for T265Source {
-    fn poll(&mut self, _now_ns: u64) -> Result<Option<PoseReading>, PoseSourceError> {
+    fn poll(&mut self, now_ns: u64) -> Result<Option<PoseReading>, PoseSourceError> {
         let mut newest = None;
         loop {
             let mut frames: *mut c_void = std::ptr::null_mut();
@@ -272,9 +301,12 @@ impl PoseSource for T265Source {
             if got == 0 || frames.is_null() {
                 return Ok(newest);
             }
-            if let Some(p) = self.newest_pose(frames) {
+            if let Some((p, measured)) = self.newest_pose(frames) {
                 self.counters.accepted += 1;
-                newest = Some(PoseReading::Camera(sample_of(&p)));
+                newest = Some(PoseReading {
+                    pose: Pose::Camera(sample_of(&p)),
+                    age_ns: measured.map(|t| now_ns.saturating_sub(t)),
+                });
             } else {
                 self.counters.malformed += 1;
             }

@@ -8,7 +8,7 @@
 //! passes becomes body-frame odometry; the odometry frame is the body's pose at the first
 //! datagram taken, z up, x along its heading, as with the T265.
 
-use super::{PoseCounters, PoseReading, PoseSource, PoseSourceError};
+use super::{Pose, PoseCounters, PoseReading, PoseSource, PoseSourceError};
 use crate::robot::backends::UdpPoseConfig;
 use crate::t265::BodyOdometry;
 use glam::{DQuat, DVec3};
@@ -160,9 +160,9 @@ impl DatagramJudge {
         self.counters
     }
 
-    /// One datagram arriving at `now_ns` (our clock): its odometry, or None (refused and
-    /// counted).
-    pub fn take(&mut self, bytes: &[u8], now_ns: u64) -> Option<BodyOdometry> {
+    /// One datagram arriving at `now_ns` (our clock): its odometry and age, or None (refused
+    /// and counted).
+    pub fn take(&mut self, bytes: &[u8], now_ns: u64) -> Option<PoseReading> {
         let c = &mut self.counters;
         let Ok(d) = Datagram::decode(bytes) else {
             c.malformed += 1;
@@ -190,7 +190,11 @@ impl DatagramJudge {
         }
         self.last_sequence = Some(d.sequence);
         c.accepted += 1;
-        Some(self.odometry(&d))
+        Some(PoseReading {
+            pose: Pose::Body(self.odometry(&d)),
+            // A source clock slightly ahead of ours (within the maximum age) is no age.
+            age_ns: Some(now_ns.saturating_sub(d.source_ns)),
+        })
     }
 
     fn odometry(&mut self, d: &Datagram) -> BodyOdometry {
@@ -260,8 +264,8 @@ impl PoseSource for UdpPoseSource {
         loop {
             match self.socket.recv(&mut self.buf) {
                 Ok(n) => {
-                    if let Some(o) = self.judge.take(&self.buf[..n], now_ns) {
-                        newest = Some(PoseReading::Body(o));
+                    if let Some(r) = self.judge.take(&self.buf[..n], now_ns) {
+                        newest = Some(r);
                     }
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return Ok(newest),

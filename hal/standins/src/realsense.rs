@@ -1,9 +1,17 @@
 //! librealsense's pipeline API with one T265 (serial `STANDIN`) whose pose stream moves
 //! forward at 0.1 m/s (the camera's −z) and reports tracking confidence 0 on every 10th pose.
+//! Its poses are stamped in global time (the host's clock), [`LATENCY_MS`] before they are
+//! handed out; under serial `STANDIN-HWCLOCK` they carry the camera's own clock instead.
 
 use std::ffi::{CStr, CString, c_char, c_int, c_void};
 
 const API_VERSION: c_int = 25301;
+
+/// How long before it is handed out a pose was measured, ms.
+pub const LATENCY_MS: f64 = 20.0;
+/// `RS2_TIMESTAMP_DOMAIN_HARDWARE_CLOCK` and `…_GLOBAL_TIME`.
+const HARDWARE_CLOCK: c_int = 0;
+const GLOBAL_TIME: c_int = 2;
 
 #[repr(C)]
 #[derive(Clone, Copy, Default)]
@@ -42,6 +50,8 @@ pub struct Config {
 
 pub struct Pipeline {
     started: bool,
+    /// The timestamp domain of its frames.
+    domain: c_int,
     poses: u64,
     /// A pose is ready at every other poll: the reader drains the queue each tick.
     drained: bool,
@@ -50,6 +60,9 @@ pub struct Pipeline {
 /// A frameset holding one pose frame, or the pose frame itself.
 pub struct Frame {
     pose: Option<Pose>,
+    /// ms, in `domain`.
+    stamp_ms: f64,
+    domain: c_int,
     inner: Option<Box<Frame>>,
 }
 
@@ -87,6 +100,7 @@ pub unsafe extern "C" fn rs2_delete_context(c: *mut c_void) {
 pub extern "C" fn rs2_create_pipeline(_c: *mut c_void, _e: Err) -> *mut c_void {
     Box::into_raw(Box::new(Pipeline {
         started: false,
+        domain: GLOBAL_TIME,
         poses: 0,
         drained: false,
     }))
@@ -145,11 +159,21 @@ pub unsafe extern "C" fn rs2_pipeline_start_with_config(
     e: Err,
 ) -> *mut c_void {
     let c = unsafe { &*c.cast::<Config>() };
-    if !c.pose || c.serial.as_deref().is_some_and(|s| s != "STANDIN") {
+    let domain = match c.serial.as_deref() {
+        None | Some("STANDIN") => GLOBAL_TIME,
+        Some("STANDIN-HWCLOCK") => HARDWARE_CLOCK,
+        Some(_) => 0,
+    };
+    if !c.pose
+        || c.serial
+            .as_deref()
+            .is_some_and(|s| !s.starts_with("STANDIN"))
+    {
         fail(e, "No device connected");
         return std::ptr::null_mut();
     }
-    unsafe { &mut *p.cast::<Pipeline>() }.started = true;
+    let p = unsafe { &mut *p.cast::<Pipeline>() };
+    (p.started, p.domain) = (true, domain);
     Box::into_raw(Box::new(0u8)).cast()
 }
 
@@ -204,12 +228,23 @@ pub unsafe extern "C" fn rs2_pipeline_poll_for_frames(
         mapper_confidence: 3,
         ..Pose::default()
     };
+    let stamp_ms = match p.domain {
+        GLOBAL_TIME => {
+            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH);
+            now.expect("after 1970").as_secs_f64() * 1e3 - LATENCY_MS
+        }
+        _ => p.poses as f64 * 5.0,
+    };
     let inner = Frame {
         pose: Some(pose),
+        stamp_ms,
+        domain: p.domain,
         inner: None,
     };
     let set = Frame {
         pose: None,
+        stamp_ms,
+        domain: inner.domain,
         inner: Some(Box::new(inner)),
     };
     unsafe { *out = Box::into_raw(Box::new(set)).cast() };
@@ -229,8 +264,22 @@ pub unsafe extern "C" fn rs2_embedded_frames_count(f: *mut c_void, e: Err) -> c_
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn rs2_extract_frame(f: *mut c_void, _i: c_int, _e: Err) -> *mut c_void {
     let f = unsafe { &*f.cast::<Frame>() };
-    let pose = f.inner.as_ref().and_then(|i| i.pose);
-    Box::into_raw(Box::new(Frame { pose, inner: None })).cast()
+    let inner = f.inner.as_ref().expect("a frameset");
+    Box::into_raw(Box::new(Frame {
+        inner: None,
+        ..**inner
+    }))
+    .cast()
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn rs2_get_frame_timestamp(f: *const c_void, _e: Err) -> f64 {
+    unsafe { &*f.cast::<Frame>() }.stamp_ms
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn rs2_get_frame_timestamp_domain(f: *const c_void, _e: Err) -> c_int {
+    unsafe { &*f.cast::<Frame>() }.domain
 }
 
 #[unsafe(no_mangle)]

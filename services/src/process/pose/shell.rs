@@ -10,7 +10,7 @@ use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, Wait};
 use crate::stack::bus::{Bus, Inbox, Outbox};
 use crate::stack::config::StackConfig;
-use hal::pose::{PoseReading, PoseSource};
+use hal::pose::PoseSource;
 use hal::robot::RobotFile;
 use ipc_schema::Process;
 use ipc_schema::faults::FaultTable;
@@ -39,6 +39,8 @@ struct Source {
     rejected: u64,
     /// The stack's first tick (a checkpoint's next).
     first: u64,
+    /// A tick, ns: a reading's age in ticks.
+    tick_ns: u64,
     said_up: bool,
 }
 
@@ -54,6 +56,7 @@ impl PoseShell {
                     handled: None,
                     rejected: 0,
                     first: crate::process::aic::checkpoint::first_tick(cfg)?,
+                    tick_ns: (cfg.preset()?.hyper.dt * 1e9).round() as u64,
                     said_up: false,
                 }),
                 None => None,
@@ -102,8 +105,7 @@ impl PoseShell {
         s.handled = Some(tick.k);
         self.task.set_faults(pose_faults(&self.faults, tick.k));
         let odometry = match s.source.poll(crate::stack::bus::unix_ns())? {
-            Some(PoseReading::Camera(sample)) => self.task.step(tick.k, &sample),
-            Some(PoseReading::Body(o)) => self.task.step_body(tick.k, &o),
+            Some(reading) => self.task.read(tick.k, &reading, s.tick_ns),
             None => None,
         };
         let refused = s.source.counters().rejected();

@@ -3,6 +3,7 @@
 //! the camera's stream as it arrives ([`PoseFaults`]), so the same drill works on a robot.
 
 use crate::faults::{MAX_LATENCY_TICKS, PoseFaults, pose_noise};
+use hal::pose::{Pose, PoseReading};
 use hal::t265::{BodyOdometry, CONFIDENCE_FAILED, PoseSample};
 use ipc_schema::frames::Odometry;
 use ipc_schema::sim_frames::CameraSample;
@@ -121,9 +122,31 @@ impl PoseTask {
         self.delayed(tick, fresh)
     }
 
-    /// One reading already in the body frame (an external tracker's), at tick `tick`: as
-    /// [`PoseTask::step`], the faults acting on its body-frame velocities.
-    pub fn step_body(&mut self, tick: u64, o: &BodyOdometry) -> Option<Odometry> {
+    /// A robot's pose source read at tick `tick` (ticks of `tick_ns`): as [`PoseTask::step`],
+    /// the faults acting on its velocities, but stamped with the tick the source measured it
+    /// at, so the aic judges its age as it judges the simulator's (`odometry_max_age_ms`).
+    ///
+    /// ```
+    /// use hal::pose::{Pose, PoseReading};
+    /// use hal::t265::BodyOdometry;
+    /// use services::process::pose::PoseTask;
+    /// let mut task = PoseTask::new([0.0; 3], 1);
+    /// let pose = Pose::Body(BodyOdometry { head: 0.1, confidence: 3, ..Default::default() });
+    /// let late = PoseReading { pose, age_ns: Some(32_000_000) };
+    /// assert_eq!(task.read(100, &late, 10_000_000).map(|o| o.tick), Some(97));
+    /// ```
+    pub fn read(&mut self, tick: u64, reading: &PoseReading, tick_ns: u64) -> Option<Odometry> {
+        let measured = tick.saturating_sub(reading.age_ticks(tick_ns));
+        let fresh = match &reading.pose {
+            Pose::Camera(sample) => self.convert(measured, &self.corrupt(tick, sample)),
+            Pose::Body(o) => self.body(measured, &self.corrupt_body(tick, o)),
+        };
+        self.last = Some(tick);
+        self.delayed(tick, fresh)
+    }
+
+    /// A body-frame reading as the faults make it (as [`PoseTask::corrupt`]).
+    fn corrupt_body(&self, tick: u64, o: &BodyOdometry) -> BodyOdometry {
         let f = &self.faults;
         let noise = if f.noise != (0.0, 0.0) {
             pose_noise(self.seed, tick)
@@ -135,28 +158,34 @@ impl PoseTask {
             v[i] += f.bias.0[i] + f.noise.0 * noise[i];
             v[3 + i] += f.bias.1[i] + f.noise.1 * noise[3 + i];
         }
-        let finite = v
+        let [head, side, up, roll_rate, pitch_rate, yaw_rate] = v;
+        BodyOdometry {
+            head,
+            side,
+            up,
+            roll_rate,
+            pitch_rate,
+            yaw_rate,
+            confidence: if f.dropout {
+                CONFIDENCE_FAILED
+            } else {
+                o.confidence
+            },
+            ..*o
+        }
+    }
+
+    /// A body-frame reading's odometry, or None (rejected and counted).
+    fn body(&mut self, tick: u64, o: &BodyOdometry) -> Option<Odometry> {
+        let finite = [o.head, o.side, o.up, o.roll_rate, o.pitch_rate, o.yaw_rate]
             .iter()
             .chain(&[o.x, o.y, o.heading])
             .all(|x| x.is_finite());
-        let fresh = if !finite || f.dropout || o.confidence == CONFIDENCE_FAILED {
+        if !finite || o.confidence == CONFIDENCE_FAILED {
             self.rejected += 1;
-            None
-        } else {
-            let [head, side, up, roll_rate, pitch_rate, yaw_rate] = v;
-            let faulted = BodyOdometry {
-                head,
-                side,
-                up,
-                roll_rate,
-                pitch_rate,
-                yaw_rate,
-                ..*o
-            };
-            Some(odometry(tick, &faulted))
-        };
-        self.last = Some(tick);
-        self.delayed(tick, fresh)
+            return None;
+        }
+        Some(odometry(tick, o))
     }
 
     /// This tick's odometry, or under a pose-latency fault an older tick's.
