@@ -12,6 +12,7 @@ mod error;
 mod experiment;
 mod fault;
 mod hw;
+mod install;
 mod model;
 mod numfmt;
 mod offline;
@@ -82,6 +83,9 @@ enum Command {
         #[command(subcommand)]
         command: hw::HwCommand,
     },
+    /// Write the systemd units for this binary (deploy/systemd/): a target, one unit per
+    /// process, the configuration's template; `--dry-run` prints them.
+    InstallUnits(install::InstallArgs),
     /// Stop the stack of a domain and remove its shared memory.
     Down(DomainArg),
     /// Per process: pid, alive, restarts, last tick, misses, latency, rejected frames; the HAL's
@@ -95,6 +99,9 @@ enum Command {
     Estop(DomainArg),
     /// Leave e-stop through the soft start.
     Resume(DomainArg),
+    /// The operator's dead-man heartbeat for a stack run with `up --deadman`, until Ctrl-C:
+    /// when it stops, the robot holds the standing pose until `resume`.
+    Deadman(operate::DeadmanArgs),
     /// Drill faults on a running stack: paralyse a leg, corrupt or delay a stream, turn the
     /// robot by hand, freeze a process; list and clear them.
     Fault {
@@ -152,12 +159,14 @@ fn run(command: Command) -> Result<(), CliError> {
         Command::Bench { command } => bench::run(command),
         Command::Up(a) => up::up(*a),
         Command::Down(a) => up::down(a),
+        Command::InstallUnits(a) => install::run(a),
         Command::Hw { command } => hw::run(command),
         Command::Status(a) => status::status(a),
         Command::Goal(a) => operate::goal(a),
         Command::Drive(a) => operate::drive(a),
         Command::Estop(a) => operate::estop(a),
         Command::Resume(a) => operate::resume(a),
+        Command::Deadman(a) => operate::deadman(a),
         Command::Fault { command } => fault::run(command),
         Command::Replay(a) => replay::run(a),
         Command::Report(a) => report::run(a),

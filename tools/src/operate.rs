@@ -92,3 +92,43 @@ pub fn signal(a: ProcessArg, signal: i32) -> Result<(), CliError> {
     eprintln!("sent signal {signal} to `{name}` (pid {pid})");
     Ok(())
 }
+
+/// `gaitctl deadman`.
+#[derive(Args)]
+pub struct DeadmanArgs {
+    /// Where the HAL listens (`gaitctl up --deadman-bind`): the robot's address from a second
+    /// machine.
+    #[arg(long, value_name = "HOST:PORT", default_value = crate::up::DEADMAN_BIND)]
+    pub to: String,
+    /// Seconds between heartbeats (well under the stack's `--deadman`).
+    #[arg(long, default_value_t = 0.1)]
+    pub every: f64,
+}
+
+/// `gaitctl deadman`: the operator's heartbeat, until Ctrl-C (or this terminal goes away): the
+/// robot holds when it stops.
+pub fn deadman(a: DeadmanArgs) -> Result<(), CliError> {
+    if !(a.every.is_finite() && a.every > 0.0) {
+        return Err(CliError::input(format!(
+            "--every {}: expected seconds, more than 0",
+            a.every
+        )));
+    }
+    let socket = std::net::UdpSocket::bind("0.0.0.0:0")
+        .map_err(|e| CliError::other(format!("cannot open a UDP socket: {e}")))?;
+    services::process::runner::install_stop_handler();
+    eprintln!(
+        "deadman: a heartbeat to {} every {} s; Ctrl-C and the robot holds",
+        a.to, a.every
+    );
+    let mut sequence = 0;
+    while !services::process::runner::stopping() {
+        let h = services::process::hal::deadman::Heartbeat { sequence };
+        socket
+            .send_to(&h.encode(), &a.to)
+            .map_err(|e| CliError::other(format!("cannot send to {}: {e}", a.to)))?;
+        sequence += 1;
+        std::thread::sleep(std::time::Duration::from_secs_f64(a.every));
+    }
+    Ok(())
+}

@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use gait::Ablation;
 use ipc_schema::Process;
 use services::stack::client::{Stack, stop_live_processes};
-use services::stack::config::{ClockMode, StackConfig};
+use services::stack::config::{ClockMode, DeadmanConfig, StackConfig};
 use services::stack::supervisor::{describe, is_alive, registration_path};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -69,6 +69,19 @@ pub struct UpArgs {
     #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, requires = "record",
           default_missing_value = services::record::LIVE_ADDR)]
     pub foxglove: Option<String>,
+    /// The operator's dead-man switch: the HAL holds the standing pose when no heartbeat
+    /// (`gaitctl deadman`) came for this long, until `gaitctl resume` once it is back.
+    #[arg(long, value_name = "SECONDS")]
+    pub deadman: Option<f64>,
+    /// Where the HAL listens for the dead-man heartbeat (UDP; 0.0.0.0:9871 for a second
+    /// machine or a handheld).
+    #[arg(long, value_name = "HOST:PORT", default_value = DEADMAN_BIND, requires = "deadman")]
+    pub deadman_bind: String,
+    /// Only prepare the stack for a service manager (systemd's `aicgait-prepare.service`):
+    /// check, write its configuration (`stack.json`) and registration, and exit; the units
+    /// then run each process (deploy/systemd/, docs/DEPLOY.md).
+    #[arg(long)]
+    pub prepare: bool,
 }
 
 /// `--clock`.
@@ -104,7 +117,25 @@ fn name_or_absolute(spec: &str) -> String {
     }
 }
 
+/// Where the HAL listens for the dead-man heartbeat, and `gaitctl deadman` sends it, by default.
+pub const DEADMAN_BIND: &str = "127.0.0.1:9871";
+
 impl UpArgs {
+    fn deadman(&self) -> Result<Option<DeadmanConfig>, CliError> {
+        let Some(seconds) = self.deadman else {
+            return Ok(None);
+        };
+        if !(seconds.is_finite() && seconds >= 0.05) {
+            return Err(CliError::input(format!(
+                "--deadman {seconds}: expected seconds, at least 0.05 (5 ticks)"
+            )));
+        }
+        Ok(Some(DeadmanConfig {
+            seconds,
+            bind: self.deadman_bind.clone(),
+        }))
+    }
+
     /// The stack's configuration; a bad preset, robot or checkpoint is refused here, not in
     /// six logs.
     fn config(&self) -> Result<StackConfig, CliError> {
@@ -141,6 +172,7 @@ impl UpArgs {
             scenario_origin: 0,
             record: self.record.as_deref().map(record_dir).transpose()?,
             foxglove: self.foxglove.clone(),
+            deadman: self.deadman()?,
         };
         if cfg.foxglove.is_some() && !cfg!(feature = "foxglove") {
             return Err(CliError::input(
@@ -219,6 +251,21 @@ pub fn up(a: UpArgs) -> Result<(), CliError> {
             "--sim: this gaitctl was built without the simulator (the `sim` feature, on by default)",
         ));
     }
+    if a.prepare {
+        let (_, kills) = services::stack::supervisor::prepare(&cfg, None)?;
+        if !kills.is_empty() {
+            eprintln!(
+                "up: the scenario's {} kill(s) are left out: only `gaitctl up`'s supervisor plays them",
+                kills.len()
+            );
+        }
+        eprintln!(
+            "up: domain `{}` prepared, state in {}: its processes are the service manager's to run",
+            cfg.domain,
+            cfg.state_dir.display()
+        );
+        return Ok(());
+    }
     let exe = std::env::current_exe()
         .map_err(|e| CliError::other(format!("cannot find the gaitctl binary: {e}")))?;
     eprintln!(
@@ -235,8 +282,19 @@ pub fn up(a: UpArgs) -> Result<(), CliError> {
 pub fn down(a: DomainArg) -> Result<(), CliError> {
     let d = a.domain()?;
     match Stack::find(&d) {
+        Ok(s) if s.registration.supervisor_pid.is_none() => {
+            let live = d.live_processes();
+            if !live.is_empty() {
+                return Err(CliError::input(format!(
+                    "domain `{}` is run by a service manager, which would restart what `down` stops ({}): `systemctl stop aicgait.target`",
+                    d.name(),
+                    describe(&live)
+                )));
+            }
+            let _ = std::fs::remove_file(registration_path(&d));
+        }
         Ok(s) => {
-            let pid = s.registration.supervisor_pid;
+            let pid = s.registration.supervisor_pid.expect("supervised");
             // SAFETY: signalling the supervisor of this domain.
             unsafe { libc::kill(pid as i32, libc::SIGTERM) };
             let t0 = Instant::now();

@@ -524,3 +524,52 @@ fn late_noisy_and_biased_odometry_and_a_push_act_for_their_ticks_and_survive_a_c
         "pushed {moved} m at tick {push_at}"
     );
 }
+
+/// The operator's dead-man switch (`up --deadman 0.5`): while `gaitctl deadman` beats, the
+/// robot walks; when it stops, the HAL holds; `resume` is refused until the heartbeat is back,
+/// which alone does not lift the hold; then `resume` goes through the soft start.
+#[test]
+fn a_silent_operator_heartbeat_holds_the_robot_until_resume() {
+    let addr = {
+        let probe = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        probe.local_addr().unwrap().to_string()
+    };
+    let beat = || {
+        std::process::Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+            .args(["deadman", "--to", &addr, "--every", "0.05"])
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let mut heart = beat();
+    let stack = TestStack::start("deadman", &["--deadman", "0.5", "--deadman-bind", &addr]);
+    let hal = |s: &serde_json::Value| s["hal"]["state"].as_str().unwrap_or("").to_string();
+    stack.wait_for("the HAL running", |s| hal(s) == "Running");
+    heart.kill().unwrap();
+    let silent = std::time::Instant::now();
+    heart.wait().unwrap();
+    stack.wait_for("the HAL to hold", |s| hal(s) == "EStop");
+    assert!(silent.elapsed() >= Duration::from_millis(500), "held early");
+    let log = std::fs::read_to_string(stack.dir.join("logs/hal.log")).unwrap();
+    assert!(log.contains("dead-man: no operator heartbeat for"), "{log}");
+
+    let refused = stack.cmd(&["resume"]);
+    assert!(!refused.status.success(), "resume without a heartbeat");
+    assert_eq!(hal(&stack.status()), "EStop");
+    let mut heart = beat();
+    std::thread::sleep(Duration::from_millis(1000));
+    assert_eq!(
+        hal(&stack.status()),
+        "EStop",
+        "the heartbeat alone lifts nothing"
+    );
+    let resumed = stack.cmd(&["resume"]);
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    stack.wait_for("the HAL running again", |s| hal(s) == "Running");
+    heart.kill().unwrap();
+    heart.wait().unwrap();
+}

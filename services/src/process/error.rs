@@ -79,6 +79,14 @@ pub enum ProcessError {
     /// The recorder's file cannot be written.
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
+    /// The dead-man switch's socket cannot be opened.
+    #[error("dead-man switch: cannot listen at {bind}: {source}")]
+    Deadman {
+        /// The address.
+        bind: String,
+        /// What the OS said.
+        source: std::io::Error,
+    },
     /// The recorder's live view cannot serve.
     #[error("live view: {0}")]
     Live(String),

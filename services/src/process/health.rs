@@ -84,6 +84,11 @@ impl Health {
         self.hb.state = state;
     }
 
+    /// The frame as last published (or about to be).
+    pub fn heartbeat(&self) -> &Heartbeat {
+        &self.hb
+    }
+
     /// The frame itself, for fields only one process has.
     pub fn heartbeat_mut(&mut self) -> &mut Heartbeat {
         &mut self.hb
@@ -102,14 +107,15 @@ impl Health {
         }
     }
 
-    /// Publishes about twice a second, and at once after a change of state.
-    pub fn publish_due(&mut self) {
+    /// Publishes about twice a second, and at once after a change of state; whether it did.
+    pub fn publish_due(&mut self) -> bool {
         let due = self
             .last_sent
             .is_none_or(|t| t.elapsed() >= Duration::from_millis(500));
         if due || self.changed {
             self.publish();
         }
+        due || self.changed
     }
 
     /// Publishes now.

@@ -84,6 +84,12 @@ pub trait Lifecycle: Sized {
     /// a publisher that is idle still hands them its history.
     fn refresh(&self);
 
+    /// What it does now, for systemd's `STATUS=` line (a stage, an increment); the runner
+    /// adds the tick, the tick rate and whom it waits for.
+    fn describe(&self) -> String {
+        String::new()
+    }
+
     /// Once, at the end: what must be left behind (a last checkpoint, a report).
     fn stop(&mut self, _cx: &mut Context, _why: StopReason) -> Result<(), ProcessError> {
         Ok(())

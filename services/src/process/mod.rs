@@ -16,9 +16,11 @@ pub mod hal;
 pub mod health;
 pub mod learner;
 pub mod lifecycle;
+pub mod notify;
 pub mod pose;
 pub mod recorder;
 pub mod runner;
+pub mod sched;
 #[cfg(feature = "sim")]
 pub mod sim;
 

@@ -12,6 +12,7 @@
 use super::error::ProcessError;
 use super::health::{Health, monotonic_ns};
 use super::lifecycle::{Event, Flow, Lifecycle, StopReason, Wait};
+use super::notify::Notifier;
 use crate::stack::bus::{Bus, Inbox, Wake};
 use crate::stack::config::StackConfig;
 use iceoryx2::prelude::*;
@@ -44,6 +45,8 @@ pub fn stopping() -> bool {
 pub struct Context {
     /// The heartbeat (counters, latencies, state, whom it waits for).
     pub health: Health,
+    /// Whether it serves: a unit of work handled, or the shell said so ([`Context::serving`]).
+    serving: bool,
     patience: Duration,
     /// The peer waited for, since when, and whether it was reported overdue.
     waiting: Option<(Process, Instant, bool)>,
@@ -54,6 +57,7 @@ impl Context {
     pub fn new(bus: &Bus, process: Process, patience: Duration) -> Result<Self, ProcessError> {
         Ok(Context {
             health: Health::new(bus, process)?,
+            serving: false,
             patience,
             waiting: None,
         })
@@ -63,7 +67,14 @@ impl Context {
     /// process waited for has answered.
     pub fn handled(&mut self, k: u64, latency_ns: u64) {
         self.health.handled(k, latency_ns);
+        self.serving = true;
         self.answered();
+    }
+
+    /// It serves though no unit of work came yet (a learner with nothing to fit): systemd may
+    /// be told `READY=1`.
+    pub fn serving(&mut self) {
+        self.serving = true;
     }
 
     /// The awaited peer answered: its patience starts again at the next wait.
@@ -106,6 +117,7 @@ pub fn run<S: Lifecycle>(
     cfg: &StackConfig,
     new: impl FnOnce(&StackConfig, &Bus) -> Result<S, ProcessError>,
 ) -> Result<(), ProcessError> {
+    super::sched::apply(cfg, S::PROCESS);
     let bus = Bus::open(&cfg.domain()?, S::PROCESS)?;
     let mut cx = Context::new(&bus, S::PROCESS, Duration::from_millis(cfg.patience_ms))?;
     let wake = bus.wake(S::PROCESS.name())?;
@@ -120,6 +132,7 @@ pub fn run<S: Lifecycle>(
     let _attached = waitset
         .attach_notification(wake.listener())
         .map_err(ProcessError::Attach)?;
+    let mut notifier = Notifier::from_env();
     let mut flow = shell.start(&mut cx)?;
     let mut event = Event::Wake; // look at the inboxes once before the first wait
     let mut last_housekeeping = Instant::now();
@@ -131,7 +144,11 @@ pub fn run<S: Lifecycle>(
         if flow == Flow::Stop {
             break StopReason::Finished;
         }
+        notifier.pass();
         flow = dispatch(&mut shell, &mut cx, controls.as_ref(), event)?;
+        if cx.serving && !notifier.is_ready() {
+            notifier.ready(&status_line(&shell, &cx));
+        }
         if flow == Flow::Continue && last_housekeeping.elapsed() >= HOUSEKEEPING {
             last_housekeeping = Instant::now();
             passes = passes.wrapping_add(1);
@@ -149,7 +166,9 @@ pub fn run<S: Lifecycle>(
             {
                 flow = shell.on(Event::Overdue(peer), &mut cx)?;
             }
-            cx.health.publish_due();
+            if cx.health.publish_due() && notifier.enabled() {
+                notifier.status(&status_line(&shell, &cx));
+            }
         }
         shell.postprocess(&mut cx)?;
         if flow == Flow::Stop {
@@ -164,10 +183,30 @@ pub fn run<S: Lifecycle>(
             next_housekeeping(&cx, last_housekeeping),
         )?;
     };
+    notifier.stopping();
     shell.stop(&mut cx, why)?;
     cx.health.publish();
     linger_for_the_recorder(cfg, S::PROCESS);
     Ok(())
+}
+
+/// "babbling, increment 2; tick 4100 at 100.0 Hz, p99 84 µs": what systemd shows of it.
+fn status_line<S: Lifecycle>(shell: &S, cx: &Context) -> String {
+    let hb = cx.health.heartbeat();
+    let mut line = shell.describe();
+    if !line.is_empty() {
+        line.push_str("; ");
+    }
+    line.push_str(&format!(
+        "tick {} at {:.1} Hz, p99 {} µs",
+        hb.last_tick,
+        hb.tick_rate_hz,
+        hb.latency_ns_p99 / 1000
+    ));
+    if let Some(peer) = crate::stack::client::Status::waiting_for(hb) {
+        line.push_str(&format!(", waiting for {peer}"));
+    }
+    line
 }
 
 /// With a recorder, a process keeps its ports 2 s after its last frame: iceoryx2 drops

@@ -3,8 +3,11 @@
 //! the state directory first, then the processes are told at once through `aicgait/control`.
 
 use super::bus::{Bus, BusError, Inbox, Outbox};
+use super::config::StackConfig;
 use super::domain::Domain;
-use super::supervisor::{Registration, STATE_FILE, SupervisorState, is_alive, registration_path};
+use super::supervisor::{
+    ProcessState, Registration, STATE_FILE, SupervisorState, is_alive, registration_path,
+};
 use gait::reference::Drive;
 use ipc_schema::Process;
 use ipc_schema::frames::HalState;
@@ -143,7 +146,7 @@ impl Stack {
         let reg: Option<Registration> = std::fs::read(registration_path(domain))
             .ok()
             .and_then(|t| serde_json::from_slice(&t).ok())
-            .filter(|r: &Registration| is_alive(r.supervisor_pid));
+            .filter(Registration::is_current);
         let Some(reg) = reg else {
             let live = domain.live_processes();
             return Err(if live.is_empty() {
@@ -166,12 +169,42 @@ impl Stack {
         &self.registration.state_dir
     }
 
-    /// The supervisor's view (`supervisor.json`).
+    /// The supervisor's view (`supervisor.json`); for a stack a service manager runs, the
+    /// processes its configuration names, alive as the domain's node list finds them
+    /// (restarts are the manager's: `systemctl show -p NRestarts`).
     pub fn supervisor_state(&self) -> SupervisorState {
+        if self.registration.supervisor_pid.is_none() {
+            return self.managed_state();
+        }
         std::fs::read(self.state_dir().join(STATE_FILE))
             .ok()
             .and_then(|t| serde_json::from_slice(&t).ok())
             .unwrap_or_default()
+    }
+
+    fn managed_state(&self) -> SupervisorState {
+        let live = self.domain.live_processes();
+        let expected: Vec<Process> = match StackConfig::load(self.state_dir()) {
+            Ok(cfg) => super::supervisor::processes_of(&cfg).collect(),
+            Err(_) => Process::ALL.to_vec(),
+        };
+        let processes = expected
+            .into_iter()
+            .map(|p| {
+                let pid = live.iter().find(|(q, _)| *q == p).map(|(_, pid)| *pid);
+                ProcessState {
+                    name: p.name().into(),
+                    pid: pid.unwrap_or(0),
+                    alive: pid.is_some_and(is_alive),
+                    restarts: 0,
+                    last_exit: None,
+                }
+            })
+            .collect();
+        SupervisorState {
+            processes,
+            ..SupervisorState::default()
+        }
     }
 
     fn pid_of(&self, name: &str) -> Result<u32, ClientError> {

@@ -72,6 +72,20 @@ pub struct StackConfig {
     /// (`gaitctl up --foxglove HOST:PORT`; needs `record`).
     #[serde(default)]
     pub foxglove: Option<String>,
+    /// The operator's dead-man switch (`gaitctl up --deadman SECONDS`): the HAL holds when
+    /// its heartbeat stops.
+    #[serde(default)]
+    pub deadman: Option<DeadmanConfig>,
+}
+
+/// The dead-man switch: how long the operator's heartbeat may be silent, and where the HAL
+/// listens for it (`gaitctl deadman --to`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DeadmanConfig {
+    /// Seconds of silence before the HAL holds.
+    pub seconds: f64,
+    /// UDP address, e.g. `0.0.0.0:9871` for a second machine's heartbeat.
+    pub bind: String,
 }
 
 /// The configuration's file in a state directory.

@@ -24,8 +24,16 @@ pub struct Registration {
     pub domain: String,
     /// Its state directory.
     pub state_dir: PathBuf,
-    /// The supervisor's pid.
-    pub supervisor_pid: u32,
+    /// The supervisor's pid; none when a service manager (systemd) runs the processes
+    /// (`gaitctl up --prepare`): they are then found in the domain's node list.
+    pub supervisor_pid: Option<u32>,
+}
+
+impl Registration {
+    /// Whether it names a stack that may run: its supervisor lives, or it has none.
+    pub fn is_current(&self) -> bool {
+        self.supervisor_pid.is_none_or(is_alive)
+    }
 }
 
 /// Where a domain's registration is.
@@ -145,6 +153,29 @@ pub fn is_alive(pid: u32) -> bool {
 
 /// Runs the stack until it is stopped. `exe` is the `gaitctl` binary.
 pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
+    let (domain, mut kills) = prepare(cfg, Some(std::process::id()))?;
+    let reg_path = registration_path(&domain);
+    let mut clock = (!kills.is_empty())
+        .then(|| super::drill::TickWatch::open(&domain))
+        .transpose()
+        .map_err(|e| UpError::Io {
+            path: cfg.state_dir.clone(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+    crate::process::runner::install_stop_handler();
+    let outcome = supervise(cfg, exe, &mut kills, &mut clock);
+    clean_up(&domain, &reg_path);
+    outcome
+}
+
+/// Everything a stack needs before its first process starts, for `up`'s supervisor or a
+/// service manager's units (`supervisor` None, `gaitctl up --prepare`): the domain checked
+/// free, dead nodes removed, `stack.json`, the scenario's fault book, the run's replay logs
+/// cleared, the registration. Returns the domain and the scenario's kills (latest first).
+pub fn prepare(
+    cfg: &StackConfig,
+    supervisor: Option<u32>,
+) -> Result<(Domain, Vec<(u64, Process)>), UpError> {
     let domain = Domain::new(&cfg.domain).map_err(|e| UpError::Io {
         path: cfg.state_dir.clone(),
         source: std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string()),
@@ -152,11 +183,11 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
     let reg_path = registration_path(&domain);
     if let Ok(text) = std::fs::read(&reg_path)
         && let Ok(reg) = serde_json::from_slice::<Registration>(&text)
-        && is_alive(reg.supervisor_pid)
+        && let Some(pid) = reg.supervisor_pid.filter(|p| is_alive(*p))
     {
         return Err(UpError::AlreadyUp {
             domain: reg.domain,
-            pid: reg.supervisor_pid,
+            pid,
             state_dir: reg.state_dir,
         });
     }
@@ -201,30 +232,37 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
     let _ = std::fs::remove_file(cfg.state_dir.join(crate::process::recorder::STATUS_FILE));
     let mut kills = scenario.map_or(Vec::new(), |s| s.kills(cfg.scenario_origin));
     kills.sort_by_key(|k| std::cmp::Reverse(k.0));
-    let mut clock = (!kills.is_empty())
-        .then(|| super::drill::TickWatch::open(&domain))
-        .transpose()
-        .map_err(|e| UpError::Io {
-            path: cfg.state_dir.clone(),
-            source: std::io::Error::other(e.to_string()),
-        })?;
     std::fs::create_dir_all(reg_path.parent().expect("has a parent")).map_err(io(&reg_path))?;
     let reg = Registration {
         domain: cfg.domain.clone(),
         state_dir: cfg.state_dir.clone(),
-        supervisor_pid: std::process::id(),
+        supervisor_pid: supervisor,
     };
     crate::atomic::write(
         &reg_path,
         &serde_json::to_vec_pretty(&reg).expect("serialises"),
     )
     .map_err(io(&reg_path))?;
-    crate::process::runner::install_stop_handler();
+    Ok((domain, kills))
+}
 
-    let mut slots: Vec<Slot> = Process::ALL
+/// The processes a stack of `cfg` runs: the recorder only when it records, the simulator only
+/// for a simulated robot.
+pub fn processes_of(cfg: &StackConfig) -> impl Iterator<Item = Process> + '_ {
+    Process::ALL
         .into_iter()
         .filter(|p| *p != Process::Recorder || cfg.record.is_some())
         .filter(|p| *p != Process::Sim || !cfg.hardware)
+}
+
+/// Runs `prepare`d processes under `up`'s supervisor until the stack stops.
+fn supervise(
+    cfg: &StackConfig,
+    exe: &Path,
+    kills: &mut Vec<(u64, Process)>,
+    clock: &mut Option<super::drill::TickWatch>,
+) -> Result<(), UpError> {
+    let mut slots: Vec<Slot> = processes_of(cfg)
         .map(|p| Slot {
             process: p,
             child: None,
@@ -309,7 +347,7 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
             }
         }
         drills.pass(cfg, &slots);
-        if let Some(watch) = &mut clock {
+        if let Some(watch) = clock.as_mut() {
             let now = watch.newest();
             while kills.last().is_some_and(|k| now.is_some_and(|t| t >= k.0)) {
                 let (k, p) = kills.pop().expect("checked");
@@ -332,9 +370,14 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
         std::thread::sleep(Duration::from_millis(20));
     }
     drills.thaw_all();
-    drop(clock);
+    *clock = None;
     stop_all(&mut slots);
     write_state(&state_path, &drills.state(state_of(&slots)));
+    outcome
+}
+
+/// After the supervisor stopped every process: what the domain leaves is removed.
+fn clean_up(domain: &Domain, reg_path: &Path) {
     domain.cleanup_dead_nodes();
     if let Err(e) = domain.remove_all() {
         eprintln!(
@@ -342,8 +385,7 @@ pub fn up(cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
             domain.name()
         );
     }
-    let _ = std::fs::remove_file(&reg_path);
-    outcome
+    let _ = std::fs::remove_file(reg_path);
 }
 
 /// "aic (pid 12), sim (pid 14)".

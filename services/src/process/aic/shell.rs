@@ -386,6 +386,17 @@ impl Lifecycle for AicShell {
     const PROCESS: Process = Process::Aic;
     const CONTROLS: bool = true;
 
+    fn describe(&self) -> String {
+        let s = &self.status;
+        match s.stage {
+            // Increments count from 1: 0 is a status not yet computed.
+            0 if s.increment == 0 => "starting".into(),
+            0 => format!("babbling, increment {}", s.increment),
+            1 => format!("tracking, increment {}", s.increment),
+            _ => format!("walking with {} models", s.models),
+        }
+    }
+
     fn on(&mut self, event: Event, cx: &mut Context) -> Result<Flow, ProcessError> {
         match event {
             Event::Control(c) => {

@@ -4,6 +4,7 @@
 //! estop` keeps it in the state directory) and is left only by `resume`, through the soft
 //! start. Every target is clamped to the robot file's limits and slew-limited.
 
+pub mod deadman;
 pub mod shell;
 pub mod task;
 

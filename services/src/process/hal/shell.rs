@@ -8,6 +8,7 @@
 //! housekeeping). While an aic lives the HAL waits for it, however long: lockstep stays
 //! deterministic even while the aic waits for a model.
 
+use super::deadman::DeadmanSwitch;
 use super::task::{CommandVerdict, CommandWait, HalConfig, HalTask, ServoLink, SimAnswer};
 use crate::faults::{hal_faults, sim_faults};
 use crate::process::clock::shell::{lockstep_clock, newest_tick};
@@ -232,6 +233,8 @@ pub struct HalShell {
     t0: u64,
     /// On a robot: its servo bus.
     direct: Option<DirectBus>,
+    /// The operator's dead-man switch, when the stack has one.
+    deadman: Option<DeadmanSwitch>,
 }
 
 impl HalShell {
@@ -243,8 +246,20 @@ impl HalShell {
             true => DirectBus::open(&robot, &cfg.state_dir)?,
             false => None,
         };
+        let deadman = match &cfg.deadman {
+            Some(d) => Some(
+                DeadmanSwitch::bind(&d.bind, d.seconds, monotonic_ns()).map_err(|source| {
+                    ProcessError::Deadman {
+                        bind: d.bind.clone(),
+                        source,
+                    }
+                })?,
+            ),
+            None => None,
+        };
         Ok(HalShell {
             direct,
+            deadman,
             cfg: cfg.clone(),
             robot,
             task: None,
@@ -464,6 +479,7 @@ impl HalShell {
                 faults.limp = 0b11_1111;
             }
         }
+        self.check_deadman(k);
         let task = self.task.as_mut().expect("made at power-up");
         task.at_tick(k, &self.joints);
         task.set_faults(faults, &self.joints);
@@ -479,6 +495,36 @@ impl HalShell {
         cx.health.set_state(state as u32);
         self.phase = Phase::Stepping(k);
         self.send_request(TargetsKind::Step, k)
+    }
+
+    /// At tick k: the operator's heartbeat silent too long holds the robot, as an e-stop.
+    fn check_deadman(&mut self, k: u64) {
+        let Some(d) = &mut self.deadman else {
+            return;
+        };
+        let now = monotonic_ns();
+        d.listen(now);
+        if let Some(silence) = d.rule.check(now) {
+            self.task.as_mut().expect("made at power-up").estop();
+            eprintln!(
+                "hal: dead-man: no operator heartbeat for {:.2} s at tick {k}: holding the standing pose; `gaitctl resume` once it is back",
+                silence as f64 / 1e9
+            );
+        }
+    }
+
+    /// Whether `resume` may lift a hold: never while the dead-man's heartbeat is missing.
+    fn resume_allowed(&mut self) -> bool {
+        let Some(d) = &mut self.deadman else {
+            return true;
+        };
+        let now = monotonic_ns();
+        d.listen(now);
+        let ok = d.rule.may_resume(now);
+        if !ok {
+            eprintln!("hal: resume refused: no operator heartbeat (the dead-man switch)");
+        }
+        ok
     }
 
     /// Takes one step of work if it can; false when it must wait.
@@ -578,6 +624,7 @@ impl Lifecycle for HalShell {
             Event::Control(c) if self.task.is_some() => {
                 match ControlKind::from_u32(c.kind) {
                     Some(ControlKind::EStop) => self.task().estop(),
+                    Some(ControlKind::Resume) if !self.resume_allowed() => {}
                     Some(ControlKind::Resume) => {
                         if let Some(d) = &mut self.direct
                             && d.shut_down != 0

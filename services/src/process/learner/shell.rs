@@ -275,6 +275,20 @@ impl LearnerShell {
 impl Lifecycle for LearnerShell {
     const PROCESS: Process = Process::Learner;
 
+    fn start(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
+        // Its journal replayed and its ports open, it serves: a sample may be a while coming.
+        cx.serving();
+        Ok(Flow::Continue)
+    }
+
+    fn describe(&self) -> String {
+        let s = &self.learner.status;
+        format!(
+            "{} models, increment {} with {} samples, {} journaled",
+            s.models, s.increment, s.collected, s.journaled
+        )
+    }
+
     fn on(&mut self, event: Event, cx: &mut Context) -> Result<Flow, ProcessError> {
         match event {
             Event::Wake => self.take_samples(cx)?,
