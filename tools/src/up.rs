@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use gait::Ablation;
 use ipc_schema::Process;
 use services::stack::client::{Stack, stop_live_processes};
-use services::stack::config::{ClockMode, DeadmanConfig, StackConfig};
+use services::stack::config::{ClockMode, DeadmanConfig, Sched, StackConfig};
 use services::stack::supervisor::{describe, is_alive, registration_path};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -77,6 +77,11 @@ pub struct UpArgs {
     /// machine or a handheld).
     #[arg(long, value_name = "HOST:PORT", default_value = DEADMAN_BIND, requires = "deadman")]
     pub deadman_bind: String,
+    /// How the loop's processes are scheduled in realtime: nice (−5 where permitted), other
+    /// (nice 0) or fifo (SCHED_FIFO in tick order, memory locked, the loop on a CPU of its
+    /// own; root or CAP_SYS_NICE). Lockstep runs at nice 0 whatever this says.
+    #[arg(long, value_enum, default_value = "nice")]
+    pub sched: SchedArg,
     /// Only prepare the stack for a service manager (systemd's `aicgait-prepare.service`):
     /// check, write its configuration (`stack.json`) and registration, and exit; the units
     /// then run each process (deploy/systemd/, docs/DEPLOY.md).
@@ -91,6 +96,17 @@ pub enum ClockArg {
     Realtime,
     /// The next tick starts when the last one is done (simulator only): deterministic.
     Lockstep,
+}
+
+/// `--sched`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum SchedArg {
+    /// Nice −5 where permitted, else 0.
+    Nice,
+    /// Nice 0.
+    Other,
+    /// SCHED_FIFO in tick order, memory locked, the loop's own CPU.
+    Fifo,
 }
 
 /// `gaitctl process NAME` (hidden: what the supervisor starts).
@@ -173,7 +189,17 @@ impl UpArgs {
             record: self.record.as_deref().map(record_dir).transpose()?,
             foxglove: self.foxglove.clone(),
             deadman: self.deadman()?,
+            sched: match self.sched {
+                SchedArg::Nice => Sched::Nice,
+                SchedArg::Other => Sched::Other,
+                SchedArg::Fifo => Sched::Fifo,
+            },
         };
+        if cfg.sched == Sched::Fifo && cfg.clock == ClockMode::Lockstep {
+            return Err(CliError::input(
+                "--sched fifo is for a realtime clock: a lockstep loop runs flat out and would starve the machine",
+            ));
+        }
         if cfg.foxglove.is_some() && !cfg!(feature = "foxglove") {
             return Err(CliError::input(
                 "--foxglove: this gaitctl was built without the live view (the `foxglove` feature, on by default)",

@@ -16,6 +16,38 @@ pub enum ClockMode {
     Lockstep,
 }
 
+/// How `gaitctl up`'s supervisor schedules the loop's processes (clock, HAL, pose reader,
+/// aic, simulator) in realtime; the learner and the recorder run at nice 10 in every case.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sched {
+    /// Nice −5 where permitted (root or CAP_SYS_NICE), else 0.
+    #[default]
+    Nice,
+    /// Nice 0, as any process.
+    Other,
+    /// SCHED_FIFO in tick order (clock 90, aic 85, HAL 80, pose 75, simulator 70), memory
+    /// locked, the loop on the last CPU and the learner on the others: what the real-time
+    /// drop-ins of deploy/systemd/realtime/ ask systemd for. Realtime only.
+    Fifo,
+}
+
+impl Sched {
+    /// The FIFO priority of `p`, under [`Sched::Fifo`]; None for best-effort work.
+    pub fn fifo_priority(self, p: ipc_schema::Process) -> Option<i32> {
+        use ipc_schema::Process::*;
+        (self == Sched::Fifo).then_some(())?;
+        match p {
+            Clock => Some(90),
+            Aic => Some(85),
+            Hal => Some(80),
+            Pose => Some(75),
+            Sim => Some(70),
+            Learner | Recorder => None,
+        }
+    }
+}
+
 /// What a stack runs (`stack.json`).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct StackConfig {
@@ -76,6 +108,9 @@ pub struct StackConfig {
     /// its heartbeat stops.
     #[serde(default)]
     pub deadman: Option<DeadmanConfig>,
+    /// How the supervisor schedules the loop (`gaitctl up --sched`).
+    #[serde(default)]
+    pub sched: Sched,
 }
 
 /// The dead-man switch: how long the operator's heartbeat may be silent, and where the HAL

@@ -504,6 +504,22 @@ impl Drills {
     }
 }
 
+/// Under FIFO, the loop's processes on the last CPU and best-effort work on the others (one
+/// CPU: no split); None otherwise.
+fn cpu_split(fifo: bool, loop_process: bool) -> Option<libc::cpu_set_t> {
+    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if !fifo || n < 2 {
+        return None;
+    }
+    // SAFETY: a zeroed cpu_set_t is an empty set; CPU_SET writes within it.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    let cpus = if loop_process { n - 1..n } else { 0..n - 1 };
+    for c in cpus {
+        unsafe { libc::CPU_SET(c, &mut set) };
+    }
+    Some(set)
+}
+
 /// Best effort: `status` reads it; the stack runs on without it.
 fn write_state(path: &Path, state: &SupervisorState) {
     let _ = crate::atomic::write(path, &serde_json::to_vec_pretty(state).expect("serialises"));
@@ -528,11 +544,18 @@ fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
     // where the user may raise priority (root, or CAP_SYS_NICE; elsewhere they stay at 0).
     // In lockstep there is no deadline to protect, and a loop that runs flat out at −5 would
     // starve the supervisor and the operator's tools.
-    let nice = match (p, cfg.clock) {
-        (Process::Learner | Process::Recorder, _) => 10,
-        (_, super::config::ClockMode::Realtime) => -5,
-        (_, super::config::ClockMode::Lockstep) => 0,
+    let realtime = cfg.clock == super::config::ClockMode::Realtime;
+    let nice = match (p, realtime, cfg.sched) {
+        (Process::Learner | Process::Recorder, _, _) => 10,
+        (_, true, super::config::Sched::Nice) => -5,
+        _ => 0,
     };
+    // Real time, opt-in and only for a realtime clock (the drop-ins' equivalent).
+    let fifo = realtime.then(|| cfg.sched.fifo_priority(p)).flatten();
+    let cpus = cpu_split(
+        cfg.sched == super::config::Sched::Fifo && realtime,
+        fifo.is_some(),
+    );
     let mut cmd = Command::new(exe);
     cmd.args(["process", p.name(), "--state-dir"])
         .arg(&cfg.state_dir)
@@ -544,11 +567,24 @@ fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
         .stdout(log)
         .stderr(err)
         .process_group(0);
-    // SAFETY: setpriority is async-signal-safe; it only changes the child's own priority, and
-    // its failure (no permission) is ignored.
+    if fifo.is_some() {
+        cmd.env(crate::process::sched::REALTIME_VAR, "1");
+    }
+    // SAFETY: setpriority, sched_setscheduler and sched_setaffinity are async-signal-safe and
+    // change only the child's own scheduling; a failure (no permission) leaves it as it was,
+    // and the process names what it lacks (process::sched).
     unsafe {
         cmd.pre_exec(move || {
             libc::setpriority(libc::PRIO_PROCESS, 0, nice);
+            if let Some(prio) = fifo {
+                let param = libc::sched_param {
+                    sched_priority: prio,
+                };
+                libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
+            }
+            if let Some(set) = &cpus {
+                libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), set);
+            }
             Ok(())
         });
     }
