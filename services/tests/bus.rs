@@ -78,8 +78,9 @@ fn domains_do_not_see_each_other() {
 #[test]
 fn domain_names_are_checked() {
     assert!(Domain::new("lab-1_a").is_ok());
-    for bad in ["", "Upper", "with space", "a/b", &"x".repeat(33)] {
+    assert!(Domain::new(&"x".repeat(22)).is_ok());
+    for bad in ["", "Upper", "with space", "a/b", &"x".repeat(23)] {
         let e = Domain::new(bad).unwrap_err();
-        assert!(e.to_string().contains("expected 1 to 32"), "{e}");
+        assert!(e.to_string().contains("expected 1 to 22"), "{e}");
     }
 }

@@ -61,6 +61,15 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 30_000)]
         ticks: u64,
     },
+    /// A running stack's whole chain per tick (the clock's tick to the last `tick_done` of the
+    /// HAL and the pose reader), from the frames' publish times: p50/p99 as JSON.
+    Chain {
+        /// Ticks to measure.
+        #[arg(long, default_value_t = 3000)]
+        ticks: u64,
+        #[command(flatten)]
+        domain: crate::args::DomainArg,
+    },
 }
 
 /// A dense, deterministic model of the given sizes (smooth bounded values; no RNG needed).
@@ -96,6 +105,9 @@ pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
             spin,
         } => return crate::benchstack::ipc_echo(&domain, &socket, spin),
         BenchCommand::Lockstep { ticks } => return crate::benchstack::lockstep(ticks),
+        BenchCommand::Chain { ticks, domain } => {
+            return crate::benchstack::chain(&domain.domain()?, ticks);
+        }
         BenchCommand::Fit {
             preset,
             samples,

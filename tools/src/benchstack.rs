@@ -268,3 +268,50 @@ pub fn fit(presets: &[String], samples: usize, repeats: usize) -> Result<(), Cli
     }
     Ok(())
 }
+
+/// `gaitctl bench chain`: per tick, from the clock's `Tick` to the later of the HAL's and the
+/// pose reader's `tick_done` for the next tick (their publish times, one clock), read off a
+/// running stack by a subscriber of its own.
+pub fn chain(domain: &Domain, ticks: u64) -> Result<(), CliError> {
+    use ipc_schema::frames::{Tick, TickDone};
+    let bus = Bus::open_named(domain, "bench-chain")?;
+    let tick_in = bus.inbox::<Tick>()?;
+    let done_in = bus.inbox::<TickDone>()?;
+    let mut published: std::collections::BTreeMap<u64, u64> = Default::default();
+    let mut done: std::collections::BTreeMap<u64, (u64, u32)> = Default::default();
+    let mut chain_us = Vec::new();
+    let t0 = Instant::now();
+    while (chain_us.len() as u64) < ticks {
+        if t0.elapsed() > Duration::from_secs(ticks / 50 + 30) {
+            return Err(CliError::other(format!(
+                "only {} ticks measured: is a realtime stack up in domain `{}`?",
+                chain_us.len(),
+                domain.name()
+            )));
+        }
+        while let Some(t) = tick_in.try_recv()? {
+            published.insert(t.k, t.publish_ns);
+        }
+        while let Some(d) = done_in.try_recv()? {
+            let e = done.entry(d.k).or_insert((0, 0));
+            (e.0, e.1) = (e.0.max(d.publish_ns), e.1 | (1 << d.source));
+        }
+        let both = (1 << ipc_schema::Process::Hal as u32) | (1 << ipc_schema::Process::Pose as u32);
+        let complete: Vec<u64> = done
+            .iter()
+            .filter(|(_, (_, who))| who & both == both)
+            .map(|(k, _)| *k)
+            .collect();
+        for k in complete {
+            let (at, _) = done.remove(&k).expect("listed");
+            if let Some(p) = published.remove(&(k - 1)) {
+                chain_us.push(at.saturating_sub(p) as f64 / 1e3);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let n = chain_us.len();
+    let (p50, p99) = (pct(&mut chain_us, 0.5), pct(&mut chain_us, 0.99));
+    println!("{{\"ticks\": {n}, \"chain_us_p50\": {p50:.1}, \"chain_us_p99\": {p99:.1}}}");
+    Ok(())
+}

@@ -7,6 +7,7 @@ mod args;
 mod bench;
 #[cfg(feature = "sim")]
 mod benchstack;
+mod domain;
 mod error;
 #[cfg(feature = "sim")]
 mod experiment;
@@ -86,6 +87,11 @@ enum Command {
     /// Write the systemd units for this binary (deploy/systemd/): a target, one unit per
     /// process, the configuration's template; `--dry-run` prints them.
     InstallUnits(install::InstallArgs),
+    /// A stack's domain for iceoryx2's own tools: `domain config` prints its iceoryx2.toml.
+    Domain {
+        #[command(subcommand)]
+        command: domain::DomainCommand,
+    },
     /// Stop the stack of a domain and remove its shared memory.
     Down(DomainArg),
     /// Per process: pid, alive, restarts, last tick, misses, latency, rejected frames; the HAL's
@@ -159,6 +165,7 @@ fn run(command: Command) -> Result<(), CliError> {
         Command::Bench { command } => bench::run(command),
         Command::Up(a) => up::up(*a),
         Command::Down(a) => up::down(a),
+        Command::Domain { command } => domain::run(command),
         Command::InstallUnits(a) => install::run(a),
         Command::Hw { command } => hw::run(command),
         Command::Status(a) => status::status(a),

@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use gait::Ablation;
 use ipc_schema::Process;
 use services::stack::client::{Stack, stop_live_processes};
-use services::stack::config::{ClockMode, DeadmanConfig, Sched, StackConfig};
+use services::stack::config::{ClockMode, DeadmanConfig, Sched, StackConfig, WaitPolicy};
 use services::stack::supervisor::{describe, is_alive, registration_path};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -61,12 +61,20 @@ pub struct UpArgs {
     pub scenario: Option<PathBuf>,
     /// Record every frame of the run into numbered MCAP files in DIR (a new or empty
     /// directory): Foxglove opens them; `gaitctl replay` and `report` read them.
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", group = "recording")]
     pub record: Option<PathBuf>,
+    /// Record each start of the stack into a new directory under ROOT, named by its UTC
+    /// start time (a robot's units restart with the same flags).
+    #[arg(long, value_name = "ROOT", group = "recording")]
+    pub record_into: Option<PathBuf>,
+    /// With --record-into: at each start remove ROOT's oldest runs until it holds at most
+    /// this many GB (never the run starting).
+    #[arg(long, value_name = "GB", requires = "record_into")]
+    pub retain_gb: Option<f64>,
     /// Serve the recording's channels (pose, goal, signals, faults, log) to the Foxglove app
     /// over its WebSocket protocol while the robot walks (default 127.0.0.1:8765; port 0 picks
     /// one, which `status` shows).
-    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, requires = "record",
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, requires = "recording",
           default_missing_value = services::record::LIVE_ADDR)]
     pub foxglove: Option<String>,
     /// The operator's dead-man switch: the HAL holds the standing pose when no heartbeat
@@ -82,6 +90,10 @@ pub struct UpArgs {
     /// own; root or CAP_SYS_NICE). Lockstep runs at nice 0 whatever this says.
     #[arg(long, value_enum, default_value = "nice")]
     pub sched: SchedArg,
+    /// How the processes wait for frames: `event` (block until woken) or `spin:MICROSECONDS`
+    /// (look at the inboxes that long after each pass first: for a core per loop process).
+    #[arg(long, default_value = "event", value_name = "event|spin:US")]
+    pub wait: WaitPolicy,
     /// Only prepare the stack for a service manager (systemd's `aicgait-prepare.service`):
     /// check, write its configuration (`stack.json`) and registration, and exit; the units
     /// then run each process (deploy/systemd/, docs/DEPLOY.md).
@@ -137,6 +149,35 @@ fn name_or_absolute(spec: &str) -> String {
 pub const DEADMAN_BIND: &str = "127.0.0.1:9871";
 
 impl UpArgs {
+    /// The run's recording directory: `--record DIR`, or a new one under `--record-into`
+    /// with the retention cap applied.
+    fn recording(&self) -> Result<Option<PathBuf>, CliError> {
+        let Some(root) = &self.record_into else {
+            return self.record.as_deref().map(record_dir).transpose();
+        };
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs() as i64);
+        let fail =
+            |e: std::io::Error| CliError::input(format!("--record-into {}: {e}", root.display()));
+        let dir = services::record::retention::new_run_dir(root, now).map_err(fail)?;
+        if let Some(gb) = self.retain_gb {
+            if !(gb.is_finite() && gb > 0.0) {
+                return Err(CliError::input(format!(
+                    "--retain-gb {gb}: expected GB, more than 0"
+                )));
+            }
+            let cap = (gb * 1e9) as u64;
+            for gone in services::record::retention::apply(root, cap, &dir).map_err(fail)? {
+                eprintln!(
+                    "up: removed the old recording {} (--retain-gb {gb})",
+                    gone.display()
+                );
+            }
+        }
+        record_dir(&dir).map(Some)
+    }
+
     fn deadman(&self) -> Result<Option<DeadmanConfig>, CliError> {
         let Some(seconds) = self.deadman else {
             return Ok(None);
@@ -186,9 +227,10 @@ impl UpArgs {
             journal_dir: self.journal_dir.as_deref().map(absolute),
             scenario: self.scenario.as_deref().map(absolute),
             scenario_origin: 0,
-            record: self.record.as_deref().map(record_dir).transpose()?,
+            record: self.recording()?,
             foxglove: self.foxglove.clone(),
             deadman: self.deadman()?,
+            wait: self.wait,
             sched: match self.sched {
                 SchedArg::Nice => Sched::Nice,
                 SchedArg::Other => Sched::Other,

@@ -731,3 +731,69 @@ fn recordings_refuse_what_they_cannot_do_and_a_tripod_run_reads_back() {
     let o = gaitctl(&["up", "--sim", "--foxglove"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// `up --record-into ROOT --retain-gb G` (a robot's units start with the same flags each time):
+/// each start records into a new directory named by its UTC start time, and the oldest runs
+/// go first until ROOT fits the cap, never the run starting. `--prepare` does it without
+/// starting anything.
+#[test]
+fn each_start_records_into_a_new_run_and_the_oldest_go_first_past_the_cap() {
+    let dir = temp_dir("retain");
+    let root = dir.join("runs");
+    for (name, bytes) in [
+        ("2026-01-01T00-00-00Z", 600_000),
+        ("2026-01-02T00-00-00Z", 300_000),
+    ] {
+        std::fs::create_dir_all(root.join(name)).unwrap();
+        std::fs::write(root.join(name).join("run-0001.mcap"), vec![0u8; bytes]).unwrap();
+    }
+    let prepare = |gb: &str| {
+        let o = gaitctl(&[
+            "up",
+            "--prepare",
+            "--sim",
+            "--domain",
+            &format!("t-retain-{}", std::process::id()),
+            "--state-dir",
+            dir.join("state").to_str().unwrap(),
+            "--record-into",
+            root.to_str().unwrap(),
+            "--retain-gb",
+            gb,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let said = prepare("0.0005"); // 500 kB: the oldest (600 kB) goes, the next (300 kB) stays
+    assert!(said.contains("removed the old recording"), "{said}");
+    let mut runs: Vec<String> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    runs.sort();
+    assert_eq!(runs.len(), 2, "{runs:?}");
+    assert_eq!(runs[0], "2026-01-02T00-00-00Z");
+    assert!(
+        runs[1].ends_with('Z') && runs[1] > runs[0],
+        "the new run: {runs:?}"
+    );
+    let cfg: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("state/stack.json")).unwrap()).unwrap();
+    assert!(
+        cfg["record"].as_str().unwrap().ends_with(&runs[1]),
+        "the stack records into it: {cfg}"
+    );
+    // A cap below what is left: the old run goes; the empty runs of the two starts fit.
+    prepare("0.000001");
+    assert!(!root.join("2026-01-02T00-00-00Z").exists());
+    assert_eq!(
+        std::fs::read_dir(&root).unwrap().count(),
+        2,
+        "the two starts' runs"
+    );
+    let _ = gaitctl(&[
+        "down",
+        "--domain",
+        &format!("t-retain-{}", std::process::id()),
+    ]);
+}

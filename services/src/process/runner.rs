@@ -47,6 +47,8 @@ pub struct Context {
     pub health: Health,
     /// Whether it serves: a unit of work handled, or the shell said so ([`Context::serving`]).
     serving: bool,
+    /// Units of work handled and peers answered: a spinning wait stops when it moves.
+    progress: u64,
     patience: Duration,
     /// The peer waited for, since when, and whether it was reported overdue.
     waiting: Option<(Process, Instant, bool)>,
@@ -58,6 +60,7 @@ impl Context {
         Ok(Context {
             health: Health::new(bus, process)?,
             serving: false,
+            progress: 0,
             patience,
             waiting: None,
         })
@@ -79,6 +82,7 @@ impl Context {
 
     /// The awaited peer answered: its patience starts again at the next wait.
     pub fn answered(&mut self) {
+        self.progress += 1;
         self.waiting = None;
         self.health.waiting_for(None);
     }
@@ -133,6 +137,10 @@ pub fn run<S: Lifecycle>(
         .attach_notification(wake.listener())
         .map_err(ProcessError::Attach)?;
     let mut notifier = Notifier::from_env();
+    let spin_for = match cfg.wait {
+        crate::stack::config::WaitPolicy::Spin(us) => Some(Duration::from_micros(us.into())),
+        crate::stack::config::WaitPolicy::Event => None,
+    };
     let mut flow = shell.start(&mut cx)?;
     let mut event = Event::Wake; // look at the inboxes once before the first wait
     let mut last_housekeeping = Instant::now();
@@ -176,6 +184,10 @@ pub fn run<S: Lifecycle>(
         }
         let wait = shell.wait();
         cx.begin(wait);
+        if let Some(f) = spin(&mut shell, &mut cx, spin_for, wait)? {
+            (flow, event) = (f, Event::Wake);
+            continue;
+        }
         event = block(
             &waitset,
             &wake,
@@ -233,6 +245,30 @@ fn next_housekeeping(cx: &Context, last: Instant) -> Instant {
         Some(_) => last + HOUSEKEEPING,
         None => last + 2 * HOUSEKEEPING,
     }
+}
+
+/// The `spin:µs` wait policy: before blocking, the shell looks at its inboxes for that long
+/// (no system call: iceoryx2's subscribers are shared memory). The flow once work came or the
+/// shell stopped; None when the time ran out, and the process blocks on its event. A
+/// realtime clock sleeps to its deadline as before.
+fn spin<S: Lifecycle>(
+    shell: &mut S,
+    cx: &mut Context,
+    spin_for: Option<Duration>,
+    wait: Wait,
+) -> Result<Option<Flow>, ProcessError> {
+    let Some(spin_for) = spin_for.filter(|_| !matches!(wait, Wait::Until(_))) else {
+        return Ok(None);
+    };
+    let (start, t0) = (cx.progress, Instant::now());
+    while t0.elapsed() < spin_for {
+        let flow = shell.on(Event::Wake, cx)?;
+        if flow == Flow::Stop || cx.progress != start {
+            return Ok(Some(flow));
+        }
+        std::hint::spin_loop();
+    }
+    Ok(None)
 }
 
 /// The operators' controls first (an e-stop acts before anything else), then the event.

@@ -9,6 +9,7 @@ pub mod figures;
 pub mod live;
 pub mod reader;
 pub mod replay;
+pub mod retention;
 pub mod writer;
 
 pub use writer::{RecordError, RunInfo, RunWriter};

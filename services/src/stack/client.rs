@@ -32,6 +32,16 @@ pub enum ClientError {
         /// What still runs, with pids.
         processes: String,
     },
+    /// The stack runs as another user: iceoryx2's shared memory is its owner's only.
+    #[error(
+        "domain `{domain}` is run by user `{owner}`, and iceoryx2's shared memory is its owner's only: run gaitctl as that user (`sudo -u {owner} gaitctl …`)"
+    )]
+    NotYours {
+        /// The domain.
+        domain: String,
+        /// The user who runs it.
+        owner: String,
+    },
     /// No such process.
     #[error("unknown process `{0}`: expected one of clock, hal, pose, aic, learner, sim")]
     UnknownProcess(String),
@@ -132,6 +142,29 @@ pub fn stop_live_processes(domain: &Domain, grace: Duration) -> Vec<(Process, u3
     live
 }
 
+/// A domain whose shared memory belongs to another user (root may use anyone's) is refused
+/// with the owner's name, not with iceoryx2's permission errors.
+fn refuse_if_not_ours(domain: &Domain) -> Result<(), ClientError> {
+    use std::os::unix::fs::MetadataExt;
+    let Ok(meta) = std::fs::metadata(domain.root()) else {
+        return Ok(());
+    };
+    // SAFETY: geteuid has no preconditions; getpwuid's record is copied out at once.
+    let (me, owner) = unsafe {
+        let pw = libc::getpwuid(meta.uid());
+        let name = (!pw.is_null())
+            .then(|| std::ffi::CStr::from_ptr((*pw).pw_name).to_string_lossy().into_owned());
+        (libc::geteuid(), name.unwrap_or_else(|| format!("uid {}", meta.uid())))
+    };
+    if me == 0 || me == meta.uid() {
+        return Ok(());
+    }
+    Err(ClientError::NotYours {
+        domain: domain.name().into(),
+        owner,
+    })
+}
+
 /// A running stack, found by its domain.
 pub struct Stack {
     /// Its domain.
@@ -158,6 +191,7 @@ impl Stack {
                 }
             });
         };
+        refuse_if_not_ours(domain)?;
         Ok(Stack {
             domain: domain.clone(),
             registration: reg,

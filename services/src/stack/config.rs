@@ -48,6 +48,43 @@ impl Sched {
     }
 }
 
+/// How a process waits for its next frames (`gaitctl up --wait`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WaitPolicy {
+    /// Block on its event until a sender wakes it.
+    #[default]
+    Event,
+    /// After each pass, look at its inboxes for this many µs before blocking on the event:
+    /// a frame that comes meanwhile is taken without a wake-up (for a computer with a core per
+    /// loop process: iceoryx2's zero-copy path beats a socket only when the reader polls).
+    Spin(u32),
+}
+
+impl std::str::FromStr for WaitPolicy {
+    type Err = String;
+
+    /// `event` or `spin:MICROSECONDS`.
+    ///
+    /// ```
+    /// use services::stack::config::WaitPolicy;
+    /// assert_eq!("spin:50".parse(), Ok(WaitPolicy::Spin(50)));
+    /// assert_eq!("event".parse(), Ok(WaitPolicy::Event));
+    /// assert!("spin".parse::<WaitPolicy>().is_err());
+    /// ```
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("`{s}`: expected `event` or `spin:MICROSECONDS` (1 to 10000)");
+        match s.split_once(':') {
+            None if s == "event" => Ok(WaitPolicy::Event),
+            Some(("spin", us)) => match us.parse::<u32>() {
+                Ok(n) if (1..=10_000).contains(&n) => Ok(WaitPolicy::Spin(n)),
+                _ => Err(bad()),
+            },
+            _ => Err(bad()),
+        }
+    }
+}
+
 /// What a stack runs (`stack.json`).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct StackConfig {
@@ -111,6 +148,9 @@ pub struct StackConfig {
     /// How the supervisor schedules the loop (`gaitctl up --sched`).
     #[serde(default)]
     pub sched: Sched,
+    /// How the processes wait for frames (`gaitctl up --wait`).
+    #[serde(default)]
+    pub wait: WaitPolicy,
 }
 
 /// The dead-man switch: how long the operator's heartbeat may be silent, and where the HAL

@@ -15,14 +15,25 @@ pub struct Domain {
 
 /// A name that cannot be a domain's.
 #[derive(Debug, thiserror::Error, PartialEq)]
-#[error("domain name `{0}`: expected 1 to 32 of a-z, 0-9, '-' and '_'")]
+#[error("domain name `{0}`: expected 1 to {MAX_NAME} of a-z, 0-9, '-' and '_'")]
 pub struct DomainNameError(pub String);
 
+/// The longest domain name: a process's wake-up listener is a Unix socket whose path (at most
+/// 108 bytes) holds the name twice, in the root path and the prefix; with 23 characters every
+/// process of the stack failed to start ("ListenerCreateError::ResourceCreationFailed").
+pub const MAX_NAME: usize = 22;
+
 impl Domain {
-    /// The domain of this name (1 to 32 of a-z, 0-9, '-' and '_').
+    /// The domain of this name (1 to [`MAX_NAME`] of a-z, 0-9, '-' and '_').
+    ///
+    /// ```
+    /// use services::stack::domain::Domain;
+    /// assert!(Domain::new("robot").is_ok());
+    /// assert!(Domain::new(&"x".repeat(23)).is_err(), "its listener's socket path would not fit");
+    /// ```
     pub fn new(name: &str) -> Result<Self, DomainNameError> {
         let ok = !name.is_empty()
-            && name.len() <= 32
+            && name.len() <= MAX_NAME
             && name
                 .bytes()
                 .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_');
@@ -57,6 +68,19 @@ impl Domain {
             &Path::new(self.root().to_string_lossy().as_bytes()).expect("a valid root path"),
         );
         cfg
+    }
+
+    /// The domain's iceoryx2 configuration as a file (`iceoryx2.toml`), for iceoryx2's own
+    /// tools: `iox2 service list`, `iox2 node list`, `iox2 service hz` see the stack's services
+    /// with it (docs/DEPLOY.md, "Looking at a live robot").
+    ///
+    /// ```
+    /// let d = services::stack::domain::Domain::new("lab").unwrap();
+    /// let back: iceoryx2::config::Config = toml::from_str(&d.iceoryx2_toml()).unwrap();
+    /// assert_eq!(back, d.iceoryx2_config());
+    /// ```
+    pub fn iceoryx2_toml(&self) -> String {
+        toml::to_string(&self.iceoryx2_config()).expect("iceoryx2's configuration serialises")
     }
 
     /// The files this domain left in /dev/shm and its root path.

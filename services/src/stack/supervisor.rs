@@ -137,8 +137,11 @@ struct Slot {
 /// The process exists and has not ended (a zombie, ended but not yet reaped by its parent,
 /// counts as ended).
 pub fn is_alive(pid: u32) -> bool {
-    // SAFETY: signal 0 only checks that the process exists.
-    if unsafe { libc::kill(pid as i32, 0) } != 0 {
+    // SAFETY: signal 0 only checks that the process exists; EPERM says it does, another
+    // user's (a stack that user runs).
+    if unsafe { libc::kill(pid as i32, 0) } != 0
+        && std::io::Error::last_os_error().raw_os_error() != Some(libc::EPERM)
+    {
         return false;
     }
     // /proc/<pid>/stat: "pid (comm) S ..."; the state follows the last ')'.
