@@ -551,7 +551,18 @@ fn a_silent_operator_heartbeat_holds_the_robot_until_resume() {
     stack.wait_for("the HAL to hold", |s| hal(s) == "EStop");
     assert!(silent.elapsed() >= Duration::from_millis(500), "held early");
     let log = std::fs::read_to_string(stack.dir.join("logs/hal.log")).unwrap();
-    assert!(log.contains("dead-man: no operator heartbeat for"), "{log}");
+    // Checked at every tick: it holds at the first tick past the 0.5 s (lockstep ticks come
+    // every few ms; the slack is for the host's stalls).
+    let silence: f64 = log
+        .split("dead-man: no operator heartbeat for ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{log}"));
+    assert!(
+        (0.5..0.75).contains(&silence),
+        "held after {silence} s of silence"
+    );
 
     let refused = stack.cmd(&["resume"]);
     assert!(!refused.status.success(), "resume without a heartbeat");

@@ -226,6 +226,8 @@ fn processes_run_as_systemd_runs_them_notify_feed_their_watchdog_and_answer_the_
     let procs = s["processes"].as_array().unwrap();
     let shown = procs.iter().find(|p| p["name"] == "learner").unwrap();
     assert_eq!(shown["pid"], learner_pid, "{s:#}");
+    let l = units.gaitctl(&["learner", "status", "--json"]);
+    assert!(l.status.success(), "{}", String::from_utf8_lossy(&l.stderr));
     let k = units.gaitctl(&["kill", "learner"]);
     assert!(k.status.success(), "{}", String::from_utf8_lossy(&k.stderr));
     assert_eq!(units.ended("learner").signal(), Some(libc::SIGKILL));

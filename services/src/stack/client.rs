@@ -152,9 +152,15 @@ fn refuse_if_not_ours(domain: &Domain) -> Result<(), ClientError> {
     // SAFETY: geteuid has no preconditions; getpwuid's record is copied out at once.
     let (me, owner) = unsafe {
         let pw = libc::getpwuid(meta.uid());
-        let name = (!pw.is_null())
-            .then(|| std::ffi::CStr::from_ptr((*pw).pw_name).to_string_lossy().into_owned());
-        (libc::geteuid(), name.unwrap_or_else(|| format!("uid {}", meta.uid())))
+        let name = (!pw.is_null()).then(|| {
+            std::ffi::CStr::from_ptr((*pw).pw_name)
+                .to_string_lossy()
+                .into_owned()
+        });
+        (
+            libc::geteuid(),
+            name.unwrap_or_else(|| format!("uid {}", meta.uid())),
+        )
     };
     if me == 0 || me == meta.uid() {
         return Ok(());
