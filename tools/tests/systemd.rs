@@ -206,7 +206,7 @@ fn processes_run_as_systemd_runs_them_notify_feed_their_watchdog_and_answer_the_
         units.start(name);
     }
     let (ready_at, ready) = hal.wait_for("READY=1", Duration::from_secs(30));
-    assert!(ready.contains("STATUS=tick "), "{ready}");
+    assert!(ready.contains("STATUS=running; tick "), "{ready}");
     units.told["learner"].wait_for("READY=1", Duration::from_secs(30));
     units.told["aic"].wait_for("READY=1", Duration::from_secs(30));
     assert!(ready_at > t0 + Duration::from_millis(2500));

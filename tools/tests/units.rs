@@ -149,6 +149,20 @@ fn restarting_the_learner_or_the_recorder_restarts_no_loop_unit() {
             assert_eq!(s["PartOf"], ["aicgait.target"], "{name}");
         }
     }
+    // Every process's unit tells systemd when it serves; the loop's three are watched.
+    for (name, s) in &units {
+        if name.ends_with(".service") && name != "aicgait-prepare.service" {
+            assert_eq!(s["Type"], ["notify"], "{name}");
+            assert_eq!(s["Restart"], ["always"], "{name}");
+        }
+    }
+    for u in [
+        "aicgait-clock.service",
+        "aicgait-hal.service",
+        "aicgait-aic.service",
+    ] {
+        assert_eq!(units[u]["WatchdogSec"], ["1s"], "{u}");
+    }
     let wants = &units["aicgait.target"]["Wants"];
     for u in LOOP
         .iter()

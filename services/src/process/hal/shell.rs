@@ -614,6 +614,21 @@ impl Lifecycle for HalShell {
     const PROCESS: Process = Process::Hal;
     const CONTROLS: bool = true;
 
+    fn describe(&self) -> String {
+        let state = match self.task.as_ref().map(HalTask::state) {
+            None => "powering up",
+            Some(HalState::SoftStart) => "soft start",
+            Some(HalState::Running) => "running",
+            Some(HalState::SafeHold) => "holding: no command",
+            Some(HalState::EStop) => "e-stop: holding until resume",
+            Some(HalState::Fall) => "fallen: holding until resume",
+        };
+        match &self.direct {
+            Some(d) if d.shut_down != 0 => format!("{state}, servos shut down {:#x}", d.shut_down),
+            _ => state.into(),
+        }
+    }
+
     fn start(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
         cx.health.heartbeat_mut().hold_tick = u64::MAX;
         Ok(Flow::Continue)
