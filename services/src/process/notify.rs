@@ -30,10 +30,23 @@ impl Notifier {
     /// From the environment systemd gives a `Type=notify` unit (`NOTIFY_SOCKET`, and with
     /// `WatchdogSec=` also `WATCHDOG_USEC` and `WATCHDOG_PID`).
     ///
-    /// ```
-    /// // Outside systemd: nothing to tell, nothing sent.
-    /// let n = services::process::notify::Notifier::from_env();
-    /// assert!(!n.enabled() || std::env::var_os("NOTIFY_SOCKET").is_some());
+    /// ```standalone_crate
+    /// // A process of its own: it sets NOTIFY_SOCKET, as systemd does.
+    /// use services::process::notify::Notifier;
+    /// let path = std::env::temp_dir().join(format!("notify-doc-{}", std::process::id()));
+    /// let manager = std::os::unix::net::UnixDatagram::bind(&path).unwrap();
+    /// // SAFETY: set before any thread of this example starts.
+    /// unsafe { std::env::set_var("NOTIFY_SOCKET", &path) };
+    /// let mut n = Notifier::from_env();
+    /// n.ready("tick 0");
+    /// n.ready("tick 1"); // once only
+    /// n.stopping();
+    /// let mut buf = [0u8; 64];
+    /// let got = manager.recv(&mut buf).unwrap();
+    /// assert_eq!(&buf[..got], b"READY=1\nSTATUS=tick 0\n");
+    /// let got = manager.recv(&mut buf).unwrap();
+    /// assert_eq!(&buf[..got], b"STOPPING=1\n");
+    /// std::fs::remove_file(&path).unwrap();
     /// ```
     pub fn from_env() -> Self {
         Notifier {
