@@ -4,15 +4,17 @@
 # One JSON line per run: {"check", "seed", "goal", "result": {...}}.
 set -euo pipefail
 bin=${GAITCTL:-target/release/gaitctl}
+# The physics engine (rapier, or mujoco with a `--features mujoco` gaitctl).
+engine=${ENGINE:-rapier}
 sweep=${SWEEP:-/tmp/aicgait-sweep}/phantomx-sim-meanref-clip-window2
 out=${OUT:-/tmp/aicgait-generalise}
 mkdir -p "$out"
 run() {
     local check=$1 seed=$2 goal=$3; shift 3
-    echo "{\"check\": \"$check\", \"seed\": $seed, \"goal\": \"$goal\", \"result\": $("$bin" "$@" --json)}"
+    echo "{\"check\": \"$check\", \"engine\": \"$engine\", \"seed\": $seed, \"goal\": \"$goal\", \"result\": $("$bin" "$@" --engine "$engine" --json)}"
 }
 export -f run
-export bin
+export bin engine
 {
 for seed in 1 2 3; do
     # Bootstrapped on rough ground toward a goal 40° to either side.

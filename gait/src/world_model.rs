@@ -70,6 +70,8 @@ pub struct Provenance {
     pub sensor_units: Vec<String>,
     /// The regression's λ.
     pub ridge: Option<f64>,
+    /// The physics engine it was learned on (`rapier`, `mujoco`; none for a real robot).
+    pub engine: Option<String>,
     /// The run's seed.
     pub seed: Option<u64>,
     /// Babbling periods each model was fitted on.

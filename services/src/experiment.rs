@@ -7,7 +7,7 @@ use gait::reference::{Pose2, Strategy};
 use gait::{Ablation, Controller, Preset, Stage, Start};
 use hal::robot::RobotFile;
 use serde::Serialize;
-use sim::{Sim, Terrain};
+use sim::{Engine, Sim, Terrain};
 use std::time::Instant;
 
 /// What `experiment walk` runs.
@@ -19,6 +19,8 @@ pub struct WalkConfig {
     pub robot: RobotFile,
     /// The ground.
     pub terrain: Terrain,
+    /// The physics engine.
+    pub engine: Engine,
     /// In the robot's frame (x forward, y left), re-anchored at each tracking stage's start.
     pub goal: (f64, f64),
     /// Seeds the babbling, the camera's noise and rough ground.
@@ -92,6 +94,9 @@ pub enum ExperimentError {
     /// The recording could not be written.
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
+    /// The simulator could not be built on the engine asked for.
+    #[error(transparent)]
+    Engine(#[from] sim::EngineError),
 }
 
 /// Starts recording the harness into `path`, if asked: the run described as `command` under
@@ -107,20 +112,14 @@ pub fn start_recording(
     h.record(writer)
 }
 
-/// What a harness recording says about its run.
-pub fn run_info(
-    command: &str,
-    preset: &Preset,
-    robot: &RobotFile,
-    terrain: Terrain,
-    seed: u64,
-) -> crate::record::RunInfo {
+/// What a harness recording says about its run on `sim`.
+pub fn run_info(command: &str, preset: &Preset, sim: &Sim, seed: u64) -> crate::record::RunInfo {
     crate::record::RunInfo::new("harness", command)
         .with("preset", &preset.name)
-        .with("robot", &robot.name)
-        .with("terrain", format!("{terrain:?}"))
+        .with("robot", &sim.robot().name)
+        .with("terrain", format!("{:?}", sim.terrain()))
         .with("seed", seed)
-        .with("engine", "rapier")
+        .with("engine", sim.engine().name())
         .with("clock", "harness")
 }
 
@@ -144,17 +143,11 @@ pub fn walk(
     mut progress: impl FnMut(&Progress),
 ) -> Result<(WalkReport, Harness), ExperimentError> {
     let wall = Instant::now();
-    let sim = Sim::new(&cfg.robot, cfg.terrain);
+    let sim = Sim::with_engine(&cfg.robot, cfg.terrain, cfg.engine)?;
     let ctl = Controller::new(&cfg.preset, Ablation::default(), cfg.seed, Start::Bootstrap);
     let aic = AicTask::new(ctl, Strategy::Turngo, cfg.goal);
     let mut h = Harness::new(&cfg.robot, sim, aic, 0, cfg.seed);
-    let info = run_info(
-        "gaitctl experiment walk",
-        &cfg.preset,
-        &cfg.robot,
-        cfg.terrain,
-        cfg.seed,
-    );
+    let info = run_info("gaitctl experiment walk", &cfg.preset, &h.sim, cfg.seed);
     start_recording(&mut h, cfg.record.as_deref(), info)?;
     let b = &cfg.preset.bootstrap;
     let mut increments: Vec<IncrementReport> = Vec::new();
@@ -236,6 +229,8 @@ pub struct NavigateConfig {
     pub robot: RobotFile,
     /// The ground.
     pub terrain: Terrain,
+    /// The physics engine.
+    pub engine: Engine,
     /// In the frame of the robot's start: at the origin, facing +x.
     pub goal: (f64, f64),
     /// Duration, minutes.
@@ -306,7 +301,7 @@ pub fn navigate(
         models,
         checkpoint.state.clone(),
     )?;
-    let sim = Sim::new(&cfg.robot, cfg.terrain);
+    let sim = Sim::with_engine(&cfg.robot, cfg.terrain, cfg.engine)?;
     let aic = AicTask::new(ctl, cfg.strategy, (0.0, 0.0));
     let mut h = Harness::new(&cfg.robot, sim, aic, first_tick, cfg.seed);
     // The goal, given in the start frame, into the odometry frame the aic navigates in.
@@ -318,14 +313,8 @@ pub fn navigate(
         o.y + turn.sin() * dx + turn.cos() * dy,
     ));
     h.play(&cfg.scenario)?;
-    let info = run_info(
-        "gaitctl experiment navigate",
-        &cfg.preset,
-        &cfg.robot,
-        cfg.terrain,
-        cfg.seed,
-    )
-    .with("ablation", format!("{:?}", cfg.ablation));
+    let info = run_info("gaitctl experiment navigate", &cfg.preset, &h.sim, cfg.seed)
+        .with("ablation", format!("{:?}", cfg.ablation));
     start_recording(&mut h, cfg.record.as_deref(), info)?;
     let d0 = distance(w0, cfg.goal);
     // The path is sampled once per gait period, so it measures travel, not the body's sway

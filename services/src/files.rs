@@ -178,6 +178,31 @@ pub fn checkpoint_of(
     }
 }
 
+/// A note for a world model deployed on another engine than it was learned on (`deployed_on`:
+/// an engine's name, or what drives a real robot); None when they match or the file does not
+/// say. The models still run: they were fitted to the other engine's contacts and efforts,
+/// which is what the note says.
+///
+/// ```
+/// let mut wm = gait::world_model::WorldModel::from_models((18, 23, 4), &[], None);
+/// assert_eq!(services::files::engine_note(&wm, "mujoco"), None);
+/// wm.provenance = Some(gait::world_model::Provenance {
+///     engine: Some("rapier".into()),
+///     ..Default::default()
+/// });
+/// assert_eq!(services::files::engine_note(&wm, "rapier"), None);
+/// assert!(services::files::engine_note(&wm, "mujoco").unwrap().contains("learned on rapier"));
+/// ```
+pub fn engine_note(wm: &WorldModel, deployed_on: &str) -> Option<String> {
+    let learned_on = wm.provenance.as_ref()?.engine.as_deref()?;
+    (learned_on != deployed_on).then(|| {
+        format!(
+            "this world model was learned on {learned_on} and is deployed on {deployed_on}: its \
+             forward models were fitted to {learned_on}'s contacts and efforts"
+        )
+    })
+}
+
 /// Writes a checkpoint atomically, with its checksum.
 pub fn write_checkpoint(path: &Path, cp: &Checkpoint) -> Result<(), WriteError> {
     let mut cp = cp.clone();

@@ -23,6 +23,7 @@ fn short(increments: u32, babble: u32, track: u32, seed: u64) -> WalkConfig {
         preset,
         robot: robot(),
         terrain: Terrain::Flat,
+        engine: sim::Engine::Rapier,
         goal: (20.0, 0.0),
         seed,
         record: None,
@@ -166,6 +167,7 @@ fn navigate_holds_the_paralysed_leg_at_the_hal_exactly_inside_its_window() {
         preset: cfg.preset.clone(),
         robot: cfg.robot.clone(),
         terrain: Terrain::Flat,
+        engine: sim::Engine::Rapier,
         goal: (5.0, 0.0),
         minutes: 0.15, // 9 s
         strategy: gait::reference::Strategy::Turngo,
@@ -226,6 +228,7 @@ fn one_full_default_walk_learns_to_go_toward_the_goal() {
         preset,
         robot: robot(),
         terrain: Terrain::Flat,
+        engine: sim::Engine::Rapier,
         goal: (20.0, 0.0),
         seed: 1,
         record: None,

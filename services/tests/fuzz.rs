@@ -240,7 +240,7 @@ fn other_frames(cases: u32) {
         ServoLink::default(),
         Readiness::default(),
         FaultBook::default(),
-        services::process::sim::SimTask::new(&robot, sim::Terrain::Flat),
+        services::process::sim::SimTask::new(sim::Sim::new(&robot, sim::Terrain::Flat)),
     ));
     let mut r = runner(cases);
     r.run(

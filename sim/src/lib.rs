@@ -1,7 +1,8 @@
 //! A simulated PhantomX-like hexapod: the default robot wherever there is no real one.
 //!
-//! rapier3d multibody legs with servo-like position motors ([`world`]), terrains that never run
-//! out ([`terrain`]), the servo-side faults and the operator's hand ([`Sim::set_servo_faults`],
+//! One robot ([`world`]) on one of two physics engines ([`engine`]): rapier3d multibody legs
+//! with force-based position motors (always built) or MuJoCo with position actuators (cargo
+//! feature `mujoco`); terrains that never run out ([`terrain`]), the servo-side faults and the operator's hand ([`Sim::set_servo_faults`],
 //! [`Sim::displace`]), the T265 pose stream in its own conventions
 //! ([`t265`]), and the hand-tuned tripod baseline ([`tripod`]). Bitwise deterministic: a run is
 //! fully described by (robot file, terrain, seed, faults, commands).
@@ -21,11 +22,15 @@
 
 pub mod ax_bus;
 pub mod contacts;
-mod effort;
+pub mod engine;
+#[cfg(feature = "mujoco")]
+mod mujoco;
+mod rapier;
 pub mod t265;
 pub mod terrain;
 pub mod tripod;
 pub mod world;
 
+pub use engine::{Engine, EngineError};
 pub use terrain::Terrain;
 pub use world::{BodyState, DT, JointState, Sim};

@@ -1,5 +1,5 @@
 //! The T265 pose stream, emulated from the simulator's ground truth in the camera's own axis
-//! convention (hal::t265), at the simulator's rate. The pose reader turns it back into body
+//! convention (hal::t265), at the simulator's rate, the same for every engine. The pose reader turns it back into body
 //! odometry with the same code it runs on the robot, and applies the pose faults there, as it
 //! would to a real camera's stream.
 
@@ -27,13 +27,11 @@ impl T265Emulator {
     /// The sample of this tick, as the camera reports it.
     pub fn sample(&mut self, sim: &Sim) -> PoseSample {
         let (p, r) = camera_pose(sim);
-        let rb = &sim.bodies()[sim.body_handle()];
-        let cam = rapier3d::math::Vector::new(p.x as f32, p.y as f32, p.z as f32);
-        let v = rb.velocity_at_point(cam);
-        let w = rb.angvel();
+        let v = DVec3::from_array(sim.point_velocity(p.to_array()));
+        let w = DVec3::from_array(sim.body_state().angvel);
         let inv = self.heading.transpose();
-        let velocity = inv * DVec3::new(v.x as f64, v.y as f64, v.z as f64);
-        let omega = inv * DVec3::new(w.x as f64, w.y as f64, w.z as f64);
+        let velocity = inv * v;
+        let omega = inv * w;
         hal::t265::sample_from_odometry_frame(
             inv * r,
             inv * (p - self.origin),

@@ -104,6 +104,79 @@ impl Terrain {
     }
 }
 
+/// Half the side of the heightfield patch an engine keeps under the robot (m), and how far
+/// the robot may stray from its centre before the patch is rebuilt around it.
+pub(crate) const PATCH_HALF: f64 = 4.0;
+const RECENTRE_AT: f64 = 2.0;
+
+/// The square of grid corners an engine holds as its ground: (2·half + 1)² corners around
+/// corner (ci, cj). Both engines build it from the same corners, so they stand on the same
+/// ground wherever the robot walks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Patch {
+    /// The centre corner.
+    pub ci: i64,
+    /// The centre corner.
+    pub cj: i64,
+    /// Corners from the centre to an edge.
+    pub half: i64,
+}
+
+impl Patch {
+    /// The patch centred on the corner nearest `centre` (m); None on flat ground.
+    pub(crate) fn around(terrain: &Terrain, centre: (f64, f64)) -> Option<Patch> {
+        let cell = terrain.cell()?;
+        Some(Patch {
+            ci: (centre.0 / cell).round() as i64,
+            cj: (centre.1 / cell).round() as i64,
+            half: (PATCH_HALF / cell).round() as i64,
+        })
+    }
+
+    /// Corners per side.
+    pub(crate) fn side(&self) -> usize {
+        (2 * self.half + 1) as usize
+    }
+
+    /// Whether a robot at `position` (m) strayed far enough to rebuild the patch around it.
+    pub(crate) fn strayed(&self, cell: f64, position: (f64, f64)) -> bool {
+        let (dx, dy) = (
+            position.0 - self.ci as f64 * cell,
+            position.1 - self.cj as f64 * cell,
+        );
+        dx.abs() > RECENTRE_AT || dy.abs() > RECENTRE_AT
+    }
+}
+
+impl Terrain {
+    /// The lowest and highest the ground can be anywhere (m): MuJoCo's heightfield scale.
+    #[cfg(feature = "mujoco")]
+    pub(crate) fn height_range(&self) -> (f64, f64) {
+        match *self {
+            Terrain::Flat => (0.0, 0.0),
+            Terrain::Rough { amplitude, .. } => (-amplitude, amplitude),
+            Terrain::Steps { height, .. } => (height.min(0.0), height.max(0.0)),
+        }
+    }
+
+    /// The highest ground within `reach` (m) of the origin. A robot is built above it: a foot
+    /// that started below a heightfield's surface would stay trapped under it (rough seed 3
+    /// did that when the build height came from the origin's corner alone).
+    pub(crate) fn highest_within(&self, reach: f64) -> f64 {
+        let Some(cell) = self.cell() else {
+            return 0.0;
+        };
+        let n = (reach / cell).ceil() as i64 + 1;
+        let mut highest = f64::NEG_INFINITY;
+        for i in -n..=n {
+            for j in -n..=n {
+                highest = highest.max(self.corner_height(i, j));
+            }
+        }
+        highest
+    }
+}
+
 /// A uniform number in [0, 1) from (seed, i, j): SplitMix64 over the mixed inputs. Same
 /// corner, same height, in every process and on every machine.
 fn unit_hash(seed: u64, i: i64, j: i64) -> f64 {

@@ -1,6 +1,6 @@
 //! The flags that several commands share, declared once and flattened into each (`--domain`,
-//! `--robot`, the bootstrap's stage lengths, the navigation strategy, the terrain), each with
-//! the one function that applies it.
+//! `--robot`, the bootstrap's stage lengths, the navigation strategy, the terrain, the
+//! engine), each with the one function that applies it.
 
 use crate::error::CliError;
 use clap::{Args, ValueEnum};
@@ -121,6 +121,30 @@ impl TerrainArg {
     /// The terrain it names, shaped by `seed`.
     pub fn terrain(&self, seed: u64) -> Result<sim::Terrain, CliError> {
         sim::Terrain::named(&self.terrain, seed).map_err(CliError::input)
+    }
+}
+
+/// `--engine`: the physics engine that simulates the robot.
+#[derive(Args, Clone, Debug)]
+pub struct EngineArg {
+    /// The simulator's physics engine: rapier, or mujoco in a build with `--features mujoco`
+    /// (docs/DEPLOY.md, "MuJoCo").
+    #[arg(long, default_value = "rapier", value_parser = ["rapier", "mujoco"])]
+    pub engine: String,
+}
+
+#[cfg(feature = "sim")]
+impl EngineArg {
+    /// The engine it names, if this build has it.
+    pub fn engine(&self) -> Result<sim::Engine, CliError> {
+        let engine: sim::Engine = self.engine.parse().map_err(CliError::input)?;
+        if !engine.is_built() {
+            return Err(CliError::input(format!(
+                "--engine {engine}: {}",
+                sim::EngineError::NotBuilt(engine)
+            )));
+        }
+        Ok(engine)
     }
 }
 

@@ -1,7 +1,8 @@
 //! `gaitctl experiment …`: learning to walk on the simulated robot.
 
 use crate::args::{
-    BootstrapArgs, RecordArg, RobotArg, StrategyArg, TerrainArg, parse_duration, parse_xy,
+    BootstrapArgs, EngineArg, RecordArg, RobotArg, StrategyArg, TerrainArg, parse_duration,
+    parse_xy,
 };
 use crate::error::CliError;
 use clap::Subcommand;
@@ -25,6 +26,8 @@ pub enum ExperimentCommand {
         goal: (f64, f64),
         #[command(flatten)]
         terrain: TerrainArg,
+        #[command(flatten)]
+        engine: EngineArg,
         /// Seeds the babbling, the camera's noise and rough ground.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -52,6 +55,8 @@ pub enum ExperimentCommand {
         minutes: f64,
         #[command(flatten)]
         robot: RobotArg,
+        #[command(flatten)]
+        engine: EngineArg,
         /// Where the runs' table and checkpoints go.
         #[arg(long, default_value = "table1")]
         out: PathBuf,
@@ -92,6 +97,8 @@ pub enum ExperimentCommand {
         to: f64,
         #[command(flatten)]
         terrain: TerrainArg,
+        #[command(flatten)]
+        engine: EngineArg,
         /// Seeds the camera's noise and rough ground.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -113,13 +120,15 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             jobs,
             minutes,
             robot,
+            engine,
             out,
-        } => crate::table1::run(trials, jobs, minutes, &robot, &out),
+        } => crate::table1::run(trials, jobs, minutes, &robot, engine.engine()?, &out),
         ExperimentCommand::Walk {
             preset,
             robot,
             goal,
             terrain,
+            engine,
             seed,
             bootstrap,
             out,
@@ -134,6 +143,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                 preset,
                 robot: robot_file,
                 terrain: terrain.terrain(seed)?,
+                engine: engine.engine()?,
                 goal,
                 seed,
                 record: record.path.clone(),
@@ -206,6 +216,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             from,
             to,
             terrain,
+            engine,
             seed,
             robot,
             record,
@@ -267,6 +278,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                 preset,
                 robot,
                 terrain: terrain.terrain(seed)?,
+                engine: engine.engine()?,
                 goal,
                 minutes,
                 strategy,
@@ -275,6 +287,9 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                 seed,
                 record: record.path,
             };
+            if let Some(note) = services::files::engine_note(&cp.world_model, cfg.engine.name()) {
+                eprintln!("note: {note}");
+            }
             let report = experiment::navigate(&cfg, &cp, models, |_| {})?;
             if json {
                 println!("{}", serde_json::to_string(&report).expect("serialises"));
@@ -324,11 +339,12 @@ fn provenance(
             .map(|i| gait::sensors::sensor_unit(i).to_string())
             .collect(),
         ridge: Some(cfg.preset.bootstrap.ridge),
+        engine: Some(cfg.engine.name().to_string()),
         seed: Some(cfg.seed),
         samples_per_model: h.learner.history().iter().map(|(_, d)| d.len()).collect(),
         note: Some(format!(
-            "gaitctl experiment walk on {}, {n} joints, goal {:?} in the robot's frame",
-            cfg.terrain, cfg.goal
+            "gaitctl experiment walk on {}, {}, {n} joints, goal {:?} in the robot's frame",
+            cfg.terrain, cfg.engine, cfg.goal
         )),
     }
 }

@@ -124,9 +124,10 @@ fn inspect(path: &Path, top: usize, json: bool) -> Result<(), CliError> {
                 .as_ref()
                 .map_or(String::new(), |h| format!(" ({h})"));
             println!(
-                "  preset {}, robot {}{hash}, seed {}, ridge {}",
+                "  preset {}, robot {}{hash}, engine {}, seed {}, ridge {}",
                 opt(&p.preset),
                 opt(&p.robot),
+                opt(&p.engine),
                 p.seed.map_or("-".into(), |s| s.to_string()),
                 p.ridge.map_or("-".into(), |r| r.to_string())
             );

@@ -1,6 +1,6 @@
 //! `gaitctl sim …`: the simulated robot on its own.
 
-use crate::args::{RecordArg, RobotArg, TerrainArg};
+use crate::args::{EngineArg, RecordArg, RobotArg, TerrainArg};
 use crate::error::CliError;
 use clap::Subcommand;
 use services::faults::HalFaults;
@@ -17,6 +17,8 @@ pub enum SimCommand {
         seconds: f64,
         #[command(flatten)]
         terrain: TerrainArg,
+        #[command(flatten)]
+        engine: EngineArg,
         /// Seeds the rough terrain.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -45,6 +47,7 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
     let SimCommand::Tripod {
         seconds,
         terrain,
+        engine,
         seed,
         paralyse,
         sweep,
@@ -71,7 +74,7 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
         Some(leg) => 1 << robot.leg_index(leg).map_err(CliError::input)?,
         None => 0,
     };
-    let mut sim = Sim::new(&robot, terrain);
+    let mut sim = Sim::with_engine(&robot, terrain, engine.engine()?).map_err(CliError::input)?;
     let start = sim.body_state();
     let ticks = (seconds / sim::DT).round() as u64;
     // The tripod's commands through the HAL, as on the robot: it is settled at the standing
@@ -126,6 +129,7 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
         println!(
             "{}",
             serde_json::json!({
+                "engine": sim.engine().name(),
                 "distance_m": distance,
                 "heading_change_deg": heading_change,
                 "sim_seconds": sim_seconds,
@@ -135,8 +139,9 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
         );
     } else {
         println!(
-            "tripod on {} for {sim_seconds:.1} s{}: {distance:+.3} m forward, heading {heading_change:+.1}°, {:.1} m sideways; {rtf:.0}× real time ({wall_seconds:.2} s wall)",
+            "tripod on {}, {}, for {sim_seconds:.1} s{}: {distance:+.3} m forward, heading {heading_change:+.1}°, {:.1} m sideways; {rtf:.0}× real time ({wall_seconds:.2} s wall)",
             sim.terrain(),
+            sim.engine(),
             paralyse.map_or(String::new(), |l| format!(" with {l} paralysed")),
             -dx * start.heading.sin() + dy * start.heading.cos(),
         );
@@ -164,7 +169,7 @@ impl TripodRecording {
             .with("robot", &robot.name)
             .with("terrain", format!("{terrain:?}"))
             .with("seed", seed)
-            .with("engine", "rapier");
+            .with("engine", sim.engine().name());
         let m = gait::sensors::POSE_MODALITIES + robot.joint_count();
         Ok(TripodRecording {
             writer: services::record::RunWriter::create(path, &info, m)?,

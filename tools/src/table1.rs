@@ -67,6 +67,7 @@ pub fn run(
     jobs: usize,
     minutes: f64,
     robot: &RobotArg,
+    engine: sim::Engine,
     out: &Path,
 ) -> Result<(), CliError> {
     let (robot, _) = robot.load()?;
@@ -91,6 +92,7 @@ pub fn run(
             preset: preset.clone(),
             robot: robot.clone(),
             terrain: Terrain::Flat,
+            engine,
             goal: (20.0, 0.0),
             seed,
             record: None,
@@ -100,7 +102,13 @@ pub fn run(
             (
                 seed,
                 report,
-                services::files::checkpoint_of(c, None),
+                services::files::checkpoint_of(
+                    c,
+                    Some(gait::world_model::Provenance {
+                        engine: Some(engine.name().into()),
+                        ..Default::default()
+                    }),
+                ),
                 c.models().to_vec(),
             )
         })
@@ -132,6 +140,7 @@ pub fn run(
             preset: preset.clone(),
             robot: robot.clone(),
             terrain: Terrain::Flat,
+            engine,
             goal: (100.0, 100.0),
             minutes,
             strategy: Strategy::Turngo,

@@ -1,7 +1,7 @@
 //! `gaitctl up` and `gaitctl down`: a stack's life, and the hidden `gaitctl process NAME` that
 //! the supervisor runs for each of its processes.
 
-use crate::args::{BootstrapArgs, DomainArg, RobotArg, StrategyArg, parse_xy};
+use crate::args::{BootstrapArgs, DomainArg, EngineArg, RobotArg, StrategyArg, parse_xy};
 use crate::error::CliError;
 use clap::{Args, ValueEnum};
 use gait::Ablation;
@@ -20,6 +20,9 @@ pub struct UpArgs {
     /// robots/phantomx-ax18.toml, robots/daisy.toml).
     #[arg(long)]
     pub sim: bool,
+    /// With --sim: the simulator's physics engine.
+    #[command(flatten)]
+    pub engine: EngineArg,
     /// Realtime (10 ms ticks) or lockstep (as fast as the machine allows, deterministic).
     #[arg(long, value_enum, default_value = "realtime")]
     pub clock: ClockArg,
@@ -178,6 +181,18 @@ impl UpArgs {
         record_dir(&dir).map(Some)
     }
 
+    /// `--engine`, which only a simulated robot has.
+    #[cfg(feature = "sim")]
+    fn engine(&self) -> Result<sim::Engine, CliError> {
+        let engine = self.engine.engine()?;
+        if !self.sim && engine != sim::Engine::Rapier {
+            return Err(CliError::input(format!(
+                "--engine {engine}: a simulator's engine, for `up --sim` (a real robot has no engine)"
+            )));
+        }
+        Ok(engine)
+    }
+
     fn deadman(&self) -> Result<Option<DeadmanConfig>, CliError> {
         let Some(seconds) = self.deadman else {
             return Ok(None);
@@ -223,6 +238,8 @@ impl UpArgs {
             hardware: !self.sim,
             #[cfg(feature = "sim")]
             terrain: sim::Terrain::Flat,
+            #[cfg(feature = "sim")]
+            engine: self.engine()?,
             patience_ms: 2000,
             journal_dir: self.journal_dir.as_deref().map(absolute),
             scenario: self.scenario.as_deref().map(absolute),
@@ -250,7 +267,10 @@ impl UpArgs {
         cfg.preset()?;
         self.robot.load()?;
         if let Some(cp) = &cfg.checkpoint {
-            services::files::read_checkpoint(cp)?;
+            let (cp, _) = services::files::read_checkpoint(cp)?;
+            if let Some(note) = services::files::engine_note(&cp.world_model, &cfg.engine_label()) {
+                eprintln!("up: note: {note}");
+            }
         }
         // A bad scenario is refused before anything starts, naming file, line and field.
         if let Some(path) = &self.scenario {

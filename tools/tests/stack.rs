@@ -23,7 +23,7 @@ const SHORT: [&str; 6] = [
 
 /// The in-process harness over the same bootstrap: the command stream's digest and the
 /// world model's CRC.
-fn harness_run(seed: u64, ticks: u64) -> (CommandDigest, u32) {
+fn harness_run(seed: u64, ticks: u64, engine: sim::Engine) -> (CommandDigest, u32) {
     let mut preset = services::presets::load(services::presets::WALKING).unwrap();
     preset.bootstrap.increments = 2;
     preset.bootstrap.babble_periods = 10;
@@ -34,7 +34,7 @@ fn harness_run(seed: u64, ticks: u64) -> (CommandDigest, u32) {
         seed,
         gait::Start::Bootstrap,
     );
-    let (digest, c) = harness_commands(ctl, 0, seed, ticks, None);
+    let (digest, c) = harness_on(engine, ctl, 0, seed, ticks, None);
     let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
     let crc = services::files::world_model_checksum(&wm);
     (
@@ -52,8 +52,20 @@ fn harness_commands(
     ticks: u64,
     scenario: Option<&Path>,
 ) -> (CommandDigest, gait::Controller) {
+    harness_on(sim::Engine::Rapier, ctl, first, seed, ticks, scenario)
+}
+
+/// [`harness_commands`] on `engine`.
+fn harness_on(
+    engine: sim::Engine,
+    ctl: gait::Controller,
+    first: u64,
+    seed: u64,
+    ticks: u64,
+    scenario: Option<&Path>,
+) -> (CommandDigest, gait::Controller) {
     let robot = hal::robot::RobotFile::load(&root().join("robots/phantomx.toml")).unwrap();
-    let sim = sim::Sim::new(&robot, sim::Terrain::Flat);
+    let sim = sim::Sim::with_engine(&robot, sim::Terrain::Flat, engine).unwrap();
     let aic =
         services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
     let mut h = Harness::new(&robot, sim, aic, first, seed);
@@ -85,7 +97,7 @@ fn lockstep_stacks_in_parallel_domains_match_the_harness_bit_for_bit() {
     let mut b = TestStack::start("par-b", &b_args);
     let (ra, rb) = (a.wait_finished(), b.wait_finished());
     for (seed, r) in [(1, ra), (2, rb)] {
-        let (digest, crc) = harness_run(seed, ticks);
+        let (digest, crc) = harness_run(seed, ticks, sim::Engine::Rapier);
         assert_eq!(r.commands, ticks, "seed {seed}");
         assert_eq!(r.last_tick, Some(ticks - 1));
         assert_eq!(r.models, 2);
@@ -100,6 +112,33 @@ fn lockstep_stacks_in_parallel_domains_match_the_harness_bit_for_bit() {
             "seed {seed}: world models differ"
         );
     }
+}
+
+/// The same on MuJoCo: the stack's simulator process and the harness step one engine alike.
+#[cfg(feature = "mujoco")]
+#[test]
+fn a_lockstep_stack_on_mujoco_matches_the_harness_on_mujoco_bit_for_bit() {
+    let ticks = 30 * 125 + 250;
+    let until = ticks.to_string();
+    let mut args = SHORT.to_vec();
+    args.extend_from_slice(&["--until-tick", &until, "--seed", "3", "--engine", "mujoco"]);
+    let mut stack = TestStack::start("mj-lock", &args);
+    let r = stack.wait_finished();
+    let (digest, crc) = harness_run(3, ticks, sim::Engine::Mujoco);
+    let (rapier, _) = harness_run(3, ticks, sim::Engine::Rapier);
+    assert_eq!(r.commands, ticks);
+    assert_eq!(r.models, 2);
+    assert_eq!(
+        r.command_digest,
+        format!("{:016x}", digest.0),
+        "command streams differ"
+    );
+    assert_eq!(
+        r.world_model_crc,
+        format!("{crc:08x}"),
+        "world models differ"
+    );
+    assert_ne!(digest, rapier, "the stack ran on MuJoCo, not rapier");
 }
 
 fn hal_state(s: &serde_json::Value) -> &str {

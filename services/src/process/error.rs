@@ -16,6 +16,10 @@ pub enum ProcessError {
         "this gaitctl was built without the simulator (the `sim` feature): it drives real robots only"
     )]
     NoSimulator,
+    /// The simulator could not be built on the stack's engine.
+    #[cfg(feature = "sim")]
+    #[error(transparent)]
+    Engine(#[from] sim::EngineError),
     /// The servo bus failed as a whole (a port gone, a library's error).
     #[error(transparent)]
     ServoBus(#[from] hal::servo::ServoBusError),

@@ -121,6 +121,10 @@ pub struct StackConfig {
     #[cfg(feature = "sim")]
     #[serde(default)]
     pub terrain: sim::Terrain,
+    /// The simulator's physics engine.
+    #[cfg(feature = "sim")]
+    #[serde(default)]
+    pub engine: sim::Engine,
     /// Lockstep: how long a process waits for a live peer before it says so (ms).
     pub patience_ms: u64,
     /// Where the learner keeps its babbling journal (default: the state directory), e.g. a
@@ -225,6 +229,18 @@ impl StackConfig {
         }
         #[cfg(feature = "sim")]
         return format!("{:?}", self.terrain);
+        #[cfg(not(feature = "sim"))]
+        "simulated (this build has no simulator)".into()
+    }
+
+    /// The physics engine the robot is simulated on, for a recording's metadata and a
+    /// world model's provenance.
+    pub fn engine_label(&self) -> String {
+        if self.hardware {
+            return "a real robot".into();
+        }
+        #[cfg(feature = "sim")]
+        return self.engine.name().into();
         #[cfg(not(feature = "sim"))]
         "simulated (this build has no simulator)".into()
     }

@@ -167,6 +167,7 @@ impl LearnerShell {
                 preset: Some(preset.name.clone()),
                 ridge: Some(preset.bootstrap.ridge),
                 seed: Some(cfg.seed),
+                engine: (!cfg.hardware).then(|| cfg.engine_label()),
                 note: Some("bootstrapped by the aicgait learner".into()),
                 ..Provenance::default()
             },

@@ -161,14 +161,7 @@ impl RecorderShell {
             .with("robot", &cfg.robot)
             .with("seed", cfg.seed)
             .with("terrain", cfg.ground())
-            .with(
-                "engine",
-                if cfg.hardware {
-                    "none (a real robot)"
-                } else {
-                    "rapier"
-                },
-            )
+            .with("engine", cfg.engine_label())
             .with("clock", format!("{:?}", cfg.clock))
             .with("domain", &cfg.domain)
             .with("file_number", state.file);

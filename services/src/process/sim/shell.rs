@@ -10,6 +10,7 @@ use hal::robot::RobotFile;
 use ipc_schema::Process;
 use ipc_schema::faults::FaultTable;
 use ipc_schema::sim_frames::{CameraSample, JointTargets, SimJoints};
+use sim::Sim;
 use std::time::{Duration, Instant};
 
 /// The `sim` process.
@@ -29,7 +30,7 @@ impl SimShell {
     pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
         let (robot, _) = RobotFile::open(&cfg.robot)?;
         Ok(SimShell {
-            task: SimTask::new(&robot, cfg.terrain),
+            task: SimTask::new(Sim::with_engine(&robot, cfg.terrain, cfg.engine)?),
             requests: bus.inbox()?,
             faults_in: bus.inbox()?,
             faults: Box::default(),

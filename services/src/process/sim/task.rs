@@ -2,11 +2,10 @@
 //! HAL's torque-off mask and the simulator's own faults (torque limit, turn, push) applied.
 
 use crate::faults::{SimFaults, sim_faults};
-use hal::robot::RobotFile;
 use ipc_schema::faults::FaultTable;
 use ipc_schema::sim_frames::{CameraSample, JointTargets, SimJoints, TargetsKind};
 use sim::t265::T265Emulator;
-use sim::{JointState, Sim, Terrain};
+use sim::{JointState, Sim};
 
 /// The world, its camera, and the last request answered.
 ///
@@ -14,7 +13,7 @@ use sim::{JointState, Sim, Terrain};
 /// use ipc_schema::sim_frames::{JointTargets, TargetsKind};
 /// use services::process::sim::{SimReply, SimTask};
 /// let (robot, _) = hal::robot::RobotFile::open(hal::robot::DEFAULT).unwrap();
-/// let mut task = SimTask::new(&robot, sim::Terrain::Flat);
+/// let mut task = SimTask::new(sim::Sim::new(&robot, sim::Terrain::Flat));
 /// let faults = ipc_schema::faults::FaultTable::default();
 /// assert_eq!(task.power_up().seq, 0);
 /// let mut req = JointTargets { seq: 1, tick: 0, kind: TargetsKind::Step as u32, n: 18, ..JointTargets::default() };
@@ -49,9 +48,8 @@ pub enum SimReply {
 }
 
 impl SimTask {
-    /// The robot on `terrain`.
-    pub fn new(robot: &RobotFile, terrain: Terrain) -> Self {
-        let world = Sim::new(robot, terrain);
+    /// The simulated robot `world`, as it stands.
+    pub fn new(world: Sim) -> Self {
         let n = world.joint_count();
         let mut task = SimTask {
             world,

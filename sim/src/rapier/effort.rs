@@ -8,19 +8,20 @@
 //! foot's contact force contributed. The Daisy's servos measure this quantity with a torque
 //! sensor.
 
-use crate::world::{DT, Sim};
+use super::RapierWorld;
+use crate::world::DT;
 use rapier3d::prelude::*;
 
 /// Linear and angular velocity of one link before a step.
 #[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct LinkVelocity {
+pub(super) struct LinkVelocity {
     pub linvel: Vector,
     pub angvel: Vector,
 }
 
-impl Sim {
+impl RapierWorld {
     /// Torque about joint n's axis that the servo applied to the links beyond it, N·m.
-    pub(crate) fn applied_torque(
+    pub(super) fn applied_torque(
         &self,
         n: usize,
         before: &[LinkVelocity],
@@ -31,7 +32,7 @@ impl Sim {
         let leg_end = 3 * (n / 3) + 3;
         let mut required = Vector::ZERO;
         for (k, pre) in before.iter().enumerate().take(leg_end).skip(n) {
-            let rb = &self.bodies()[self.link_handle(k)];
+            let rb = &self.bodies[self.joints[k].child];
             let mprops = rb.mass_properties();
             let m = rb.mass();
             let com = rb.center_of_mass();
