@@ -16,7 +16,7 @@ pub enum Engine {
     #[default]
     Rapier,
     /// MuJoCo 3.17 through `mujoco-rs`: position actuators, soft contacts (cargo feature
-    /// `mujoco`, docs/DEPLOY.md "MuJoCo").
+    /// `mujoco`, README.md "A second engine: MuJoCo").
     Mujoco,
 }
 
@@ -72,7 +72,7 @@ pub enum EngineError {
     /// The engine exists but this binary was built without it.
     #[error(
         "this build has no {0} engine: build with `--features mujoco` after \
-         `scripts/fetch-mujoco.sh` (docs/DEPLOY.md, \"MuJoCo\")"
+         `scripts/fetch-mujoco.sh` (README.md, \"A second engine: MuJoCo\")"
     )]
     NotBuilt(Engine),
     /// MuJoCo refused the model generated from the robot file.

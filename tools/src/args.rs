@@ -128,7 +128,7 @@ impl TerrainArg {
 #[derive(Args, Clone, Debug)]
 pub struct EngineArg {
     /// The simulator's physics engine: rapier, or mujoco in a build with `--features mujoco`
-    /// (docs/DEPLOY.md, "MuJoCo").
+    /// (README.md, "A second engine: MuJoCo").
     #[arg(long, default_value = "rapier", value_parser = ["rapier", "mujoco"])]
     pub engine: String,
 }

@@ -339,6 +339,41 @@ fn sim_tripod_reports_json_and_refuses_bad_input() {
 }
 
 #[test]
+fn the_engine_flag_names_what_this_build_lacks_and_a_real_robot_has_none() {
+    let dir = temp_dir("engine");
+    let o = gaitctl(&[
+        "sim",
+        "tripod",
+        "--seconds",
+        "5",
+        "--engine",
+        "mujoco",
+        "--json",
+    ]);
+    if cfg!(feature = "mujoco") {
+        assert!(o.status.success(), "{}", stderr(&o));
+        let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(json["engine"], "mujoco");
+        assert!(json["distance_m"].as_f64().unwrap() > 0.3, "{json}");
+    } else {
+        assert_refused(
+            &o,
+            &dir,
+            &["no mujoco engine", "--features mujoco", "fetch-mujoco.sh"],
+        );
+    }
+    let o = gaitctl(&["sim", "tripod", "--seconds", "1", "--engine", "bullet"]);
+    assert_refused(&o, &dir, &["bullet", "rapier", "mujoco"]);
+    let o = gaitctl(&["up", "--engine", "mujoco", "--domain", "engine-x"]);
+    let needle = if cfg!(feature = "mujoco") {
+        "a real robot has no engine"
+    } else {
+        "no mujoco engine"
+    };
+    assert_refused(&o, &dir, &["--engine mujoco", needle]);
+}
+
+#[test]
 fn experiment_walk_and_navigate_speak_json_and_write_their_files() {
     let dir = temp_dir("walk");
     let out = dir.join("run");

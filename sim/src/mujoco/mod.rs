@@ -43,9 +43,23 @@ pub(crate) struct MujocoWorld {
     efforts: Vec<f64>,
 }
 
+/// MuJoCo writes its warnings to stdout and to `MUJOCO_LOG.TXT` in the working directory:
+/// neither, here (stdout carries `--json`); the one warning that matters, an unstable step,
+/// is checked after every step instead ([`MujocoWorld::check_stable`]).
+static QUIET: std::sync::Once = std::sync::Once::new();
+
 impl MujocoWorld {
     /// The robot in its build pose at the origin facing +x, feet just above `terrain`.
     pub(crate) fn new(robot: &RobotFile, terrain: Terrain) -> Result<Self, EngineError> {
+        // SAFETY: every use of MuJoCo in this crate comes after this call, which runs once
+        // and blocks every other caller until it is done.
+        QUIET.call_once(|| unsafe {
+            set_log_config(
+                log_config()
+                    .with_logto_console(false)
+                    .with_logto_file(false),
+            )
+        });
         let dt = DT / SUBSTEPS as f64;
         let xml = mjcf::mjcf(robot, &terrain, build_height(robot, &terrain), dt);
         let model =
@@ -144,6 +158,19 @@ impl MujocoWorld {
         }
     }
 
+    /// MuJoCo resets a simulation whose accelerations blow up (and warns): the robot would
+    /// reappear in its build pose. That is no run to go on with, so it stops here, saying so.
+    fn check_stable(&self) {
+        let bad = &self.data.warning()[MjtWarning::mjWARN_BADQACC as usize];
+        assert!(
+            bad.number == 0,
+            "MuJoCo became unstable at {:.2} s of simulated time (NaN, Inf or huge \
+             accelerations at dof {}) and reset the robot",
+            self.data.time(),
+            bad.lastinfo
+        );
+    }
+
     fn rotation(&self) -> DQuat {
         let q = self.data.qpos();
         DQuat::from_xyzw(q[4], q[5], q[6], q[3]).normalize()
@@ -156,6 +183,7 @@ impl Physics for MujocoWorld {
         self.efforts.fill(0.0);
         for _ in 0..SUBSTEPS {
             self.data.step();
+            self.check_stable();
             for (e, f) in self.efforts.iter_mut().zip(self.data.actuator_force()) {
                 *e += f / SUBSTEPS as f64;
             }
@@ -303,6 +331,24 @@ mod tests {
                     "corner ({i}, {j}): {height:.5} m, the terrain says {want:.5}"
                 );
             }
+        }
+    }
+
+    /// A servo far too stiff for the step makes MuJoCo blow up and reset; the world stops
+    /// there rather than walk on from the build pose.
+    #[test]
+    #[should_panic(expected = "MuJoCo became unstable")]
+    fn an_unstable_step_stops_the_run() {
+        let (robot, _) = RobotFile::open(hal::robot::DEFAULT).unwrap();
+        let mut world = MujocoWorld::new(&robot, Terrain::Flat).unwrap();
+        let law = ServoLaw {
+            target: 1.0,
+            kp: 1e12,
+            kd: 0.0,
+            max_torque: f64::INFINITY,
+        };
+        for _ in 0..100 {
+            world.step(&[law; 18]);
         }
     }
 }
