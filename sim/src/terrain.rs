@@ -1,5 +1,7 @@
-//! Ground for a walk of any length in any direction: flat (an unbounded plane in practice), rough
-//! (a seeded heightfield) and steps. Rough and stepped ground are a function of world
+//! Ground for a walk of any length in any direction, graded by what it asks of a gait: flat (an
+//! unbounded plane in practice), rough (seeded heights at the corners of 5 cm cells), tiles
+//! (20 cm tiles, each at its own height, as the paper's tiled ground), pavement (smooth ground
+//! turning rough along the way), a slope, and steps. Every ground but flat is a function of world
 //! position; the simulator keeps a finite heightfield patch of it under the robot and re-centres
 //! it before the robot nears its edge, so the field never runs out and never changes under a
 //! foot (heights come from the world cell, wherever the patch is).
@@ -30,6 +32,33 @@ pub enum Terrain {
         /// Step length, m.
         length: f64,
     },
+    /// Square tiles of side `size` (m), each flat at its own height uniform in ±`amplitude`
+    /// (m), from `seed`.
+    Tiles {
+        /// Seed of the heights.
+        seed: u64,
+        /// Heights within ±amplitude, m.
+        amplitude: f64,
+        /// Side of a tile, m.
+        size: f64,
+    },
+    /// Smooth for the first `smooth` m along x, then rough ground whose amplitude grows
+    /// linearly to `amplitude` over the next `ramp` m and stays there (the paper's Fig. 4c–d).
+    Pavement {
+        /// Seed of the heights.
+        seed: u64,
+        /// Heights within ±amplitude once fully rough, m.
+        amplitude: f64,
+        /// Smooth stretch from x = 0, m.
+        smooth: f64,
+        /// Length over which it turns rough, m.
+        ramp: f64,
+    },
+    /// A plane rising along x at `degrees`.
+    Slope {
+        /// Inclination, degrees (negative: falling along x).
+        degrees: f64,
+    },
 }
 
 /// A terrain name that is not one.
@@ -40,7 +69,8 @@ impl std::fmt::Display for UnknownTerrain {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "unknown terrain `{}`: expected flat, rough or steps",
+            "unknown terrain `{}`: expected flat, rough[:H], tiles[:H], pavement[:H], slope:DEG or \
+             steps, H a height in cm, mm or m (rough:1.5cm), DEG in degrees (slope:5)",
             self.0
         )
     }
@@ -66,14 +96,54 @@ impl Terrain {
         }
     }
 
-    /// Parses `flat`, `rough` or `steps` (the CLI's names); `seed` seeds rough ground.
-    pub fn named(name: &str, seed: u64) -> Result<Self, UnknownTerrain> {
-        match name {
-            "flat" => Ok(Terrain::Flat),
-            "rough" => Ok(Terrain::rough(seed)),
-            "steps" => Ok(Terrain::steps()),
-            other => Err(UnknownTerrain(other.to_string())),
-        }
+    /// Parses a terrain spec as the CLI takes it: `flat`, `rough` (= `rough:1.5cm`),
+    /// `rough:H`, `tiles` (= `tiles:1cm`), `tiles:H`, `pavement` (= `pavement:1.5cm`),
+    /// `pavement:H`, `slope:DEG`, `steps`; `seed` seeds the heights.
+    ///
+    /// ```
+    /// use sim::Terrain;
+    /// assert_eq!(Terrain::named("rough:1.5cm", 3).unwrap(), Terrain::rough(3));
+    /// assert_eq!(Terrain::named("rough:15mm", 3).unwrap(), Terrain::rough(3));
+    /// assert!(matches!(Terrain::named("tiles:0.5cm", 1).unwrap(), Terrain::Tiles { size: 0.2, .. }));
+    /// assert_eq!(Terrain::named("slope:5", 1).unwrap(), Terrain::Slope { degrees: 5.0 });
+    /// assert!(Terrain::named("rough:deep", 1).unwrap_err().to_string().contains("rough:1.5cm"));
+    /// ```
+    pub fn named(spec: &str, seed: u64) -> Result<Self, UnknownTerrain> {
+        let bad = || UnknownTerrain(spec.to_string());
+        let (kind, arg) = match spec.split_once(':') {
+            Some((k, a)) => (k, Some(a)),
+            None => (spec, None),
+        };
+        let height = |default: f64| arg.map_or(Ok(default), |a| parse_height(a).ok_or_else(bad));
+        Ok(match kind {
+            "flat" if arg.is_none() => Terrain::Flat,
+            "steps" if arg.is_none() => Terrain::steps(),
+            "rough" => Terrain::Rough {
+                seed,
+                amplitude: height(0.015)?,
+                cell: 0.05,
+            },
+            "tiles" => Terrain::Tiles {
+                seed,
+                amplitude: height(0.01)?,
+                size: 0.2,
+            },
+            "pavement" => Terrain::Pavement {
+                seed,
+                amplitude: height(0.015)?,
+                smooth: 2.0,
+                ramp: 6.0,
+            },
+            "slope" => {
+                let degrees: f64 = arg
+                    .map(|a| a.strip_suffix("deg").unwrap_or(a))
+                    .and_then(|a| a.parse().ok())
+                    .filter(|d: &f64| d.abs() <= 30.0)
+                    .ok_or_else(bad)?;
+                Terrain::Slope { degrees }
+            }
+            _ => return Err(bad()),
+        })
     }
 
     /// Grid spacing of the heightfield patch (m); None for flat ground.
@@ -81,7 +151,9 @@ impl Terrain {
         match self {
             Terrain::Flat => None,
             Terrain::Rough { cell, .. } => Some(*cell),
-            Terrain::Steps { .. } => Some(0.02),
+            Terrain::Pavement { .. } => Some(0.05),
+            Terrain::Steps { .. } | Terrain::Tiles { .. } => Some(0.02),
+            Terrain::Slope { .. } => Some(0.1),
         }
     }
 
@@ -100,8 +172,43 @@ impl Terrain {
                     0.0
                 }
             }
+            Terrain::Tiles {
+                seed,
+                amplitude,
+                size,
+            } => {
+                let cell = self.cell().expect("tiles have a grid");
+                // A corner on a tile's edge belongs to the tile on its +x, +y side.
+                let tile = |k: i64| ((k as f64 * cell) / size + 1e-9).floor() as i64;
+                amplitude * (2.0 * unit_hash(seed ^ TILE_SALT, tile(i), tile(j)) - 1.0)
+            }
+            Terrain::Pavement {
+                seed,
+                amplitude,
+                smooth,
+                ramp,
+            } => {
+                let x = i as f64 * self.cell().expect("pavement has a grid");
+                let grade = ((x - smooth) / ramp).clamp(0.0, 1.0);
+                grade * amplitude * (2.0 * unit_hash(seed, i, j) - 1.0)
+            }
+            Terrain::Slope { degrees } => {
+                i as f64 * self.cell().expect("a slope has a grid") * degrees.to_radians().tan()
+            }
         }
     }
+}
+
+/// Mixed into a tiled ground's seed, so tiles and rough ground of one seed differ.
+const TILE_SALT: u64 = 0x7113_5EED_0000_0001;
+
+/// "1.5cm", "15mm" or "0.015m": metres, finite, at least 0 and at most 10 cm.
+fn parse_height(s: &str) -> Option<f64> {
+    let (number, scale) = [("cm", 100.0), ("mm", 1000.0), ("m", 1.0)]
+        .into_iter()
+        .find_map(|(unit, per_m)| s.strip_suffix(unit).map(|n| (n, per_m)))?;
+    let h = number.parse::<f64>().ok()? / scale;
+    (h.is_finite() && (0.0..=0.1).contains(&h)).then_some(h)
 }
 
 /// Half the side of the heightfield patch an engine keeps under the robot (m), and how far
@@ -149,13 +256,30 @@ impl Patch {
 }
 
 impl Terrain {
-    /// The lowest and highest the ground can be anywhere (m): MuJoCo's heightfield scale.
+    /// The lowest the ground is anywhere (m); None for a slope, which has no lowest point.
     #[cfg(feature = "mujoco")]
-    pub(crate) fn height_range(&self) -> (f64, f64) {
+    pub(crate) fn lowest(&self) -> Option<f64> {
         match *self {
-            Terrain::Flat => (0.0, 0.0),
-            Terrain::Rough { amplitude, .. } => (-amplitude, amplitude),
-            Terrain::Steps { height, .. } => (height.min(0.0), height.max(0.0)),
+            Terrain::Flat => Some(0.0),
+            Terrain::Rough { amplitude, .. }
+            | Terrain::Tiles { amplitude, .. }
+            | Terrain::Pavement { amplitude, .. } => Some(-amplitude),
+            Terrain::Steps { height, .. } => Some(height.min(0.0)),
+            Terrain::Slope { .. } => None,
+        }
+    }
+
+    /// The largest height difference one patch can hold (m): MuJoCo's heightfield scale, fixed
+    /// when its model is compiled.
+    #[cfg(feature = "mujoco")]
+    pub(crate) fn patch_span(&self) -> f64 {
+        match *self {
+            Terrain::Flat => 0.0,
+            Terrain::Rough { amplitude, .. }
+            | Terrain::Tiles { amplitude, .. }
+            | Terrain::Pavement { amplitude, .. } => 2.0 * amplitude,
+            Terrain::Steps { height, .. } => height.abs(),
+            Terrain::Slope { degrees } => 2.0 * PATCH_HALF * degrees.to_radians().tan().abs(),
         }
     }
 
@@ -208,6 +332,27 @@ impl std::fmt::Display for Terrain {
             Terrain::Steps { height, length } => {
                 write!(f, "steps ({:.0} cm every {length} m)", height * 100.0)
             }
+            Terrain::Tiles {
+                seed,
+                amplitude,
+                size,
+            } => write!(
+                f,
+                "tiles (±{:.1} cm, {:.0} cm square, seed {seed})",
+                amplitude * 100.0,
+                size * 100.0
+            ),
+            Terrain::Pavement {
+                seed,
+                amplitude,
+                smooth,
+                ramp,
+            } => write!(
+                f,
+                "pavement (smooth for {smooth} m, rough to ±{:.1} cm over {ramp} m, seed {seed})",
+                amplitude * 100.0
+            ),
+            Terrain::Slope { degrees } => write!(f, "a {degrees}° slope"),
         }
     }
 }

@@ -111,8 +111,10 @@ impl StrategyArg {
 /// `--terrain`: the simulated ground.
 #[derive(Args, Clone, Debug)]
 pub struct TerrainArg {
-    /// The simulated ground (rough ground is shaped by --seed).
-    #[arg(long, default_value = "flat", value_parser = ["flat", "rough", "steps"])]
+    /// The simulated ground: flat, rough[:H] (±H at 5 cm cells, default 1.5cm), tiles[:H]
+    /// (20 cm tiles within ±H, default 1cm), pavement[:H] (smooth for 2 m, then rough to ±H
+    /// over 6 m), slope:DEG, or steps (2 cm every 1 m); heights are shaped by --seed.
+    #[arg(long, default_value = "flat", value_name = "SPEC")]
     pub terrain: String,
 }
 

@@ -1,7 +1,9 @@
 //! `gaitctl up` and `gaitctl down`: a stack's life, and the hidden `gaitctl process NAME` that
 //! the supervisor runs for each of its processes.
 
-use crate::args::{BootstrapArgs, DomainArg, EngineArg, RobotArg, StrategyArg, parse_xy};
+use crate::args::{
+    BootstrapArgs, DomainArg, EngineArg, RobotArg, StrategyArg, TerrainArg, parse_xy,
+};
 use crate::error::CliError;
 use clap::{Args, ValueEnum};
 use gait::Ablation;
@@ -23,6 +25,9 @@ pub struct UpArgs {
     /// With --sim: the simulator's physics engine.
     #[command(flatten)]
     pub engine: EngineArg,
+    /// With --sim: the ground it walks on.
+    #[command(flatten)]
+    pub terrain: TerrainArg,
     /// Realtime (10 ms ticks) or lockstep (as fast as the machine allows, deterministic).
     #[arg(long, value_enum, default_value = "realtime")]
     pub clock: ClockArg,
@@ -181,6 +186,19 @@ impl UpArgs {
         record_dir(&dir).map(Some)
     }
 
+    /// `--terrain`, which only a simulated robot has.
+    #[cfg(feature = "sim")]
+    fn terrain(&self) -> Result<sim::Terrain, CliError> {
+        let terrain = self.terrain.terrain(self.seed)?;
+        if !self.sim && terrain != sim::Terrain::Flat {
+            return Err(CliError::input(format!(
+                "--terrain {}: a simulated ground, for `up --sim`",
+                self.terrain.terrain
+            )));
+        }
+        Ok(terrain)
+    }
+
     /// `--engine`, which only a simulated robot has.
     #[cfg(feature = "sim")]
     fn engine(&self) -> Result<sim::Engine, CliError> {
@@ -237,7 +255,7 @@ impl UpArgs {
             until_tick: self.until_tick,
             hardware: !self.sim,
             #[cfg(feature = "sim")]
-            terrain: sim::Terrain::Flat,
+            terrain: self.terrain()?,
             #[cfg(feature = "sim")]
             engine: self.engine()?,
             patience_ms: 2000,

@@ -374,6 +374,25 @@ fn the_engine_flag_names_what_this_build_lacks_and_a_real_robot_has_none() {
 }
 
 #[test]
+fn a_terrain_spec_is_checked_and_only_a_simulated_robot_takes_one() {
+    let dir = temp_dir("terrain");
+    let o = gaitctl(&[
+        "sim",
+        "tripod",
+        "--seconds",
+        "5",
+        "--terrain",
+        "tiles:0.5cm",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = gaitctl(&["sim", "tripod", "--seconds", "1", "--terrain", "rough:deep"]);
+    assert_refused(&o, &dir, &["rough:deep", "rough:1.5cm", "slope:DEG"]);
+    let o = gaitctl(&["up", "--terrain", "rough", "--domain", "terrain-x"]);
+    assert_refused(&o, &dir, &["--terrain rough", "up --sim"]);
+}
+
+#[test]
 fn experiment_walk_and_navigate_speak_json_and_write_their_files() {
     let dir = temp_dir("walk");
     let out = dir.join("run");

@@ -150,15 +150,14 @@ fn listed(stack: &TestStack, id: u64) -> serde_json::Value {
         .expect("listed")
 }
 
+/// The restarts `status` shows for `name`; 0 when it does not list it (once in CI a status
+/// listed no process at all, a moment in a restart; the waits poll on).
 fn restarts(s: &serde_json::Value, name: &str) -> u64 {
     s["processes"]
         .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == name)
-        .unwrap()["restarts"]
-        .as_u64()
-        .unwrap()
+        .and_then(|ps| ps.iter().find(|p| p["name"] == name))
+        .and_then(|p| p["restarts"].as_u64())
+        .unwrap_or(0)
 }
 
 /// The last frame per tick (a restarted process may repeat one).

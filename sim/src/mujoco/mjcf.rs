@@ -33,11 +33,10 @@ pub(super) fn mjcf(robot: &RobotFile, terrain: &Terrain, z0: f64, dt: f64) -> St
         "\n  <option timestep=\"{dt}\" integrator=\"implicitfast\" gravity=\"0 0 -9.81\"/>"
     );
     if let Some(cell) = terrain.cell() {
-        let (lo, hi) = terrain.height_range();
         let half = (PATCH_HALF / cell).round();
         let n = 2 * half as usize + 1;
         let extent = half * cell;
-        let elevation = (hi - lo).max(1e-3);
+        let elevation = terrain.patch_span().max(1e-3);
         let _ = writeln!(
             x,
             r#"  <asset><hfield name="{HFIELD}" nrow="{n}" ncol="{n}" size="{extent} {extent} {elevation} {HFIELD_BASE}"/></asset>"#
@@ -78,10 +77,11 @@ const JOINT_KINDS: [&str; 3] = ["coxa", "femur", "tibia"];
 fn ground(x: &mut String, robot: &RobotFile, terrain: &Terrain) {
     let mu = robot.links.friction;
     if terrain.cell().is_some() {
-        let (lo, _) = terrain.height_range();
+        // On a mocap body, which the world places (and fills) patch by patch: MuJoCo places the
+        // world body's own geoms once, when the data is made.
         let _ = writeln!(
             x,
-            r#"    <geom name="{GROUND}" type="hfield" hfield="{HFIELD}" pos="0 0 {lo}" friction="{mu} 0.005 0.0001" {GROUND_BITS}/>"#
+            r#"    <body name="{GROUND}" mocap="true"><geom name="{GROUND}" type="hfield" hfield="{HFIELD}" friction="{mu} 0.005 0.0001" {GROUND_BITS}/></body>"#
         );
     } else {
         let _ = writeln!(

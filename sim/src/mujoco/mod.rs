@@ -104,22 +104,26 @@ impl MujocoWorld {
         else {
             return;
         };
-        let (lo, hi) = self.terrain.height_range();
-        let elevation = (hi - lo).max(1e-3);
         let Patch { ci, cj, half } = patch;
         let n = patch.side();
         let terrain = self.terrain;
-        let ground = self.ground;
-        // SAFETY: only the heightfield's values and the ground geom's position change; every
-        // size, count and address stays as compiled.
-        let model = unsafe { self.data.model_mut() };
         // Row r runs along y from −extent, column c along x from −extent; row-major.
-        for (k, h) in model.hfield_data_mut().iter_mut().enumerate() {
+        let corner = |k: usize| {
             let (r, c) = ((k / n) as i64, (k % n) as i64);
-            let height = terrain.corner_height(ci - half + c, cj - half + r);
-            *h = ((height - lo) / elevation) as f32;
+            terrain.corner_height(ci - half + c, cj - half + r)
+        };
+        let lo = terrain
+            .lowest()
+            .unwrap_or_else(|| (0..n * n).map(corner).fold(f64::INFINITY, f64::min));
+        let elevation = terrain.patch_span().max(1e-3);
+        // SAFETY: only the heightfield's values change; every size, count and address stays
+        // as compiled.
+        let model = unsafe { self.data.model_mut() };
+        for (k, h) in model.hfield_data_mut().iter_mut().enumerate() {
+            *h = ((corner(k) - lo) / elevation) as f32;
         }
-        model.geom_pos_mut()[ground] = [ci as f64 * cell, cj as f64 * cell, lo];
+        // The heightfield's mocap body (the model's only one).
+        self.data.mocap_pos_mut()[0] = [ci as f64 * cell, cj as f64 * cell, lo];
         self.patch = Some(patch);
     }
 
@@ -307,8 +311,13 @@ mod tests {
     #[test]
     fn the_heightfield_has_the_terrains_corner_heights_at_their_world_positions() {
         let (robot, _) = RobotFile::open(hal::robot::DEFAULT).unwrap();
-        let terrain = Terrain::rough(5);
-        let mut world = MujocoWorld::new(&robot, terrain).unwrap();
+        for spec in ["rough", "tiles:1cm", "slope:3"] {
+            corners_where_the_terrain_says(&robot, Terrain::named(spec, 5).unwrap());
+        }
+    }
+
+    fn corners_where_the_terrain_says(robot: &RobotFile, terrain: Terrain) {
+        let mut world = MujocoWorld::new(robot, terrain).unwrap();
         let cell = terrain.cell().unwrap();
         for centre in [(0.0, 0.0), (3.1, -2.4)] {
             world.fill_ground(centre);
@@ -317,7 +326,9 @@ mod tests {
                 (centre.0 / cell).round() as i64,
                 (centre.1 / cell).round() as i64,
             );
-            for (i, j) in [(ci + 7, cj - 3), (ci - 11, cj + 5), (ci + 40, cj + 60)] {
+            // Corners 0.35, 0.55 and 3.6 m from the centre, whatever the grid.
+            let corner = |dx: f64, dy: f64| (ci + (dx / cell) as i64, cj + (dy / cell) as i64);
+            for (i, j) in [corner(0.35, -0.15), corner(-0.55, 0.25), corner(2.0, 3.0)] {
                 let (x, y) = (i as f64 * cell, j as f64 * cell);
                 let (geom, dist) =
                     world
@@ -328,7 +339,7 @@ mod tests {
                 let want = terrain.corner_height(i, j);
                 assert!(
                     (height - want).abs() < 1e-4,
-                    "corner ({i}, {j}): {height:.5} m, the terrain says {want:.5}"
+                    "{terrain}: corner ({i}, {j}): {height:.5} m, the terrain says {want:.5}"
                 );
             }
         }
