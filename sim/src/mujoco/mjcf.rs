@@ -77,8 +77,9 @@ const JOINT_KINDS: [&str; 3] = ["coxa", "femur", "tibia"];
 fn ground(x: &mut String, robot: &RobotFile, terrain: &Terrain) {
     let mu = robot.links.friction;
     if terrain.cell().is_some() {
-        // On a mocap body, which the world places (and fills) patch by patch: MuJoCo places the
-        // world body's own geoms once, when the data is made.
+        // On a mocap body, which the world places (and fills) patch by patch: a world-body geom
+        // moved at run time (its `geom_pos`) was back at its compiled place after mj_forward,
+        // by a ray's measure; a mocap body's place is data, and every step reads it.
         let _ = writeln!(
             x,
             r#"    <body name="{GROUND}" mocap="true"><geom name="{GROUND}" type="hfield" hfield="{HFIELD}" friction="{mu} 0.005 0.0001" {GROUND_BITS}/></body>"#
