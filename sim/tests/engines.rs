@@ -198,7 +198,7 @@ fn every_engines_standing_efforts_match_its_statics_and_the_servo_law() {
 
 /// rapier's efforts are reconstructed (Newton–Euler, docs/DESIGN.md §4), so they are checked
 /// mid-stride too; MuJoCo's are its actuators' own forces, whose stance legs see the impacts of
-/// its soft contacts (up to 13 N on a foot at the checked phases), not a static balance.
+/// its soft contacts at the checked phases, not a static balance.
 #[test]
 fn rapiers_reconstructed_efforts_match_the_statics_mid_stride() {
     let mut sim = standing(Engine::Rapier);

@@ -97,21 +97,33 @@ fn lockstep_stacks_in_parallel_domains_match_the_harness_bit_for_bit() {
     let mut b = TestStack::start("par-b", &b_args);
     let (ra, rb) = (a.wait_finished(), b.wait_finished());
     for (seed, r) in [(1, ra), (2, rb)] {
-        let (digest, crc) = harness_run(seed, ticks, sim::Engine::Rapier);
-        assert_eq!(r.commands, ticks, "seed {seed}");
-        assert_eq!(r.last_tick, Some(ticks - 1));
-        assert_eq!(r.models, 2);
-        assert_eq!(
-            r.command_digest,
-            format!("{:016x}", digest.0),
-            "seed {seed}: command streams differ"
-        );
-        assert_eq!(
-            r.world_model_crc,
-            format!("{crc:08x}"),
-            "seed {seed}: world models differ"
-        );
+        assert_matches_harness(&r, seed, ticks, sim::Engine::Rapier);
     }
+}
+
+/// A stack's final report against the harness over the same `ticks` on `engine`: the same
+/// commands and world model, bit for bit. Returns the harness's digest.
+fn assert_matches_harness(
+    r: &services::process::aic::FinalReport,
+    seed: u64,
+    ticks: u64,
+    engine: sim::Engine,
+) -> CommandDigest {
+    let (digest, crc) = harness_run(seed, ticks, engine);
+    assert_eq!(r.commands, ticks, "seed {seed}");
+    assert_eq!(r.last_tick, Some(ticks - 1));
+    assert_eq!(r.models, 2);
+    assert_eq!(
+        r.command_digest,
+        format!("{:016x}", digest.0),
+        "{engine}, seed {seed}: command streams differ"
+    );
+    assert_eq!(
+        r.world_model_crc,
+        format!("{crc:08x}"),
+        "{engine}, seed {seed}: world models differ"
+    );
+    digest
 }
 
 /// The same on MuJoCo: the stack's simulator process and the harness step one engine alike.
@@ -124,20 +136,8 @@ fn a_lockstep_stack_on_mujoco_matches_the_harness_on_mujoco_bit_for_bit() {
     args.extend_from_slice(&["--until-tick", &until, "--seed", "3", "--engine", "mujoco"]);
     let mut stack = TestStack::start("mj-lock", &args);
     let r = stack.wait_finished();
-    let (digest, crc) = harness_run(3, ticks, sim::Engine::Mujoco);
+    let digest = assert_matches_harness(&r, 3, ticks, sim::Engine::Mujoco);
     let (rapier, _) = harness_run(3, ticks, sim::Engine::Rapier);
-    assert_eq!(r.commands, ticks);
-    assert_eq!(r.models, 2);
-    assert_eq!(
-        r.command_digest,
-        format!("{:016x}", digest.0),
-        "command streams differ"
-    );
-    assert_eq!(
-        r.world_model_crc,
-        format!("{crc:08x}"),
-        "world models differ"
-    );
     assert_ne!(digest, rapier, "the stack ran on MuJoCo, not rapier");
 }
 
