@@ -106,7 +106,11 @@ fn check_efforts(sim: &Sim, when: &str) -> usize {
 }
 
 fn standing(engine: Engine) -> Sim {
-    let mut sim = sim_on(engine, Terrain::Flat);
+    standing_on(engine, Terrain::Flat)
+}
+
+fn standing_on(engine: Engine, terrain: Terrain) -> Sim {
+    let mut sim = sim_on(engine, terrain);
     let stand = sim.robot().standing_pose();
     for _ in 0..100 {
         sim.step(&stand);
@@ -164,35 +168,53 @@ fn every_engine_stands_still_at_the_standing_pose_with_the_robot_files_signs() {
 #[test]
 fn every_engines_standing_efforts_match_its_statics_and_the_servo_law() {
     for engine in Engine::built() {
-        let sim = standing(engine);
-        let robot = sim.robot().clone();
-        assert!(
-            check_efforts(&sim, "standing") >= 6,
-            "{engine}: every leg's femur carries load"
-        );
-        let weight: f64 = (0..6)
-            .filter_map(|leg| sim.foot_contact(leg))
-            .map(|c| c.force[2])
-            .sum();
-        let l = &robot.links;
-        let mass = robot.body.mass + 6.0 * (l.coxa_mass + l.femur_mass + l.tibia_mass);
-        assert!(
-            (weight - 9.81 * mass).abs() < 0.05 * 9.81 * mass,
-            "{engine}: the feet carry {weight:.2} N of {:.2} N",
-            9.81 * mass
-        );
-        // Independently of the contact solver: standing still, the servo's spring law
-        // kp(q* − q) − kd q̇ is the torque it holds, and the reported effort must be it.
-        for (n, &q_star) in robot.standing_pose().iter().enumerate() {
-            let s = sim.joint_state(n);
-            let law = robot.servo.kp * (q_star - s.position) - robot.servo.kd * s.velocity;
-            let tolerance = (0.1 * law.abs()).max(0.02);
-            assert!(
-                (s.effort - law).abs() <= tolerance,
-                "{engine}: joint {n}: effort {:.4} vs servo law {law:.4}",
-                s.effort
-            );
+        check_standing(standing(engine), "flat");
+    }
+}
+
+/// On a heightfield the ground's force must reach the efforts as on flat ground: rapier's
+/// solver once kept its impulses in contact clusters the efforts did not read, and MuJoCo's
+/// robot once bounced on the heightfield's several contacts a foot (docs/DESIGN.md §4).
+#[test]
+fn every_engines_standing_efforts_match_its_statics_on_heightfields_too() {
+    for engine in Engine::built() {
+        for spec in ["rough:0.1mm", "rough:1.5cm"] {
+            let terrain = Terrain::named(spec, 1).unwrap();
+            check_standing(standing_on(engine, terrain), spec);
         }
+    }
+}
+
+/// The feet carry the weight, the efforts match the statics, and standing still, the servo law.
+fn check_standing(sim: Sim, ground: &str) {
+    let engine = sim.engine();
+    let robot = sim.robot().clone();
+    assert!(
+        check_efforts(&sim, ground) >= 6,
+        "{engine} on {ground}: every leg's femur carries load"
+    );
+    let weight: f64 = (0..6)
+        .filter_map(|leg| sim.foot_contact(leg))
+        .map(|c| c.force[2])
+        .sum();
+    let l = &robot.links;
+    let mass = robot.body.mass + 6.0 * (l.coxa_mass + l.femur_mass + l.tibia_mass);
+    assert!(
+        (weight - 9.81 * mass).abs() < 0.05 * 9.81 * mass,
+        "{engine} on {ground}: the feet carry {weight:.2} N of {:.2} N",
+        9.81 * mass
+    );
+    // Independently of the contact solver: standing still, the servo's spring law
+    // kp(q* − q) − kd q̇ is the torque it holds, and the reported effort must be it.
+    for (n, &q_star) in robot.standing_pose().iter().enumerate() {
+        let s = sim.joint_state(n);
+        let law = robot.servo.kp * (q_star - s.position) - robot.servo.kd * s.velocity;
+        let tolerance = (0.1 * law.abs()).max(0.02);
+        assert!(
+            (s.effort - law).abs() <= tolerance,
+            "{engine} on {ground}: joint {n}: effort {:.4} vs servo law {law:.4}",
+            s.effort
+        );
     }
 }
 

@@ -19,10 +19,15 @@ use hal::robot::RobotFile;
 use hal::servo::JointState;
 use mujoco_rs::prelude::*;
 
-/// MuJoCo steps per tick: at one 10 ms step the default soft contact (time constant 20 ms,
-/// two steps) makes the 1.5 kg robot bounce on its feet; at 5 ms it stands (shared/notes/
-/// learning.md's prototype used 5 ms too).
-const SUBSTEPS: usize = 2;
+/// MuJoCo steps per tick on the plane: at one 10 ms step the default soft contact (time
+/// constant 20 ms, two steps) makes the 1.5 kg robot bounce on its feet; at 5 ms it stands
+/// (shared/notes/learning.md's prototype used 5 ms too).
+const SUBSTEPS_PLANE: usize = 2;
+/// On a heightfield a foot meets the prisms of several cells at once, one contact each, and at
+/// 5 ms those stiffer contacts bounced the standing robot ±1.5 mm at 18 Hz, its feet carrying
+/// 0–27 N of its 14.7 N (on a heightfield of zeros too); at 2.5 ms it stands on every terrain
+/// (`cargo run --release -p sim --example standing_efforts --features mujoco`).
+const SUBSTEPS_HEIGHTFIELD: usize = 4;
 
 /// The free joint's coordinates (position 3 + quaternion 4) and velocities (3 + 3).
 const FREE_NQ: usize = 7;
@@ -41,6 +46,8 @@ pub(crate) struct MujocoWorld {
     laws: Vec<ServoLaw>,
     /// Each actuator's force, the mean over the last tick's substeps.
     efforts: Vec<f64>,
+    /// MuJoCo steps per tick.
+    substeps: usize,
 }
 
 /// MuJoCo writes its warnings to stdout and to `MUJOCO_LOG.TXT` in the working directory:
@@ -60,7 +67,11 @@ impl MujocoWorld {
                     .with_logto_file(false),
             )
         });
-        let dt = DT / SUBSTEPS as f64;
+        let substeps = match terrain.cell() {
+            Some(_) => SUBSTEPS_HEIGHTFIELD,
+            None => SUBSTEPS_PLANE,
+        };
+        let dt = DT / substeps as f64;
         let xml = mjcf::mjcf(robot, &terrain, build_height(robot, &terrain), dt);
         let model =
             MjModel::from_xml_string(&xml).map_err(|e| EngineError::Model(e.to_string()))?;
@@ -92,6 +103,7 @@ impl MujocoWorld {
             patch: None,
             laws: Vec::new(),
             efforts: vec![0.0; joints],
+            substeps,
         };
         world.fill_ground((0.0, 0.0));
         world.data.forward();
@@ -185,11 +197,11 @@ impl Physics for MujocoWorld {
     fn step(&mut self, laws: &[ServoLaw]) {
         self.set_actuators(laws);
         self.efforts.fill(0.0);
-        for _ in 0..SUBSTEPS {
+        for _ in 0..self.substeps {
             self.data.step();
             self.check_stable();
             for (e, f) in self.efforts.iter_mut().zip(self.data.actuator_force()) {
-                *e += f / SUBSTEPS as f64;
+                *e += f / self.substeps as f64;
             }
         }
         self.data.kinematics();

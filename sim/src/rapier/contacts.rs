@@ -7,7 +7,9 @@ use rapier3d::prelude::*;
 /// The force the ground applied to `foot` during the last step, or None in the air. Normal
 /// impulses act along the manifold normal (which points from the pair's first collider to its
 /// second); friction is the solver's world-space tangent impulse; both are impulses on the
-/// first collider, so they flip when the ground is first.
+/// first collider, so they flip when the ground is first. On a heightfield the solver works on
+/// clusters of the per-triangle manifolds and writes its impulses back to those only, so they are
+/// what is read (on a flat box they are the manifolds themselves).
 pub(super) fn foot_contact(
     narrow_phase: &NarrowPhase,
     colliders: &ColliderSet,
@@ -20,7 +22,7 @@ pub(super) fn foot_contact(
     let mut force = Vector::ZERO;
     let mut moment_point = Vector::ZERO;
     let mut total_normal = 0.0;
-    for m in pair.manifolds() {
+    for m in pair.solver_manifolds() {
         for c in &m.points {
             let on_first = -m.data.normal * c.data.impulse + c.data.warmstart_tangent_world;
             let f = if foot_first { on_first } else { -on_first };
