@@ -150,6 +150,15 @@ pub enum RestoreError {
         /// What the preset's sizes give.
         expected: usize,
     },
+    /// More increments were asked of a controller that has not finished its bootstrap.
+    StillBootstrapping(Stage),
+    /// More increments were asked, but the preset's B leaves none after the models there are.
+    NoIncrementLeft {
+        /// The preset's B: the checkpoint's increments and the new ones.
+        increments: u32,
+        /// Models in the checkpoint.
+        models: usize,
+    },
 }
 
 impl fmt::Display for RestoreError {
@@ -164,6 +173,14 @@ impl fmt::Display for RestoreError {
                 found,
                 expected,
             } => write!(f, "state.{field} has {found} entries, expected {expected}"),
+            RestoreError::StillBootstrapping(stage) => write!(
+                f,
+                "its bootstrap has not finished ({stage}): more increments follow a deployed controller"
+            ),
+            RestoreError::NoIncrementLeft { increments, models } => write!(
+                f,
+                "the bootstrap's {increments} increments leave none after its {models} models"
+            ),
         }
     }
 }
@@ -404,6 +421,65 @@ impl Controller {
         ctl.spare_states.truncate(spare);
         ctl.models = models;
         ctl.states = state.models;
+        Ok(ctl)
+    }
+
+    /// Continues a deployed checkpoint with more increments: the preset's B counts the
+    /// checkpoint's models and the new increments. Increment `models + 1` babbles around the
+    /// gait being run from the next period boundary (ε = 0 until then, so no sample is a mixed
+    /// period); its model joins the ensemble as in a bootstrap.
+    ///
+    /// ```
+    /// use gait::{Ablation, Controller, ForwardModel, Stage, Start};
+    /// let mut preset = gait::testing::small_preset(); // B = 2
+    /// let zero = ForwardModel::new((2, 6, 4), vec![0.1; 8], vec![0.0; 24], nalgebra::DMatrix::zeros(24, 8)).unwrap();
+    /// let deployed = Controller::new(&preset, Ablation::default(), 7, Start::Deploy(vec![zero]));
+    /// let resume = |p: &gait::Preset| {
+    ///     Controller::resume(p, Ablation::default(), 7, deployed.models().to_vec(), deployed.state())
+    /// };
+    /// let more = resume(&preset).unwrap();
+    /// assert_eq!(more.stage(), Stage::Babble { increment: 2, samples: 0 });
+    /// assert_eq!(more.base_gait(), deployed.gait());
+    /// preset.bootstrap.increments = 1;
+    /// assert!(resume(&preset).is_err(), "B = 1 leaves no increment after one model");
+    /// ```
+    pub fn resume(
+        preset: &Preset,
+        ablation: Ablation,
+        seed: u64,
+        models: Vec<ForwardModel>,
+        state: ControllerState,
+    ) -> Result<Self, RestoreError> {
+        if state.stage != Stage::Deploy {
+            return Err(RestoreError::StillBootstrapping(state.stage));
+        }
+        let increments = preset.bootstrap.increments;
+        if increments as usize <= models.len() {
+            return Err(RestoreError::NoIncrementLeft {
+                increments,
+                models: models.len(),
+            });
+        }
+        let mut ctl = Controller::restore(preset, ablation, seed, models, state)?;
+        let more = increments as usize - ctl.models.len();
+        // Room for the new models up front: a join happens inside a tick.
+        ctl.models.reserve(more);
+        ctl.states.reserve(more);
+        let (nc, mc) = (ctl.n * ctl.c, ctl.m * ctl.c);
+        ctl.spare_states.clear();
+        ctl.spare_states.extend((0..more).map(|_| ModelState {
+            x_star: vec![0.0; mc],
+            u: vec![0.0; nc],
+        }));
+        let next = ctl.models.len() as u32 + 1;
+        ctl.stage = Stage::Babble {
+            increment: next,
+            samples: 0,
+        };
+        ctl.base_gait.copy_from_slice(&ctl.u);
+        ctl.babbler = Babbler::new(seed, next);
+        ctl.eps.fill(0.0);
+        ctl.eps_tick = None;
         Ok(ctl)
     }
 

@@ -409,3 +409,75 @@ fn an_estimate_that_overflows_is_reset_to_the_prior_and_the_command_stays_finite
     }
     assert!(ctl.resets() > 0, "the overflow was caught and counted");
 }
+
+#[test]
+fn more_increments_babble_around_the_deployed_gait_and_join_the_ensemble() {
+    let mut preset = small_preset();
+    let mut ctl = Controller::new(&preset, Ablation::default(), 11, Start::Bootstrap);
+    let mut data = Dataset::new(8, 24);
+    let mut k = 0;
+    while ctl.stage() != Stage::Deploy {
+        observe_lockstep(&mut ctl, &mut data, k);
+        ctl.act(&y_ref()).unwrap();
+        k += 1;
+    }
+    // Deployed a few ticks, stopped mid-period: two more increments from here.
+    for _ in 0..13 {
+        ctl.step(k, &gamma(k), &y_ref()).unwrap();
+        k += 1;
+    }
+    let gait = ctl.gait().to_vec();
+    preset.bootstrap.increments = 4;
+    let models = ctl.models().to_vec();
+    let mut more = Controller::resume(
+        &preset,
+        Ablation::default(),
+        11,
+        models.clone(),
+        ctl.state(),
+    )
+    .unwrap();
+    assert_eq!(more.base_gait(), gait.as_slice());
+    // No noise until the next period boundary, then one ε per period, a sample per whole one.
+    let mut stages = Vec::new();
+    let mut samples_at = Vec::new();
+    let first = k;
+    let boundary = (first..).find(|t| (t + 1) % 8 == 0).unwrap();
+    while more.stage() != Stage::Deploy && k < first + 200 {
+        let obs = observe_lockstep(&mut more, &mut data, k);
+        if obs.sample {
+            samples_at.push(k);
+        }
+        if k < boundary {
+            assert!(more.noise().iter().all(|&e| e == 0.0), "tick {k}");
+        }
+        more.act(&y_ref()).unwrap();
+        if stages.last() != Some(&more.stage().name()) {
+            stages.push(more.stage().name());
+        }
+        k += 1;
+    }
+    assert_eq!(more.models().len(), 4, "two models joined");
+    assert_eq!(
+        &more.models()[..2],
+        models.as_slice(),
+        "the deployed ones kept"
+    );
+    assert_eq!(
+        stages,
+        ["babble", "track", "babble", "track", "deploy"],
+        "{stages:?}"
+    );
+    // The boundary after the resume tick draws ε; samples end the periods after it.
+    assert_eq!(
+        samples_at[..3],
+        [boundary + 8, boundary + 16, boundary + 24]
+    );
+    // Refused: a controller still bootstrapping, and a B that leaves no increment.
+    let boot = Controller::new(&preset, Ablation::default(), 11, Start::Bootstrap);
+    let e = Controller::resume(&preset, Ablation::default(), 11, vec![], boot.state());
+    assert!(e.unwrap_err().to_string().contains("has not finished"));
+    preset.bootstrap.increments = 2;
+    let e = Controller::resume(&preset, Ablation::default(), 11, models, ctl.state());
+    assert!(e.unwrap_err().to_string().contains("leave none"));
+}

@@ -27,6 +27,9 @@ pub struct WalkConfig {
     pub seed: u64,
     /// Record the run into this MCAP file.
     pub record: Option<std::path::PathBuf>,
+    /// Continue this deployed checkpoint with more increments instead of bootstrapping from
+    /// the zero gait (`walk --resume`): the preset's B counts its models and the new ones.
+    pub resume: Option<crate::resume::Resume>,
 }
 
 /// One increment of a bootstrap.
@@ -136,27 +139,38 @@ fn distance(a: Pose2, g: (f64, f64)) -> f64 {
     (g.0 - a.x).hypot(g.1 - a.y)
 }
 
-/// Bootstraps a world model from the zero gait; returns the report and the harness at the end
-/// (its controller holds the world model and the state for the checkpoint).
+/// Bootstraps a world model from the zero gait, or continues a checkpoint with more
+/// increments (`cfg.resume`); returns the report and the harness at the end (its controller
+/// holds the world model and the state for the checkpoint).
 pub fn walk(
     cfg: &WalkConfig,
     mut progress: impl FnMut(&Progress),
 ) -> Result<(WalkReport, Harness), ExperimentError> {
     let wall = Instant::now();
     let sim = Sim::with_engine(&cfg.robot, cfg.terrain, cfg.engine)?;
-    let ctl = Controller::new(&cfg.preset, Ablation::default(), cfg.seed, Start::Bootstrap);
+    let (ctl, first_tick) = match &cfg.resume {
+        Some(r) => r.controller(&cfg.preset)?,
+        None => {
+            let ctl = Controller::new(&cfg.preset, Ablation::default(), cfg.seed, Start::Bootstrap);
+            (ctl, 0)
+        }
+    };
+    let mut last_stage = ctl.stage();
     let aic = AicTask::new(ctl, Strategy::Turngo, cfg.goal);
-    let mut h = Harness::new(&cfg.robot, sim, aic, 0, cfg.seed);
-    let info = run_info("gaitctl experiment walk", &cfg.preset, &h.sim, cfg.seed);
+    let mut h = Harness::new(&cfg.robot, sim, aic, first_tick, cfg.seed);
+    if let Some(r) = &cfg.resume {
+        h.learner = r.learner(&cfg.preset);
+    }
+    let command = match cfg.resume {
+        Some(_) => "gaitctl experiment walk --resume",
+        None => "gaitctl experiment walk",
+    };
+    let info = run_info(command, &cfg.preset, &h.sim, cfg.seed);
     start_recording(&mut h, cfg.record.as_deref(), info)?;
     let b = &cfg.preset.bootstrap;
     let mut increments: Vec<IncrementReport> = Vec::new();
     // (goal in world coordinates, distance at the stage's start) while tracking.
     let mut tracking: Option<((f64, f64), f64)> = None;
-    let mut last_stage = Stage::Babble {
-        increment: 1,
-        samples: 0,
-    };
     let mut fits = Vec::new();
     let rel = cfg.goal;
     loop {
@@ -201,7 +215,7 @@ pub fn walk(
             progress(&Progress {
                 stage,
                 tick: out.tick.k,
-                period: out.tick.k / period,
+                period: (out.tick.k - first_tick) / period,
                 distance_toward_goal_m: toward,
             });
         }

@@ -21,6 +21,7 @@ pub mod journal;
 pub mod presets;
 pub mod process;
 pub mod record;
+pub mod resume;
 pub mod scenario;
 pub mod stack;
 pub mod testing;

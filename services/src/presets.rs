@@ -146,13 +146,13 @@ pub fn parse(path: &Path, text: &str) -> Result<Preset, PresetError> {
 /// ```
 /// use services::presets::Schedule;
 /// let p = services::presets::load("phantomx-sim").unwrap();
-/// let short = Schedule { increments: Some(1), babble_periods: Some(10), track_periods: None };
+/// let short = Schedule { increments: Some(1), babble_periods: Some(10), ..Schedule::default() };
 /// let q = short.apply(p.clone()).unwrap();
 /// assert_eq!((q.bootstrap.increments, q.bootstrap.babble_periods), (1, 10));
 /// assert_eq!(q.bootstrap.track_periods, p.bootstrap.track_periods);
 /// assert!(Schedule { babble_periods: Some(0), ..short }.apply(p).is_err());
 /// ```
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
 pub struct Schedule {
     /// Increments (B).
     pub increments: Option<u32>,
@@ -160,6 +160,9 @@ pub struct Schedule {
     pub babble_periods: Option<u32>,
     /// Gait periods of tracking per increment.
     pub track_periods: Option<u32>,
+    /// The babbling noise's standard deviation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub babble_sigma: Option<f64>,
 }
 
 impl Schedule {
@@ -174,6 +177,9 @@ impl Schedule {
         }
         if let Some(v) = self.track_periods {
             b.track_periods = v;
+        }
+        if let Some(v) = self.babble_sigma {
+            b.babble_sigma = v;
         }
         preset.validate()?;
         Ok(preset)

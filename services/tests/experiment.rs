@@ -27,6 +27,7 @@ fn short(increments: u32, babble: u32, track: u32, seed: u64) -> WalkConfig {
         goal: (20.0, 0.0),
         seed,
         record: None,
+        resume: None,
     }
 }
 
@@ -232,6 +233,7 @@ fn one_full_default_walk_learns_to_go_toward_the_goal() {
         goal: (20.0, 0.0),
         seed: 1,
         record: None,
+        resume: None,
     };
     let (report, _) = experiment::walk(&cfg, |_| {}).unwrap();
     let d: Vec<f64> = report

@@ -32,6 +32,7 @@ fn short_walk(record: &Path) -> WalkConfig {
         goal: (20.0, 0.0),
         seed: 3,
         record: Some(record.into()),
+        resume: None,
     }
 }
 

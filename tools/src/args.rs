@@ -63,6 +63,13 @@ pub struct BootstrapArgs {
     /// Gait periods of tracking per increment.
     #[arg(long)]
     pub track_periods: Option<u32>,
+    /// The babbling noise's standard deviation σ_ε (the preset's `bootstrap.babble_sigma`).
+    #[arg(long)]
+    pub babble_sigma: Option<f64>,
+    /// Continue a deployed checkpoint with K more increments (with `walk --resume`, or `up
+    /// --checkpoint`): babbling around its gait, the new models joining its ensemble.
+    #[arg(long, value_name = "K", conflicts_with = "increments")]
+    pub more_increments: Option<u32>,
 }
 
 impl BootstrapArgs {
@@ -72,6 +79,7 @@ impl BootstrapArgs {
             increments: self.increments,
             babble_periods: self.babble_periods,
             track_periods: self.track_periods,
+            babble_sigma: self.babble_sigma,
         }
     }
 
@@ -80,7 +88,7 @@ impl BootstrapArgs {
     pub fn apply(&self, preset: Preset) -> Result<Preset, CliError> {
         self.schedule().apply(preset).map_err(|e| {
             CliError::input(format!(
-                "--increments/--babble-periods/--track-periods: {e}"
+                "--increments/--babble-periods/--track-periods/--babble-sigma: {e}"
             ))
         })
     }

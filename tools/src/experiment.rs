@@ -14,11 +14,16 @@ use std::path::PathBuf;
 pub enum ExperimentCommand {
     /// Bootstrap from the zero gait: B × (babble, fit, track) toward a goal in the robot's frame,
     /// re-anchored at each tracking stage (the paper's Fig. 2). Writes world_model.json and
-    /// checkpoint.json into --out.
+    /// checkpoint.json into --out. With --resume CHECKPOINT --more-increments K, a deployed
+    /// controller learns on site instead: K more increments around its gait.
     Walk {
-        /// Preset (default: the walking preset; `phantomx-sim` is the literal paper).
+        /// Preset (default: the walking preset, or with --resume the one the checkpoint names;
+        /// `phantomx-sim` is the literal paper).
         #[arg(long)]
         preset: Option<String>,
+        /// Continue this deployed checkpoint (needs --more-increments).
+        #[arg(long, value_name = "CHECKPOINT", requires = "more_increments")]
+        resume: Option<PathBuf>,
         #[command(flatten)]
         robot: RobotArg,
         /// Goal in the robot's frame, m: forward,left.
@@ -125,6 +130,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
         } => crate::table1::run(trials, jobs, minutes, &robot, engine.engine()?, &out),
         ExperimentCommand::Walk {
             preset,
+            resume,
             robot,
             goal,
             terrain,
@@ -135,10 +141,28 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             record,
             json,
         } => {
-            let preset =
-                services::presets::load(preset.as_deref().unwrap_or(services::presets::WALKING))?;
-            let preset = bootstrap.apply(preset)?;
             let (robot_file, robot_text) = robot.load()?;
+            let (preset, resume) = match &resume {
+                Some(path) => {
+                    let (r, p) = crate::resume::resumed(
+                        path,
+                        preset.as_deref(),
+                        &bootstrap,
+                        &robot,
+                        &robot_text,
+                    )?;
+                    (p, Some(r))
+                }
+                None if bootstrap.more_increments.is_some() => {
+                    return Err(CliError::input(
+                        "--more-increments continues a checkpoint: give --resume CHECKPOINT",
+                    ));
+                }
+                None => {
+                    let name = preset.as_deref().unwrap_or(services::presets::WALKING);
+                    (bootstrap.apply(services::presets::load(name)?)?, None)
+                }
+            };
             let cfg = WalkConfig {
                 preset,
                 robot: robot_file,
@@ -147,10 +171,19 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                 goal,
                 seed,
                 record: record.path.clone(),
+                resume,
             };
+            if let Some(r) = &cfg.resume
+                && let Some(note) =
+                    services::files::engine_note(&r.checkpoint.world_model, cfg.engine.name())
+            {
+                eprintln!("note: {note}");
+            }
             std::fs::create_dir_all(&out)
                 .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
-            let total = cfg.preset.bootstrap.increments as u64
+            let new = cfg.preset.bootstrap.increments as usize
+                - cfg.resume.as_ref().map_or(0, |r| r.models.len());
+            let total = new as u64
                 * (cfg.preset.bootstrap.babble_periods + cfg.preset.bootstrap.track_periods) as u64
                 + 1;
             let bar = indicatif::ProgressBar::new(total);
@@ -223,23 +256,7 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             json,
         } => {
             let (cp, models) = services::files::read_checkpoint(&checkpoint)?;
-            let preset = match preset.as_deref() {
-                Some(p) => services::presets::load(p)?,
-                None => services::presets::load(&cp.preset).map_err(|e| {
-                    CliError::input(format!(
-                        "{}: {e} (a checkpoint bootstrapped with a preset file needs --preset FILE)",
-                        checkpoint.display()
-                    ))
-                })?,
-            };
-            if preset.name != cp.preset {
-                return Err(CliError::input(format!(
-                    "{}: bootstrapped with preset `{}`, but --preset is `{}`",
-                    checkpoint.display(),
-                    cp.preset,
-                    preset.name
-                )));
-            }
+            let preset = crate::resume::checkpoint_preset(&checkpoint, &cp, preset.as_deref())?;
             if strategy == StrategyArg::Manual {
                 return Err(CliError::input(
                     "--strategy manual drives a running stack (`gaitctl drive`); navigate takes turngo or anygo",
@@ -341,10 +358,19 @@ fn provenance(
         ridge: Some(cfg.preset.bootstrap.ridge),
         engine: Some(cfg.engine.name().to_string()),
         seed: Some(cfg.seed),
-        samples_per_model: h.learner.history().iter().map(|(_, d)| d.len()).collect(),
-        note: Some(format!(
-            "gaitctl experiment walk on {}, {}, {n} joints, goal {:?} in the robot's frame",
-            cfg.terrain, cfg.engine, cfg.goal
-        )),
+        samples_per_model: h.learner.samples_per_model(),
+        note: Some(match &cfg.resume {
+            None => format!(
+                "gaitctl experiment walk on {}, {}, {n} joints, goal {:?} in the robot's frame",
+                cfg.terrain, cfg.engine, cfg.goal
+            ),
+            Some(r) => format!(
+                "gaitctl experiment walk --resume: models 1–{} from a checkpoint, the rest learned on {}, {}, goal {:?} in the robot's frame",
+                r.models.len(),
+                cfg.terrain,
+                cfg.engine,
+                cfg.goal
+            ),
+        }),
     }
 }

@@ -20,6 +20,7 @@ mod offline;
 mod operate;
 mod replay;
 mod report;
+mod resume;
 #[cfg(feature = "sim")]
 mod simcmd;
 mod status;

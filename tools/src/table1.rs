@@ -96,6 +96,7 @@ pub fn run(
             goal: (20.0, 0.0),
             seed,
             record: None,
+            resume: None,
         };
         experiment::walk(&cfg, |_| {}).map(|(report, h)| {
             let c = h.aic.controller();

@@ -41,7 +41,9 @@ pub struct UpArgs {
     pub preset: Option<String>,
     #[command(flatten)]
     pub robot: RobotArg,
-    /// Deploy from this checkpoint instead of bootstrapping from the zero gait.
+    /// Deploy from this checkpoint instead of bootstrapping from the zero gait (with
+    /// --more-increments K, learn on from it: K more increments, its learner continuing the
+    /// checkpoint's world model).
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
     /// Seeds the babbling and the camera's noise.
@@ -226,11 +228,37 @@ impl UpArgs {
         }))
     }
 
+    /// `--checkpoint F --more-increments K`: the checkpoint checked for learning on, with the
+    /// preset whose B counts its models and the K new increments.
+    fn resume(&self) -> Result<Option<(services::resume::Resume, gait::Preset)>, CliError> {
+        if self.bootstrap.more_increments.is_none() {
+            return Ok(None);
+        }
+        let Some(path) = &self.checkpoint else {
+            return Err(CliError::input(
+                "--more-increments learns on from a checkpoint: give --checkpoint FILE",
+            ));
+        };
+        let (_, robot_text) = self.robot.load()?;
+        let (r, p) = crate::resume::resumed(
+            path,
+            self.preset.as_deref(),
+            &self.bootstrap,
+            &self.robot,
+            &robot_text,
+        )?;
+        Ok(Some((r, p)))
+    }
+
     /// The stack's configuration; a bad preset, robot or checkpoint is refused here, not in
     /// six logs.
     fn config(&self) -> Result<StackConfig, CliError> {
         let d = self.domain.domain()?;
-        let preset = self.preset.as_deref().unwrap_or(services::presets::WALKING);
+        let resume = self.resume()?;
+        let preset = match &resume {
+            Some((r, _)) if self.preset.is_none() => r.checkpoint.preset.as_str(),
+            _ => self.preset.as_deref().unwrap_or(services::presets::WALKING),
+        };
         let state_dir = self
             .state_dir
             .clone()
@@ -247,11 +275,16 @@ impl UpArgs {
             preset: name_or_absolute(preset),
             robot: name_or_absolute(&self.robot.robot),
             checkpoint: self.checkpoint.as_deref().map(absolute),
+            more_increments: self.bootstrap.more_increments,
             seed: self.seed,
             goal: self.goal,
             strategy: self.strategy.strategy(),
             ablation: self.ablation,
-            schedule: self.bootstrap.schedule(),
+            schedule: services::presets::Schedule {
+                // Learning on, B counts the checkpoint's models and the new increments.
+                increments: resume.as_ref().map(|(_, p)| p.bootstrap.increments),
+                ..self.bootstrap.schedule()
+            },
             until_tick: self.until_tick,
             hardware: !self.sim,
             #[cfg(feature = "sim")]

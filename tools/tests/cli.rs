@@ -488,6 +488,78 @@ fn experiment_walk_and_navigate_speak_json_and_write_their_files() {
 }
 
 #[test]
+fn walk_resume_learns_on_from_a_checkpoint_and_refuses_what_it_cannot_continue() {
+    let dir = temp_dir("resume");
+    let cp = root().join("tools/tests/fixtures/short-walk/checkpoint.json");
+    let out = dir.join("run");
+    let walk = |extra: &[&str]| {
+        let mut args = vec![
+            "experiment",
+            "walk",
+            "--resume",
+            cp.to_str().unwrap(),
+            "--babble-periods",
+            "10",
+            "--track-periods",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        gaitctl(&args)
+    };
+    let o = walk(&["--more-increments", "1", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(json["increments"][0]["index"].as_u64(), Some(3), "{json}");
+    assert_eq!(json["increments"].as_array().unwrap().len(), 1);
+    let (wm, _) = services::files::read_world_model(&out.join("world_model.json")).unwrap();
+    let (old, _) = services::files::read_checkpoint(&cp).unwrap();
+    assert_eq!(
+        wm.models[..2],
+        old.world_model.models[..],
+        "its models kept"
+    );
+    assert_eq!(wm.provenance.unwrap().samples_per_model, [60, 60, 10]);
+    let refused = |o: Output, needle: &str| {
+        assert_eq!(o.status.code(), Some(2), "{needle}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{needle}: {}", stderr(&o));
+    };
+    refused(
+        walk(&["--more-increments", "7"]),
+        "7 more increments after its 2 models make 9; a world model holds at most 8",
+    );
+    refused(walk(&["--more-increments", "0"]), "expected at least 1");
+    refused(
+        walk(&["--more-increments", "1", "--preset", "phantomx-sim"]),
+        "bootstrapped with preset `phantomx-sim-meanref-clip-window2`, but --preset is `phantomx-sim`",
+    );
+    let text = std::fs::read_to_string(root().join("robots/phantomx.toml")).unwrap();
+    let other = dir.join("other.toml");
+    std::fs::write(&other, format!("{text}\n# another robot\n")).unwrap();
+    refused(
+        walk(&["--more-increments", "1", "--robot", other.to_str().unwrap()]),
+        "made with robot `phantomx`",
+    );
+    refused(
+        walk(&["--more-increments", "1", "--increments", "3"]),
+        "--increments",
+    );
+    refused(walk(&[]), "--more-increments");
+    let o = gaitctl(&["experiment", "walk", "--more-increments", "1"]);
+    refused(o, "give --resume CHECKPOINT");
+    let o = gaitctl(&[
+        "up",
+        "--sim",
+        "--more-increments",
+        "1",
+        "--domain",
+        "t-no-cp",
+    ]);
+    refused(o, "give --checkpoint FILE");
+}
+
+#[test]
 fn navigate_takes_the_preset_file_a_checkpoint_was_bootstrapped_with() {
     let dir = temp_dir("preset-file");
     let text =

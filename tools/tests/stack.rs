@@ -639,6 +639,70 @@ fn a_stack_deployed_from_the_learned_fixture_matches_the_harness_bit_for_bit() {
     );
 }
 
+/// `up --checkpoint F --more-increments 1` against `experiment walk --resume`'s controller in
+/// the harness: one more increment babbled around the checkpoint's gait, fitted by a learner
+/// seeded from its world model, the same commands and models bit for bit.
+#[test]
+fn a_stack_learning_on_from_a_checkpoint_matches_the_harness_bit_for_bit() {
+    let cp_path = root().join("tools/tests/fixtures/short-walk/checkpoint.json");
+    let (cp, _) = services::files::read_checkpoint(&cp_path).unwrap();
+    let first = cp.state.last_tick.map_or(0, |k| k + 1);
+    // Babbling from the next period boundary, 10 periods, then 5 of tracking and a little deploy.
+    let ticks = 16 * 125 + 250;
+    let until = (first + ticks).to_string();
+    let mut stack = TestStack::start(
+        "learn-on",
+        &[
+            "--checkpoint",
+            cp_path.to_str().unwrap(),
+            "--more-increments",
+            "1",
+            "--babble-periods",
+            "10",
+            "--track-periods",
+            "5",
+            "--until-tick",
+            &until,
+        ],
+    );
+    let r = stack.wait_finished();
+    let schedule = services::presets::Schedule {
+        babble_periods: Some(10),
+        track_periods: Some(5),
+        ..Default::default()
+    };
+    let preset = schedule
+        .apply(services::presets::load(&cp.preset).unwrap())
+        .unwrap();
+    let robot_text = std::fs::read_to_string(root().join("robots/phantomx.toml")).unwrap();
+    let (resume, preset) =
+        services::resume::Resume::open(&cp_path, preset, "phantomx", &robot_text, 1).unwrap();
+    let (ctl, at) = resume.controller(&preset).unwrap();
+    assert_eq!(at, first);
+    let (digest, c) = harness_commands(ctl, first, 1, ticks, None);
+    assert_eq!(c.models().len(), 3, "the new model joined in the harness");
+    assert_eq!((r.commands, r.models), (ticks, 3));
+    assert_eq!(
+        r.command_digest,
+        format!("{:016x}", digest.0),
+        "command streams differ"
+    );
+    let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
+    let crc = services::files::world_model_checksum(&wm);
+    assert_eq!(
+        format!("crc32:{}", r.world_model_crc),
+        crc,
+        "world models differ"
+    );
+    // The learner's file continues the checkpoint's: its two models, then the new one.
+    let (learned, _) =
+        services::files::read_world_model(&stack.dir.join("world_model.json")).unwrap();
+    assert_eq!(learned.models[..2], cp.world_model.models[..]);
+    assert_eq!(learned.models, wm.models);
+    let p = learned.provenance.unwrap();
+    assert_eq!(p.samples_per_model, [60, 60, 10]);
+}
+
 /// examples/scenarios/drill.toml (a paralysis, a pose-noise window, a turn by hand and a new
 /// goal) played by the harness and by a lockstep stack: the same command stream, bit for bit.
 #[test]

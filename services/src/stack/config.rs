@@ -100,6 +100,10 @@ pub struct StackConfig {
     pub robot: String,
     /// Deploy from this checkpoint instead of bootstrapping from the zero gait.
     pub checkpoint: Option<PathBuf>,
+    /// Learn on from the checkpoint: this many more increments (the schedule's B then counts
+    /// its models and these).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub more_increments: Option<u32>,
     /// Seeds the babbling and the camera's noise.
     pub seed: u64,
     /// In the odometry frame (the robot's frame at start).
@@ -294,6 +298,15 @@ impl StackConfig {
             path: Self::path(&self.state_dir),
             source,
         })
+    }
+
+    /// The deployed checkpoint to learn on from, when the stack adds increments to it.
+    pub fn resume(&self) -> Result<Option<crate::resume::Resume>, crate::files::ReadError> {
+        let (Some(path), Some(_)) = (&self.checkpoint, self.more_increments) else {
+            return Ok(None);
+        };
+        let (checkpoint, models) = crate::files::read_checkpoint(path)?;
+        Ok(Some(crate::resume::Resume { checkpoint, models }))
     }
 
     /// The aic's checkpoint.

@@ -109,12 +109,31 @@ pub fn first_tick(cfg: &StackConfig) -> Result<u64, ProcessError> {
     }
 }
 
-/// The controller a (re)started aic runs: from its own checkpoint, the deployed one, or the
-/// zero gait.
+/// The controller a (re)started aic runs: from its own checkpoint, the deployed one (learning
+/// on from it with more increments, if asked), or the zero gait.
 pub fn controller(cfg: &StackConfig, preset: &gait::Preset) -> Result<Controller, ProcessError> {
     if let Some((cp, models, path)) = own_checkpoint(cfg, true) {
         eprintln!("aic: continuing from {}", path.display());
         return Ok(files::controller_of(&path, cp, models, preset, None)?);
+    }
+    if let Some(r) = cfg.resume()? {
+        let path = cfg
+            .checkpoint
+            .as_deref()
+            .expect("a resume has a checkpoint");
+        let (ctl, _) = r
+            .controller(preset)
+            .map_err(|e| files::ReadError::Content {
+                path: path.into(),
+                message: e.to_string(),
+            })?;
+        eprintln!(
+            "aic: learning on from {}: increments {}–{}",
+            path.display(),
+            r.models.len() + 1,
+            preset.bootstrap.increments
+        );
+        return Ok(ctl);
     }
     if let Some(p) = &cfg.checkpoint {
         let (cp, models) = files::read_checkpoint(p)?;

@@ -39,6 +39,16 @@ struct Learner {
 }
 
 impl Learner {
+    /// Continues a world model learned elsewhere (a checkpoint the stack learns on from, which
+    /// has no journal here): its next sample is the first of the increment after it.
+    fn seed(&mut self, task: LearnerTask) {
+        let models = task.models().len() as u32;
+        self.task = task;
+        self.last = Some(((models, 0), true));
+        self.status.increment = models;
+        self.status.models = models;
+    }
+
     /// Feeds one sample to the task; returns whether a model was fitted.
     fn take(&mut self, s: &PeriodSample) -> Result<bool, ProcessError> {
         let t0 = Instant::now();
@@ -69,7 +79,7 @@ impl Learner {
 
     fn world_model(&self) -> WorldModel {
         let mut p = self.cfg_provenance.clone();
-        p.samples_per_model = self.task.history().iter().map(|(_, d)| d.len()).collect();
+        p.samples_per_model = self.task.samples_per_model();
         WorldModel::from_models(self.sizes, self.task.models(), Some(p))
     }
 }
@@ -176,6 +186,9 @@ impl LearnerShell {
             status: LearnerStatus::default(),
             last: None,
         };
+        if let Some(r) = cfg.resume()? {
+            learner.seed(r.learner(&preset));
+        }
         let jpath = journal_path(cfg);
         let journal = learner.replay(&jpath)?;
         let wm_path = world_model_path(&cfg.state_dir);

@@ -75,8 +75,10 @@ pub struct LearnerTask {
     frame: Box<ModelFrame>,
     /// Every increment's data, kept for analysis (a few hundred kB per increment).
     history: Vec<(Vec<f64>, Dataset)>,
-    /// Every model fitted so far, in increment order.
+    /// Every model so far, in increment order: those it was seeded with, then those it fitted.
     models: Vec<gait::ForwardModel>,
+    /// Babbling periods of each model it was seeded with (0 where the file does not say).
+    seeded_samples: Vec<usize>,
 }
 
 impl LearnerTask {
@@ -92,7 +94,32 @@ impl LearnerTask {
             frame: ModelFrame::boxed_zero(),
             history: Vec::new(),
             models: Vec::new(),
+            seeded_samples: Vec::new(),
         }
+    }
+
+    /// A learner that continues a world model (`gaitctl up --checkpoint --more-increments`):
+    /// `models` are increments 1 … B, fitted elsewhere on `samples_per_model` periods each
+    /// (their data is not here), and its next increment is B + 1.
+    pub fn seeded(
+        sizes: (usize, usize, usize),
+        ridge: f64,
+        models: Vec<gait::ForwardModel>,
+        samples_per_model: &[usize],
+    ) -> Self {
+        let mut task = LearnerTask::new(sizes, ridge);
+        task.increment = models.len() as u32;
+        task.seeded_samples = (0..models.len())
+            .map(|i| samples_per_model.get(i).copied().unwrap_or(0))
+            .collect();
+        task.models = models;
+        task
+    }
+
+    /// Babbling periods each model was fitted on, the seeded ones first.
+    pub fn samples_per_model(&self) -> Vec<usize> {
+        let fitted = self.history.iter().map(|(_, d)| d.len());
+        self.seeded_samples.iter().copied().chain(fitted).collect()
     }
 
     /// Takes one sample; returns the fitted model when it was the increment's last.
@@ -157,9 +184,10 @@ impl LearnerTask {
         &self.models
     }
 
-    /// The last model fitted, in frame form.
+    /// The last model fitted, in frame form (none before its first fit: a seeded model was
+    /// never this learner's to hand over).
     pub fn last_frame(&self) -> Option<&ModelFrame> {
-        (!self.models.is_empty()).then_some(&*self.frame)
+        (!self.history.is_empty()).then_some(&*self.frame)
     }
 
     /// (base gait, samples) of every increment fitted so far.
