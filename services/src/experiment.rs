@@ -277,6 +277,164 @@ pub struct NavigateReport {
     /// Each turn by hand the scenario made, and how the controller came back from it.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub turns: Vec<TurnRecovery>,
+    /// What the feet did per gait period (ground truth): clearance, swing share, stride.
+    pub feet: sim::feet::FeetSummary,
+    /// The same over the last minute: the gait the run ended with.
+    pub feet_last_minute: sim::feet::FeetSummary,
+    /// The gait the controller started with, and the one it ended with.
+    pub gait_start: GaitShape,
+    /// See `gait_start`.
+    pub gait_end: GaitShape,
+    /// Which way eq. 7 moved the lift, by modality group.
+    pub lift_push: LiftPush,
+}
+
+/// The shape of a gait u (N·C: joint n's weight for phase segment c), for the diagnosis of
+/// issue 17: how much each joint's command swings over a period, how much of the gait sits at
+/// `clip_gait`'s bound, and which way eq. 7 moves the lift when the robot is too slow.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct GaitShape {
+    /// Mean over the legs of max_c u − min_c u, the femur's: its lift in command units.
+    pub femur_span: f64,
+    /// The same for the coxa: its sweep.
+    pub coxa_span: f64,
+    /// Share of u's entries at the clip's bound (|u| ≥ 0.999; none without the clip).
+    pub at_clip: f64,
+    /// Eq. 7's step on the femur span per unit of heading-velocity error (y_ref − x* = s_ref
+    /// in every segment, no other error), by the newest model: positive, a robot that is too
+    /// slow lifts its feet higher.
+    pub femur_span_per_heading_error: f64,
+}
+
+/// Mean over legs of max_c u − min_c u for `joint` (0 coxa, 1 femur, 2 tibia) of gait `u`.
+fn span(u: &[f64], (n, c): (usize, usize), joint: usize) -> f64 {
+    let legs = n / 3;
+    let leg_span = |leg: usize| {
+        let row = &u[(3 * leg + joint) * c..(3 * leg + joint + 1) * c];
+        let hi = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let lo = row.iter().copied().fold(f64::INFINITY, f64::min);
+        hi - lo
+    };
+    (0..legs).map(leg_span).sum::<f64>() / legs.max(1) as f64
+}
+
+/// Eq. 7's step Wᵀe of `model` for error `e` (M·C), N·C entries.
+fn eq7_step(model: &gait::ForwardModel, e: &[f64]) -> Vec<f64> {
+    let (n, _, c) = model.sizes();
+    let w = model.weights();
+    (0..n * c)
+        .map(|col| (0..e.len()).map(|row| w[(row, col)] * e[row]).sum())
+        .collect()
+}
+
+/// How a step `g` (N·C) changes the femur span of gait `u`, per unit step.
+fn femur_span_push(u: &[f64], g: &[f64], (n, c): (usize, usize)) -> f64 {
+    let h = 1e-3;
+    let moved: Vec<f64> = u.iter().zip(g).map(|(x, g)| x + h * g).collect();
+    (span(&moved, (n, c), 1) - span(u, (n, c), 1)) / h
+}
+
+impl GaitShape {
+    /// The shape of `ctl`'s current gait.
+    pub fn of(ctl: &Controller) -> GaitShape {
+        let (n, m, c) = ctl.sizes();
+        let u = ctl.gait();
+        let at_clip = if ctl.preset().clip_gait {
+            u.iter().filter(|x| x.abs() >= 0.999).count() as f64 / u.len() as f64
+        } else {
+            0.0
+        };
+        let push = ctl.models().last().map_or(0.0, |model| {
+            let mut e = vec![0.0; m * c];
+            e[gait::sensors::HEAD * c..(gait::sensors::HEAD + 1) * c].fill(1.0);
+            femur_span_push(u, &eq7_step(model, &e), (n, c))
+        });
+        GaitShape {
+            femur_span: span(u, (n, c), 1),
+            coxa_span: span(u, (n, c), 0),
+            at_clip,
+            femur_span_per_heading_error: push,
+        }
+    }
+}
+
+/// Which way eq. 7 moved the lift over a run, by the modalities whose errors drove it: at each
+/// AIC update, the newest model's step on the femur span from the heading error alone, from
+/// the other pose modalities (side velocity, roll, pitch, yaw rate) and from the 18 efforts,
+/// with the errors as eq. 7 takes them (`meanref`: y_ref − the segments' mean x*, over s_ref).
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct LiftPush {
+    /// AIC updates summed.
+    pub updates: u64,
+    /// Mean change of the femur span per update from the heading error's step alone.
+    pub heading: f64,
+    /// The same from side velocity, roll, pitch and yaw rate.
+    pub other_pose: f64,
+    /// The same from the joint efforts.
+    pub efforts: f64,
+}
+
+impl LiftPush {
+    /// One AIC update of `ctl` toward `y_ref`: every model of the ensemble steps its own gait
+    /// by its own errors, and the gait run is their mean.
+    pub fn add(&mut self, ctl: &Controller, y_ref: &[f64]) {
+        let models = ctl.models();
+        let window = match ctl.ablation().ensemble {
+            gait::preset::Ensemble::Multi => ctl
+                .preset()
+                .ensemble_window
+                .map_or(usize::MAX, |w| w as usize),
+            gait::preset::Ensemble::Single => 1,
+        };
+        let first = models.len().saturating_sub(window);
+        let active = models.len() - first;
+        if active == 0 {
+            return;
+        }
+        let (n, m, c) = ctl.sizes();
+        let preset = ctl.preset();
+        let kappa = preset.hyper.kappa_u;
+        let groups = [
+            0..1,
+            1..gait::sensors::POSE_MODALITIES,
+            gait::sensors::POSE_MODALITIES..m,
+        ];
+        let mut pushes = [0.0; 3];
+        for (push, group) in pushes.iter_mut().zip(groups) {
+            // Each model's gait stepped by this group's errors alone, clipped as eq. 7 clips,
+            // then averaged as Line 15 does: the femur span that makes against the gait run.
+            let mut mean = vec![0.0; n * c];
+            for (model, state) in models[first..].iter().zip(&ctl.model_states()[first..]) {
+                let mut e = vec![0.0; m * c];
+                for k in group.clone() {
+                    let x = &state.x_star[k * c..(k + 1) * c];
+                    for (d, e) in e[k * c..(k + 1) * c].iter_mut().enumerate() {
+                        let estimate = match preset.variant {
+                            gait::preset::Variant::Meanref => x.iter().sum::<f64>() / c as f64,
+                            gait::preset::Variant::Paper => x[d],
+                        };
+                        *e = (y_ref[k] - estimate) / preset.s_ref(k);
+                    }
+                }
+                for ((out, &u), g) in mean.iter_mut().zip(&state.u).zip(eq7_step(model, &e)) {
+                    let stepped = u + kappa * g;
+                    let stepped = if preset.clip_gait {
+                        stepped.clamp(-1.0, 1.0)
+                    } else {
+                        stepped
+                    };
+                    *out += stepped / active as f64;
+                }
+            }
+            *push = span(&mean, (n, c), 1) - span(ctl.gait(), (n, c), 1);
+        }
+        let p = self.updates as f64;
+        let mean = |old: f64, new: f64| (old * p + new) / (p + 1.0);
+        self.heading = mean(self.heading, pushes[0]);
+        self.other_pose = mean(self.other_pose, pushes[1]);
+        self.efforts = mean(self.efforts, pushes[2]);
+        self.updates += 1;
+    }
 }
 
 /// How the robot came back from a turn by hand (the paper's Fig. 5a).
@@ -327,6 +485,7 @@ pub fn navigate(
         o.y + turn.sin() * dx + turn.cos() * dy,
     ));
     h.play(&cfg.scenario)?;
+    let gait_start = GaitShape::of(h.aic.controller());
     let info = run_info("gaitctl experiment navigate", &cfg.preset, &h.sim, cfg.seed)
         .with("ablation", format!("{:?}", cfg.ablation));
     start_recording(&mut h, cfg.record.as_deref(), info)?;
@@ -358,9 +517,19 @@ pub fn navigate(
             distance_60_periods_later_m: f64::NAN,
         })
         .collect();
+    let last_minute = ticks.saturating_sub((60.0 / sim::DT).round() as u64);
+    let mut whole = None;
+    let mut lift_push = LiftPush::default();
     for i in 1..=ticks {
         let k = first_tick + i - 1;
-        h.tick()?;
+        if i == last_minute + 1 {
+            whole = Some(h.feet().clone());
+            h.restart_feet();
+        }
+        let out = h.tick()?;
+        if out.observed.segment_changed && !out.observed.stage.is_babbling() {
+            lift_push.add(h.aic.controller(), h.aic.reference());
+        }
         last = truth(&h.sim);
         for t in &mut turns {
             follow_turn(t, k, last, cfg.goal, period);
@@ -380,6 +549,11 @@ pub fn navigate(
         minutes: cfg.minutes,
         wall_seconds: wall.elapsed().as_secs_f64(),
         turns,
+        feet: whole.map_or_else(|| h.feet().clone(), |w| w.merged(h.feet())),
+        feet_last_minute: h.feet().clone(),
+        gait_start,
+        gait_end: GaitShape::of(h.aic.controller()),
+        lift_push,
     })
 }
 

@@ -21,6 +21,7 @@ use gait::Observed;
 use hal::robot::RobotFile;
 use ipc_schema::frames::{MotorCommand, ServoFeedback, Tick};
 use ipc_schema::supervision::AicStatus;
+use sim::feet::{FeetSummary, FootTracker, LegPeriod};
 use sim::t265::T265Emulator;
 use sim::{JointState, Sim};
 
@@ -46,6 +47,62 @@ pub struct Harness {
     recording: Option<Box<Recording>>,
     /// Between the HAL and the robot: the simulator's joints directly, or a servo bus.
     servos: Option<Box<dyn SimServos>>,
+    feet: Feet,
+}
+
+/// What the feet did (ground truth, sim::feet): each whole gait period, summed.
+struct Feet {
+    tracker: FootTracker,
+    period: Vec<LegPeriod>,
+    summary: FeetSummary,
+    /// A period boundary has passed: the periods from here on are whole.
+    counting: bool,
+}
+
+impl Feet {
+    fn new(sim: &Sim) -> Self {
+        Feet {
+            tracker: FootTracker::new(sim),
+            period: vec![LegPeriod::default(); sim.robot().legs.len()],
+            summary: FeetSummary::default(),
+            counting: false,
+        }
+    }
+
+    /// A period ended at tick `k`: summed, and recorded if the run is.
+    fn end_period(
+        &mut self,
+        k: u64,
+        robot: &RobotFile,
+        recording: Option<&mut Recording>,
+    ) -> Result<(), RecordError> {
+        self.tracker.end_period(&mut self.period);
+        if !std::mem::replace(&mut self.counting, true) {
+            return Ok(());
+        }
+        self.summary.add(&self.period);
+        let Some(r) = recording else { return Ok(()) };
+        let legs: Vec<_> = self
+            .period
+            .iter()
+            .zip(&robot.legs)
+            .map(|(p, leg)| {
+                serde_json::json!({
+                    "leg": leg.name,
+                    "clearance_m": p.clearance_m,
+                    "swing_share": p.swing_share,
+                    "stride_m": p.stride_m,
+                })
+            })
+            .collect();
+        let t = sim_ns(k);
+        let v = serde_json::json!({
+            "timestamp": crate::record::channels::timestamp(t),
+            "tick": k,
+            "legs": legs,
+        });
+        r.writer.json(&crate::record::channels::FEET, &v, t, t)
+    }
 }
 
 /// A servo bus between the harness's HAL and the simulated robot (e.g. the Dynamixel backend
@@ -172,6 +229,7 @@ impl Harness {
             )
         };
         let mut h = Harness {
+            feet: Feet::new(&sim),
             sim,
             camera,
             clock: Clock::new(first_tick, period),
@@ -265,6 +323,11 @@ impl Harness {
     ) -> Result<TickOutcome, HarnessError> {
         let tick = self.clock.tick();
         let observed = self.aic.observe(&tick);
+        if observed.period_boundary {
+            let robot = self.sim.robot();
+            self.feet
+                .end_period(tick.k, robot, self.recording.as_deref_mut())?;
+        }
         let mut fit = None;
         if observed.sample {
             let sample = *self.aic.period_sample();
@@ -306,6 +369,7 @@ impl Harness {
             Some(bus) => bus.step(&mut self.sim, targets, &mut self.joints),
             None => self.sim.step(targets),
         }
+        self.feet.tracker.observe(&self.sim);
         self.read_sensors(tick.k + 1)?;
         Ok(TickOutcome {
             tick,
@@ -326,6 +390,17 @@ impl Harness {
         self.aic.set_aim_changes(scenario.aim_changes(first));
         self.hal.set_estops(&scenario.estops(first));
         Ok(())
+    }
+
+    /// What the feet did over the whole gait periods so far, or since [`Harness::restart_feet`]
+    /// (the simulator's ground truth).
+    pub fn feet(&self) -> &FeetSummary {
+        &self.feet.summary
+    }
+
+    /// The feet's summary starts again (the period under way still counts whole).
+    pub fn restart_feet(&mut self) {
+        self.feet.summary = FeetSummary::default();
     }
 
     /// The aic's command of the last tick.

@@ -224,11 +224,16 @@ fn an_independent_reader_finds_every_channel_and_valid_foxglove_json() {
         assert_eq!(topics["/tf"]["schema"], "foxglove.FrameTransform");
         assert_eq!(topics["/log"]["schema"], "foxglove.Log");
         assert_eq!(topics["/signals"]["schema"], "aicgait.Signals");
-        let json: u64 = ["/pose", "/tf", "/goal", "/log", "/signals", "/faults"]
-            .iter()
-            .filter_map(|t| topics.get(*t))
-            .map(|t| t["count"].as_u64().unwrap())
-            .sum();
+        // One message per whole gait period of 125 ticks (the first boundary only starts one).
+        assert_eq!(topics["/feet"]["schema"], "aicgait.Feet");
+        assert!(raw("/feet") >= ticks / 125 - 1, "{}", raw("/feet"));
+        let json: u64 = [
+            "/pose", "/tf", "/goal", "/log", "/signals", "/faults", "/feet",
+        ]
+        .iter()
+        .filter_map(|t| topics.get(*t))
+        .map(|t| t["count"].as_u64().unwrap())
+        .sum();
         assert_eq!(
             py["validated"].as_u64(),
             Some(json),

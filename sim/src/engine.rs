@@ -109,6 +109,8 @@ pub(crate) trait Physics: Send {
     fn point_velocity(&self, point: [f64; 3]) -> [f64; 3];
     /// The ground's force on foot `leg` during the last step, or None in the air.
     fn foot_contact(&self, leg: usize) -> Option<FootContact>;
+    /// The centre of foot `leg`'s sphere, world frame (m).
+    fn foot_position(&self, leg: usize) -> [f64; 3];
     /// Turns the robot by `turn` rad about the vertical through its body and moves it by
     /// `shift` (m, world x, y); joints and velocities (turned with it) stay.
     fn displace(&mut self, turn: f64, shift: (f64, f64));

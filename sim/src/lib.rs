@@ -23,6 +23,7 @@
 pub mod ax_bus;
 pub mod contacts;
 pub mod engine;
+pub mod feet;
 #[cfg(feature = "mujoco")]
 mod mujoco;
 mod rapier;

@@ -157,6 +157,20 @@ impl Terrain {
         }
     }
 
+    /// Height of the ground at world (x, y), m: bilinear between the corners of its cell. The
+    /// engines' triangles differ from it inside a cell by up to a quarter of the cell's corner
+    /// spread; at the corners, and on flat ground and slopes, it is exact.
+    pub fn height_at(&self, x: f64, y: f64) -> f64 {
+        let Some(cell) = self.cell() else { return 0.0 };
+        let (u, v) = (x / cell, y / cell);
+        let (i, j) = (u.floor(), v.floor());
+        let (fu, fv) = (u - i, v - j);
+        let (i, j) = (i as i64, j as i64);
+        let h = |di, dj| self.corner_height(i + di, j + dj);
+        (1.0 - fu) * ((1.0 - fv) * h(0, 0) + fv * h(0, 1))
+            + fu * ((1.0 - fv) * h(1, 0) + fv * h(1, 1))
+    }
+
     /// Height of the ground at grid corner (i, j) = world (i·cell, j·cell).
     pub fn corner_height(&self, i: i64, j: i64) -> f64 {
         match *self {

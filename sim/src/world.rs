@@ -246,6 +246,11 @@ impl Sim {
         self.physics.foot_contact(leg)
     }
 
+    /// The centre of foot `leg`'s sphere, world frame (m).
+    pub fn foot_position(&self, leg: usize) -> [f64; 3] {
+        self.physics.foot_position(leg)
+    }
+
     /// World velocity of a point fixed to the body (m/s), given its world position (m).
     pub fn point_velocity(&self, point: [f64; 3]) -> [f64; 3] {
         self.physics.point_velocity(point)

@@ -319,6 +319,14 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
                     report.path_length_m,
                     report.wall_seconds
                 );
+                let f = &report.feet;
+                println!(
+                    "feet over {} periods: clearance {:.1} cm, swinging {:.0} % of a period, stride {:.1} cm (means over the legs)",
+                    f.periods,
+                    100.0 * f.mean_clearance_m,
+                    100.0 * f.mean_swing_share,
+                    100.0 * f.mean_stride_m
+                );
                 for t in &report.turns {
                     let back = t
                         .periods_to_recover

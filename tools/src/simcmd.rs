@@ -99,6 +99,11 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
         .as_deref()
         .map(|p| TripodRecording::create(p, &robot, terrain, seed, &sim))
         .transpose()?;
+    // What the feet do, each whole tripod period after the first.
+    let per = (sim::tripod::PERIOD / sim::DT).round() as u64;
+    let mut feet = sim::feet::FootTracker::new(&sim);
+    let mut period = vec![sim::feet::LegPeriod::default(); robot.legs.len()];
+    let mut feet_summary = sim::feet::FeetSummary::default();
     let wall = Instant::now();
     for k in 0..ticks {
         let n = command.n as usize;
@@ -107,6 +112,13 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
         sim.joint_states(&mut joints);
         hal.set_faults(faults, &joints);
         sim.step(hal.step(Some(&command), sim.body_state().tilt));
+        feet.observe(&sim);
+        if (k + 1) % per == 0 {
+            feet.end_period(&mut period);
+            if k + 1 > per {
+                feet_summary.add(&period);
+            }
+        }
         if let Some(r) = &mut recording {
             r.tick(k, &command, &mut hal, &sim, &mut joints)?;
         }
@@ -135,6 +147,7 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
                 "sim_seconds": sim_seconds,
                 "wall_seconds": wall_seconds,
                 "real_time_factor": rtf,
+                "feet": feet_summary,
             })
         );
     } else {
@@ -144,6 +157,13 @@ pub fn run(cmd: SimCommand) -> Result<(), CliError> {
             sim.engine(),
             paralyse.map_or(String::new(), |l| format!(" with {l} paralysed")),
             -dx * start.heading.sin() + dy * start.heading.cos(),
+        );
+        println!(
+            "feet over {} periods: clearance {:.1} cm, swinging {:.0} % of a period, stride {:.1} cm (means over the legs)",
+            feet_summary.periods,
+            100.0 * feet_summary.mean_clearance_m,
+            100.0 * feet_summary.mean_swing_share,
+            100.0 * feet_summary.mean_stride_m
         );
     }
     Ok(())

@@ -60,8 +60,14 @@ pub const FAULTS: JsonChannel = JsonChannel {
     schema: "aicgait.Faults",
     schema_json: include_str!("../../schemas/aicgait/aicgait.Faults.json"),
 };
+/// What each foot did over a gait period (simulated runs of the harness: ground truth).
+pub const FEET: JsonChannel = JsonChannel {
+    topic: "/feet",
+    schema: "aicgait.Feet",
+    schema_json: include_str!("../../schemas/aicgait/aicgait.Feet.json"),
+};
 /// Every JSON channel.
-pub const JSON_CHANNELS: [&JsonChannel; 6] = [&POSE, &GOAL, &TF, &LOG, &SIGNALS, &FAULTS];
+pub const JSON_CHANNELS: [&JsonChannel; 7] = [&POSE, &GOAL, &TF, &LOG, &SIGNALS, &FAULTS, &FEET];
 
 /// The aic's replay log, one record per message.
 pub const REPLAY: &str = "/aic/replay";

@@ -245,6 +245,10 @@ impl Physics for MujocoWorld {
 
     /// MuJoCo's contact frame has the normal first, pointing from geom1 to geom2; the force
     /// in it is geom1's on geom2, so it flips when the foot is geom1.
+    fn foot_position(&self, leg: usize) -> [f64; 3] {
+        self.data.geom_xpos()[self.feet[leg]]
+    }
+
     fn foot_contact(&self, leg: usize) -> Option<FootContact> {
         let foot = self.feet[leg] as i32;
         let ground = self.ground as i32;

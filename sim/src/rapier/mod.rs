@@ -270,6 +270,10 @@ impl Physics for RapierWorld {
         f3(rb.velocity_at_point(v3(point[0], point[1], point[2])))
     }
 
+    fn foot_position(&self, leg: usize) -> [f64; 3] {
+        f3(self.colliders[self.feet[leg]].position().translation)
+    }
+
     fn foot_contact(&self, leg: usize) -> Option<FootContact> {
         contacts::foot_contact(
             &self.narrow_phase,

@@ -440,6 +440,11 @@ impl AicTask {
         self.goal = goal;
     }
 
+    /// The reference y_ref of the last tick (M entries).
+    pub fn reference(&self) -> &[f64] {
+        &self.y_ref
+    }
+
     /// The goal.
     pub fn goal(&self) -> (f64, f64) {
         self.goal

@@ -135,6 +135,9 @@ impl PoseShell {
         }
         while let Some(c) = self.camera.try_recv()? {
             let t0 = monotonic_ns();
+            // A table sent while this loop ran (before the clock sent the tick this sample
+            // follows) must be in force for the sample: drained again for each one.
+            while self.faults_in.recv_into(&mut self.faults)? {}
             self.task.set_faults(pose_faults(&self.faults, c.tick));
             match self.task.on_camera(&c) {
                 CameraVerdict::Repeat => continue,

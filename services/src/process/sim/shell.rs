@@ -54,6 +54,8 @@ impl SimShell {
         while let Some(req) = self.requests.try_recv()? {
             served = true;
             let t0 = monotonic_ns();
+            // A table sent while this loop ran must be in force for the requests after it.
+            while self.faults_in.recv_into(&mut self.faults)? {}
             match self.task.on_request(&req, &self.faults) {
                 SimReply::Repeat => {}
                 SimReply::Invalid => cx.health.rejected(),
