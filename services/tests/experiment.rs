@@ -252,3 +252,39 @@ fn one_full_default_walk_learns_to_go_toward_the_goal() {
         report.sim_seconds
     );
 }
+
+/// The lift diagnosis adds up: the femur span's change over a navigation is the sum of the
+/// per-update steps its three modality groups made (up to what the clip and the span's kinks
+/// make of a sum of separate steps), and the feet's figures come with the report.
+#[test]
+fn the_lift_push_accounts_for_the_change_of_the_femur_span() {
+    let cp_path = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../tools/tests/fixtures/short-walk/checkpoint.json"
+    ));
+    let (cp, models) = services::files::read_checkpoint(cp_path).unwrap();
+    let nav = NavigateConfig {
+        preset: services::presets::load(&cp.preset).unwrap(),
+        robot: robot(),
+        terrain: Terrain::rough(2),
+        engine: sim::Engine::Rapier,
+        goal: (20.0, 0.0),
+        minutes: 2.0,
+        strategy: gait::reference::Strategy::Turngo,
+        ablation: gait::Ablation::default(),
+        scenario: services::scenario::Scenario::default(),
+        seed: 2,
+        record: None,
+    };
+    let r = experiment::navigate(&nav, &cp, models, |_| {}).unwrap();
+    let p = &r.lift_push;
+    assert_eq!(p.updates, 2 * 60 * 100 / 125 * 4, "one per segment change");
+    let summed = (p.heading + p.other_pose + p.efforts) * p.updates as f64;
+    let actual = r.gait_end.femur_span - r.gait_start.femur_span;
+    assert!(
+        actual.abs() > 0.01 && (summed - actual).abs() < 0.25 * actual.abs(),
+        "summed {summed:.4} against {actual:.4}"
+    );
+    assert!(r.feet.periods >= 94 && r.feet_last_minute.periods >= 47);
+    assert!((0.0..0.05).contains(&r.feet.mean_clearance_m));
+}

@@ -152,7 +152,11 @@ impl Terrain {
             Terrain::Flat => None,
             Terrain::Rough { cell, .. } => Some(*cell),
             Terrain::Pavement { .. } => Some(0.05),
-            Terrain::Steps { .. } | Terrain::Tiles { .. } => Some(0.02),
+            Terrain::Steps { .. } => Some(0.02),
+            // 20 cm tiles on 4 cm cells: each tile's edge a 4 cm ramp. On a 2 cm grid (2 cm
+            // ramps) the feet's contact queries over 4× the triangles cost 15–21 % of the real-time
+            // factor against `rough` (docs/RESULTS.md, issue 17).
+            Terrain::Tiles { .. } => Some(0.04),
             Terrain::Slope { .. } => Some(0.1),
         }
     }

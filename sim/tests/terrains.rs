@@ -38,21 +38,21 @@ fn every_spec_is_what_it_says_and_the_same_for_its_seed() {
         lo >= -0.01 && hi <= 0.01 && lo < -0.009 && hi > 0.009,
         "{lo} {hi}"
     );
-    // tiles:H: 20 cm tiles (10 corners of 2 cm), flat within, each its own height within ±H.
+    // tiles:H: 20 cm tiles (5 corners of 4 cm), flat within, each its own height within ±H.
     let t = Terrain::named("tiles:0.5cm", 2).unwrap();
-    assert_eq!(t.cell(), Some(0.02));
+    assert_eq!(t.cell(), Some(0.04));
     for (ti, tj) in [(0, 0), (3, -2), (-5, 7)] {
-        let base = t.corner_height(10 * ti, 10 * tj);
+        let base = t.corner_height(5 * ti, 5 * tj);
         assert!(base.abs() <= 0.005);
-        for (di, dj) in [(0, 0), (9, 0), (0, 9), (9, 9), (4, 5)] {
+        for (di, dj) in [(0, 0), (4, 0), (0, 4), (4, 4), (2, 3)] {
             assert_eq!(
-                t.corner_height(10 * ti + di, 10 * tj + dj),
+                t.corner_height(5 * ti + di, 5 * tj + dj),
                 base,
                 "one tile, one height"
             );
         }
     }
-    let heights: Vec<f64> = (0..20).map(|k| t.corner_height(10 * k, 0)).collect();
+    let heights: Vec<f64> = (0..20).map(|k| t.corner_height(5 * k, 0)).collect();
     assert!(heights.windows(2).any(|w| w[0] != w[1]), "tiles differ");
     // pavement: smooth for 2 m along x, rough to ±H by 8 m.
     let p = Terrain::named("pavement:1.5cm", 2).unwrap();

@@ -4,7 +4,6 @@
 
 use crate::error::CliError;
 use clap::{Args, ValueEnum};
-#[cfg(feature = "sim")]
 use gait::Preset;
 use gait::reference::{Drive, Strategy};
 use hal::robot::RobotFile;
@@ -84,7 +83,6 @@ impl BootstrapArgs {
     }
 
     /// The preset with this schedule, checked.
-    #[cfg(feature = "sim")]
     pub fn apply(&self, preset: Preset) -> Result<Preset, CliError> {
         self.schedule().apply(preset).map_err(|e| {
             CliError::input(format!(
