@@ -16,11 +16,13 @@ grades=${GRADES:-"flat tiles:0.5cm rough:0.5cm rough:1cm rough:1.5cm pavement sl
 seeds=${SEEDS:-"1 2 3 4 5 6 7 8 9 10"}
 onsite=${ONSITE:-rough:1.5cm}
 ks=${KS:-"1 2"}
-# Extra walk flags for the on-site increments, e.g. "--babble-sigma 0.1".
+# Extra walk flags for the on-site increments, e.g. "--babble-sigma 0.1", and navigate flags for
+# its results (e.g. "--preset FILE" for a preset file of the checkpoint's name).
 walk_flags=${WALK_FLAGS:-}
+nav_flags=${NAV_FLAGS:-}
 jobs=${JOBS:-2}
 mkdir -p "$out"
-export bin engine sweep out onsite walk_flags
+export bin engine sweep out onsite walk_flags nav_flags
 
 tripod() {
     echo "{\"engine\": \"$engine\", \"terrain\": \"$1\", \"tripod\": $("$bin" sim tripod --engine "$engine" --terrain "$1" --seconds 600 --json)}"
@@ -35,9 +37,11 @@ onsite() {
     local walk there flat
     # shellcheck disable=SC2086
     walk=$("$bin" experiment walk --resume "$sweep-$s/checkpoint.json" --more-increments "$k" $walk_flags --terrain "$onsite" --seed "$s" --engine "$engine" --out "$dir" --json 2>/dev/null)
-    there=$("$bin" experiment navigate --checkpoint "$dir/checkpoint.json" --minutes 10 --goal 20,0 --seed "$s" --engine "$engine" --terrain "$onsite" --json 2>/dev/null)
-    flat=$("$bin" experiment navigate --checkpoint "$dir/checkpoint.json" --minutes 10 --goal 20,0 --seed "$s" --engine "$engine" --json 2>/dev/null)
-    echo "{\"engine\": \"$engine\", \"onsite\": \"$onsite\", \"k\": $k, \"flags\": \"$walk_flags\", \"seed\": $s, \"walk\": $walk, \"navigate_onsite\": $there, \"navigate_flat\": $flat}"
+    # shellcheck disable=SC2086
+    there=$("$bin" experiment navigate --checkpoint "$dir/checkpoint.json" $nav_flags --minutes 10 --goal 20,0 --seed "$s" --engine "$engine" --terrain "$onsite" --json 2>/dev/null)
+    # shellcheck disable=SC2086
+    flat=$("$bin" experiment navigate --checkpoint "$dir/checkpoint.json" $nav_flags --minutes 10 --goal 20,0 --seed "$s" --engine "$engine" --json 2>/dev/null)
+    echo "{\"engine\": \"$engine\", \"onsite\": \"$onsite\", \"k\": $k, \"flags\": \"$walk_flags $nav_flags\", \"seed\": $s, \"walk\": $walk, \"navigate_onsite\": $there, \"navigate_flat\": $flat}"
 }
 export -f tripod nav onsite
 for part in "$@"; do
