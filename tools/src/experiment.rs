@@ -65,6 +65,14 @@ pub enum ExperimentCommand {
         /// Where the runs' table and checkpoints go.
         #[arg(long, default_value = "table1")]
         out: PathBuf,
+        /// Run nothing: write one job per run into DIR (walk.jobs, then navigate.jobs: one
+        /// shell command each, for a batch scheduler or GNU parallel) and plan.json.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["collect", "out"])]
+        plan: Option<PathBuf>,
+        /// Build the table (table1.json, .md, .svg) in a --plan DIR from whatever results its
+        /// jobs have written.
+        #[arg(long, value_name = "DIR", conflicts_with = "out")]
+        collect: Option<PathBuf>,
     },
     /// Deploy a checkpoint in a fresh world (robot at the origin facing +x) and navigate.
     Navigate {
@@ -127,7 +135,17 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             robot,
             engine,
             out,
-        } => crate::table1::run(trials, jobs, minutes, &robot, engine.engine()?, &out),
+            plan,
+            collect,
+        } => match (plan, collect) {
+            (Some(dir), _) => {
+                crate::table1::plan::plan(trials, minutes, &robot, engine.engine()?, &dir)
+            }
+            (None, Some(dir)) => crate::table1::plan::collect(&dir),
+            (None, None) => {
+                crate::table1::run(trials, jobs, minutes, &robot, engine.engine()?, &out)
+            }
+        },
         ExperimentCommand::Walk {
             preset,
             resume,

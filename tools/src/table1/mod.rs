@@ -13,6 +13,8 @@ use std::collections::VecDeque;
 use std::path::Path;
 use std::sync::Mutex;
 
+pub mod plan;
+
 pub const ABLATIONS: [&str; 5] = [
     "open-single",
     "closed-single",
@@ -26,21 +28,21 @@ pub const SCENARIOS: [(&str, Option<(&str, &str)>); 4] = [
         "Front",
         Some((
             "examples/scenarios/table1-front.toml",
-            include_str!("../../examples/scenarios/table1-front.toml"),
+            include_str!("../../../examples/scenarios/table1-front.toml"),
         )),
     ),
     (
         "Middle",
         Some((
             "examples/scenarios/table1-middle.toml",
-            include_str!("../../examples/scenarios/table1-middle.toml"),
+            include_str!("../../../examples/scenarios/table1-middle.toml"),
         )),
     ),
     (
         "Hind",
         Some((
             "examples/scenarios/table1-hind.toml",
-            include_str!("../../examples/scenarios/table1-hind.toml"),
+            include_str!("../../../examples/scenarios/table1-hind.toml"),
         )),
     ),
     ("None", None),
@@ -53,12 +55,21 @@ const PAPER: [[(f64, f64); 4]; 4] = [
     [(9.9, 8.6), (12.3, 4.7), (15.5, 0.3), (15.9, 0.3)],
 ];
 
+/// One navigation of the table: `report` is `experiment navigate --json`'s object.
 #[derive(serde::Serialize, Clone)]
 struct Run {
     trial: u64,
     ablation: String,
     scenario: String,
-    report: experiment::NavigateReport,
+    report: serde_json::Value,
+}
+
+impl Run {
+    fn distance(&self) -> f64 {
+        self.report["distance_toward_goal_m"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+    }
 }
 
 /// Runs `gaitctl experiment table1`.
@@ -159,7 +170,7 @@ pub fn run(
             trial: seed,
             ablation: a.into(),
             scenario: column.into(),
-            report,
+            report: serde_json::to_value(report).expect("a report serialises"),
         });
         eprint!(
             "\r{}/{total} runs",
@@ -172,6 +183,17 @@ pub fn run(
     for r in results {
         all.push(r.map_err(CliError::other)?);
     }
+    write_table(&mut all, trials, minutes, out)?;
+    println!(
+        "{:.1} min wall on {jobs} threads",
+        wall.elapsed().as_secs_f64() / 60.0
+    );
+    Ok(())
+}
+
+/// table1.json, table1.md and table1.svg into `out` from `all` (sorted here), and the table on
+/// stdout.
+fn write_table(all: &mut [Run], trials: u64, minutes: f64, out: &Path) -> Result<(), CliError> {
     all.sort_by(|a, b| {
         (a.trial, &a.ablation, &a.scenario).cmp(&(b.trial, &b.ablation, &b.scenario))
     });
@@ -180,8 +202,7 @@ pub fn run(
         serde_json::to_vec_pretty(&all).expect("serialises"),
     )
     .map_err(CliError::other)?;
-
-    let table = Table::of(&all);
+    let table = Table::of(all);
     let title = format!(
         "Table I: distance toward the goal (m) in {minutes} minutes, mean (std) over {trials} trials; the paper's beside ours"
     );
@@ -193,9 +214,8 @@ pub fn run(
         .svg(&out.join("table1.svg"), &title)
         .map_err(|e| CliError::other(format!("table1.svg: {e}")))?;
     println!(
-        "[paper's Table I]; runs in {}/table1.json, the table in table1.md and table1.svg; {:.1} min wall on {jobs} threads",
-        out.display(),
-        wall.elapsed().as_secs_f64() / 60.0
+        "[paper's Table I]; runs in {}/table1.json, the table in table1.md and table1.svg",
+        out.display()
     );
     Ok(())
 }
@@ -246,15 +266,19 @@ impl Table {
                         let xs: Vec<f64> = all
                             .iter()
                             .filter(|r| r.ablation == *a && r.scenario == *scenario)
-                            .map(|r| r.report.distance_toward_goal_m)
+                            .map(Run::distance)
                             .collect();
+                        let paper = PAPER.get(row).map_or(String::new(), |p| {
+                            format!("{:.1}({:.1})", p[col].0, p[col].1)
+                        });
+                        if xs.is_empty() {
+                            // A planned table collected before every run is in.
+                            return ("–".into(), paper);
+                        }
                         let mean = xs.iter().sum::<f64>() / xs.len() as f64;
                         let std = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>()
                             / (xs.len().max(2) - 1) as f64)
                             .sqrt();
-                        let paper = PAPER.get(row).map_or(String::new(), |p| {
-                            format!("{:.1}({:.1})", p[col].0, p[col].1)
-                        });
                         (format!("{mean:.1}({std:.1})"), paper)
                     })
                     .collect();

@@ -1,0 +1,161 @@
+//! `experiment table1 --plan DIR` and `--collect DIR`: Table I split into one job per run, for
+//! a batch scheduler when one machine is too slow (issue 18). The plan writes two job lists,
+//! one shell command per line, each writing its own output file:
+//!
+//! - `DIR/walk.jobs`: one bootstrap per trial → `DIR/trial-S/checkpoint.json` (and `walk.json`);
+//! - `DIR/navigate.jobs`: every trial × ablation × scenario → `DIR/runs/S-ABLATION-COLUMN.json`,
+//!   written under a temporary name and renamed, so a killed job leaves no half a result;
+//!
+//! and `DIR/plan.json` (what the table is). The navigate jobs need their trial's walk. Each run is
+//! deterministic, so `--collect DIR` builds the same table from them as one `table1` call, from
+//! whatever results exist (missing cells show as –). `GAITCTL` names the binary a job runs
+//! (default: `gaitctl` on the PATH); `scripts/table1-slurm.sh` is an example array job.
+
+use super::{ABLATIONS, Run, SCENARIOS};
+use crate::args::RobotArg;
+use crate::error::CliError;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// `DIR/plan.json`: the table a plan is for.
+#[derive(Serialize, Deserialize)]
+struct Plan {
+    trials: u64,
+    minutes: f64,
+    engine: String,
+    robot: String,
+}
+
+/// Writes the plan into `dir`.
+pub fn plan(
+    trials: u64,
+    minutes: f64,
+    robot: &RobotArg,
+    engine: sim::Engine,
+    dir: &Path,
+) -> Result<(), CliError> {
+    robot.load()?;
+    let dir = std::path::absolute(dir)
+        .map_err(|e| CliError::input(format!("--plan {}: {e}", dir.display())))?;
+    for sub in ["runs", "scenarios"] {
+        let d = dir.join(sub);
+        std::fs::create_dir_all(&d)
+            .map_err(|e| CliError::other(format!("cannot create {}: {e}", d.display())))?;
+    }
+    let robot_flag = match std::path::absolute(&robot.robot) {
+        Ok(p) if p.exists() => p.display().to_string(),
+        _ => robot.robot.clone(),
+    };
+    let common = format!("--engine {} --robot {}", engine.name(), quote(&robot_flag));
+    let mut walks = String::new();
+    let mut navigations = String::new();
+    for trial in 1..=trials {
+        let out = dir.join(format!("trial-{trial}"));
+        walks += &format!(
+            "mkdir -p {o} && \"${{GAITCTL:-gaitctl}}\" experiment walk --seed {trial} {common} --out {o} --json > {o}/walk.json\n",
+            o = quote(&out.display().to_string()),
+        );
+        for ablation in ABLATIONS {
+            for (column, file) in SCENARIOS {
+                let scenario = match file {
+                    Some((path, text)) => {
+                        let name = Path::new(path).file_name().expect("a file name");
+                        let to = dir.join("scenarios").join(name);
+                        write(&to, text.as_bytes())?;
+                        format!(" --scenario {}", quote(&to.display().to_string()))
+                    }
+                    None => String::new(),
+                };
+                let result = run_path(&dir, trial, ablation, column);
+                let result = quote(&result.display().to_string());
+                navigations += &format!(
+                    "\"${{GAITCTL:-gaitctl}}\" experiment navigate --checkpoint {cp} --goal 100,100 --minutes {minutes} --strategy turngo --ablation {ablation}{scenario} --seed {trial} {common} --json > {result}.tmp && mv {result}.tmp {result}\n",
+                    cp = quote(&out.join("checkpoint.json").display().to_string()),
+                );
+            }
+        }
+    }
+    write(&dir.join("walk.jobs"), walks.as_bytes())?;
+    write(&dir.join("navigate.jobs"), navigations.as_bytes())?;
+    let plan = Plan {
+        trials,
+        minutes,
+        engine: engine.name().into(),
+        robot: robot_flag,
+    };
+    write(
+        &dir.join("plan.json"),
+        &serde_json::to_vec_pretty(&plan).expect("serialises"),
+    )?;
+    let runs = trials as usize * ABLATIONS.len() * SCENARIOS.len();
+    println!(
+        "planned {trials} walks and {runs} navigations in {d}: run walk.jobs, then navigate.jobs \
+         (e.g. `parallel < {d}/walk.jobs && parallel < {d}/navigate.jobs`, or \
+         scripts/table1-slurm.sh), then `gaitctl experiment table1 --collect {d}`",
+        d = dir.display()
+    );
+    Ok(())
+}
+
+/// Builds the table in `dir` from the runs there.
+pub fn collect(dir: &Path) -> Result<(), CliError> {
+    let plan_path = dir.join("plan.json");
+    let text = std::fs::read(&plan_path).map_err(|e| {
+        CliError::input(format!(
+            "{}: {e} (not a --plan directory?)",
+            plan_path.display()
+        ))
+    })?;
+    let plan: Plan = serde_json::from_slice(&text)
+        .map_err(|e| CliError::input(format!("{}: {e}", plan_path.display())))?;
+    let mut all = Vec::new();
+    let mut missing = 0;
+    for trial in 1..=plan.trials {
+        for ablation in ABLATIONS {
+            for (column, _) in SCENARIOS {
+                let path = run_path(dir, trial, ablation, column);
+                let Ok(bytes) = std::fs::read(&path) else {
+                    missing += 1;
+                    continue;
+                };
+                let report: serde_json::Value = serde_json::from_slice(&bytes)
+                    .map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
+                if !report["distance_toward_goal_m"].is_number() {
+                    return Err(CliError::input(format!(
+                        "{}: no `distance_toward_goal_m`: expected `experiment navigate --json`'s output",
+                        path.display()
+                    )));
+                }
+                all.push(Run {
+                    trial,
+                    ablation: ablation.into(),
+                    scenario: column.into(),
+                    report,
+                });
+            }
+        }
+    }
+    if missing > 0 {
+        eprintln!(
+            "{missing} of {} runs have no result yet: their cells count the trials that do",
+            all.len() + missing
+        );
+    }
+    super::write_table(&mut all, plan.trials, plan.minutes, dir)
+}
+
+/// Where trial `trial`'s run of `ablation` under `column` writes its report.
+fn run_path(dir: &Path, trial: u64, ablation: &str, column: &str) -> PathBuf {
+    dir.join("runs")
+        .join(format!("{trial}-{ablation}-{}.json", column.to_lowercase()))
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+    std::fs::write(path, bytes)
+        .map_err(|e| CliError::other(format!("cannot write {}: {e}", path.display())))
+}
+
+/// `s` as one word for sh: in single quotes, each `'` closed, escaped and reopened.
+fn quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', r"'\''"))
+}

@@ -1,0 +1,71 @@
+//! Table I split into jobs (`experiment table1 --plan`, `--collect`) gives the table of one
+//! `table1` call: every run is deterministic, wherever and in whatever order it runs.
+
+mod common;
+use common::{TempDir, gaitctl};
+use std::process::Command;
+
+fn ok(o: &std::process::Output) {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn a_planned_table1_run_job_by_job_collects_to_the_table_of_one_call() {
+    let dir = TempDir::new("aicgait-table1-plan");
+    let (whole, planned) = (dir.join("whole"), dir.join("planned"));
+    let table = ["experiment", "table1", "--trials", "1", "--minutes", "0.1"];
+    let mut args = table.to_vec();
+    args.extend(["--out", whole.to_str().unwrap()]);
+    ok(&gaitctl(&args));
+    let mut args = table.to_vec();
+    args.extend(["--plan", planned.to_str().unwrap()]);
+    ok(&gaitctl(&args));
+    // As a scheduler would: one line at a time, each its own shell, this build's binary.
+    let run = |line: &str| {
+        let status = Command::new("bash")
+            .args(["-c", line])
+            .env("GAITCTL", env!("CARGO_BIN_EXE_gaitctl"))
+            .status()
+            .unwrap();
+        assert!(status.success(), "{line}");
+    };
+    let jobs = |name: &str| std::fs::read_to_string(planned.join(name)).unwrap();
+    let (walks, navigations) = (jobs("walk.jobs"), jobs("navigate.jobs"));
+    assert_eq!(walks.lines().count(), 1);
+    assert_eq!(
+        navigations.lines().count(),
+        5 * 4,
+        "every ablation × scenario"
+    );
+    walks.lines().for_each(run);
+    let lines: Vec<&str> = navigations.lines().collect();
+    lines[..19].iter().copied().for_each(run);
+    let collect = [
+        "experiment",
+        "table1",
+        "--collect",
+        planned.to_str().unwrap(),
+    ];
+    // One run still out: collected all the same, its cell empty, and said.
+    let o = gaitctl(&collect);
+    ok(&o);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("1 of 20 runs have no result yet"));
+    run(lines[19]);
+    ok(&gaitctl(&collect));
+    let md = |d: &std::path::Path| std::fs::read_to_string(d.join("table1.md")).unwrap();
+    assert_eq!(md(&planned), md(&whole), "the same table");
+    // The runs' distances, one by one (the reports' wall times differ).
+    let distances = |d: &std::path::Path| -> Vec<f64> {
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.join("table1.json")).unwrap()).unwrap();
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["report"]["distance_toward_goal_m"].as_f64().unwrap())
+            .collect()
+    };
+    assert_eq!(distances(&planned), distances(&whole));
+    let o = gaitctl(&["experiment", "table1", "--collect", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a --plan directory"));
+}
