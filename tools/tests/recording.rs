@@ -38,6 +38,7 @@ fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
     // Some 15 s of lockstep: the recorder's and the aic's restarts land well inside it.
     let ticks = 30_000u64;
     let until = ticks.to_string();
+    let began = Instant::now();
     let mut stack = TestStack::start(
         "rec",
         &[
@@ -72,6 +73,9 @@ fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
         recorder_status(&state).is_some_and(|s| s.file.ends_with("run-0002.mcap"))
     });
     stack.wait_finished();
+    // The frames of one chunk: what the run ticked in one FLUSH interval, on average.
+    let flush_s = services::process::recorder::shell::FLUSH as f64 * 1e-9;
+    let chunk = (ticks as f64 / began.elapsed().as_secs_f64() * flush_s).ceil() as u64;
 
     let files = reader::files_of(&rec).unwrap();
     assert!(files.len() >= 2, "{files:?}");
@@ -100,14 +104,17 @@ fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
         dropped("/frames/tick") > 0,
         "the restart cost ticks: {status:?}"
     );
-    // Exact on a quiet machine; once on a loaded CI machine 188 of 30 000 ticks were neither
-    // in a file nor counted as dropped (cause not found: docs/RESULTS.md, issue 16's section),
-    // so up to 1 % may go unaccounted around the SIGKILL, never more.
+    // Exact on a quiet machine. A SIGKILL between a chunk reaching the disk and the state
+    // saved after it leaves that chunk in the file and counts its frames as dropped too (seen
+    // in CI: 554 ticks over, at some 550 ticks a second), so up to one chunk (and a half, for
+    // the rate's swings) may count twice. Once, 188 of 30 000 ticks were neither in a file nor
+    // counted as dropped (cause not found: docs/RESULTS.md, issue 16's section), so up to 1 %
+    // may go unaccounted.
     let accounted = |topic: &str, expected: u64| {
         let n = counted[topic] + dropped(topic);
         assert!(
-            n <= expected + expected / 100 && n + expected / 100 >= expected,
-            "{topic}: {n} recorded plus dropped, {expected} sent: {status:?}"
+            n <= expected + chunk * 3 / 2 && n + expected / 100 >= expected,
+            "{topic}: {n} recorded plus dropped, {expected} sent, a chunk {chunk}: {status:?}"
         );
     };
     accounted("/frames/tick", ticks);
