@@ -282,7 +282,10 @@ impl UpArgs {
             ablation: self.ablation,
             schedule: services::presets::Schedule {
                 // Learning on, B counts the checkpoint's models and the new increments.
-                increments: resume.as_ref().map(|(_, p)| p.bootstrap.increments),
+                increments: resume
+                    .as_ref()
+                    .map(|(_, p)| p.bootstrap.increments)
+                    .or(self.bootstrap.increments),
                 ..self.bootstrap.schedule()
             },
             until_tick: self.until_tick,
