@@ -111,21 +111,13 @@ pub fn estimate(
     }
 }
 
-/// Eq. (7) with the new x*: u[n,c] ← u[n,c] + κ_u Σ_{m,d} e[m,d] w[m,d; n,c], where
-/// e[m,d] = (y_ref[m] − x*[m,d]) / s_ref[m] (`paper`) or
-/// e[m,d] = (y_ref[m] − (1/C) Σ_d' x*[m,d']) / s_ref[m] (`meanref`); then the optional clip.
-pub fn control(
-    p: &AicParams,
-    model: &ForwardModel,
-    state: &mut ModelState,
-    y_ref: &[f64],
-    s: &mut Scratch,
-) {
-    let c = model.c;
-    for (m, (e_row, x_row)) in s
-        .error
+/// Eq. (7)'s error e (M·C) for estimate `x_star` (M·C, C segments a modality) and reference
+/// `y_ref` (M): e[m,d] = (y_ref[m] − x*[m,d]) / s_ref[m] (`paper`) or
+/// (y_ref[m] − (1/C) Σ_d' x*[m,d']) / s_ref[m] (`meanref`).
+pub fn reference_error(p: &AicParams, x_star: &[f64], y_ref: &[f64], c: usize, error: &mut [f64]) {
+    for (m, (e_row, x_row)) in error
         .chunks_exact_mut(c)
-        .zip(state.x_star.chunks_exact(c))
+        .zip(x_star.chunks_exact(c))
         .enumerate()
     {
         match p.variant {
@@ -141,6 +133,19 @@ pub fn control(
             }
         }
     }
+}
+
+/// Eq. (7) with the new x*: u[n,c] ← u[n,c] + κ_u Σ_{m,d} e[m,d] w[m,d; n,c], where
+/// e[m,d] = (y_ref[m] − x*[m,d]) / s_ref[m] (`paper`) or
+/// e[m,d] = (y_ref[m] − (1/C) Σ_d' x*[m,d']) / s_ref[m] (`meanref`); then the optional clip.
+pub fn control(
+    p: &AicParams,
+    model: &ForwardModel,
+    state: &mut ModelState,
+    y_ref: &[f64],
+    s: &mut Scratch,
+) {
+    reference_error(p, &state.x_star, y_ref, model.c, &mut s.error);
     model.transpose_times(&s.error, &mut s.step);
     for (u, &g) in state.u.iter_mut().zip(&s.step) {
         *u += p.kappa_u * g;

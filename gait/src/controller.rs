@@ -809,6 +809,17 @@ impl Controller {
         }
     }
 
+    /// The models whose gaits enter Line 15's average (the newest, within the ensemble's
+    /// window), as indices into [`Controller::models`].
+    pub fn active_models(&self) -> std::ops::Range<usize> {
+        self.first_active()..self.models.len()
+    }
+
+    /// The constants of eqs. (6) and (7) it runs with.
+    pub fn params(&self) -> &AicParams {
+        &self.params
+    }
+
     /// The oldest model whose gait enters Line 15's average.
     fn first_active(&self) -> usize {
         let window = match self.ablation.ensemble {

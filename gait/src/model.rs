@@ -140,7 +140,7 @@ impl ForwardModel {
     }
 
     /// out[j] = Σ_i w[i, j] e[i]: the transpose product that eq. (7) needs.
-    pub(crate) fn transpose_times(&self, e: &[f64], out: &mut [f64]) {
+    pub fn transpose_times(&self, e: &[f64], out: &mut [f64]) {
         out.fill(0.0);
         accumulate_columns(&self.weights_t, e, out);
     }

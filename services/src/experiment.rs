@@ -321,10 +321,9 @@ fn span(u: &[f64], (n, c): (usize, usize), joint: usize) -> f64 {
 /// Eq. 7's step Wᵀe of `model` for error `e` (M·C), N·C entries.
 fn eq7_step(model: &gait::ForwardModel, e: &[f64]) -> Vec<f64> {
     let (n, _, c) = model.sizes();
-    let w = model.weights();
-    (0..n * c)
-        .map(|col| (0..e.len()).map(|row| w[(row, col)] * e[row]).sum())
-        .collect()
+    let mut step = vec![0.0; n * c];
+    model.transpose_times(e, &mut step);
+    step
 }
 
 /// How a step `g` (N·C) changes the femur span of gait `u`, per unit step.
@@ -379,51 +378,37 @@ impl LiftPush {
     /// by its own errors, and the gait run is their mean.
     pub fn add(&mut self, ctl: &Controller, y_ref: &[f64]) {
         let models = ctl.models();
-        let window = match ctl.ablation().ensemble {
-            gait::preset::Ensemble::Multi => ctl
-                .preset()
-                .ensemble_window
-                .map_or(usize::MAX, |w| w as usize),
-            gait::preset::Ensemble::Single => 1,
-        };
-        let first = models.len().saturating_sub(window);
-        let active = models.len() - first;
-        if active == 0 {
+        let active = ctl.active_models();
+        if active.is_empty() {
             return;
         }
         let (n, m, c) = ctl.sizes();
-        let preset = ctl.preset();
-        let kappa = preset.hyper.kappa_u;
+        let (kappa, clip) = (ctl.params().kappa_u, ctl.params().clip_gait);
         let groups = [
             0..1,
             1..gait::sensors::POSE_MODALITIES,
             gait::sensors::POSE_MODALITIES..m,
         ];
         let mut pushes = [0.0; 3];
+        let mut all = vec![0.0; m * c];
         for (push, group) in pushes.iter_mut().zip(groups) {
             // Each model's gait stepped by this group's errors alone, clipped as eq. 7 clips,
             // then averaged as Line 15 does: the femur span that makes against the gait run.
             let mut mean = vec![0.0; n * c];
-            for (model, state) in models[first..].iter().zip(&ctl.model_states()[first..]) {
+            for i in active.clone() {
+                let state = &ctl.model_states()[i];
+                gait::aic::reference_error(ctl.params(), &state.x_star, y_ref, c, &mut all);
                 let mut e = vec![0.0; m * c];
-                for k in group.clone() {
-                    let x = &state.x_star[k * c..(k + 1) * c];
-                    for (d, e) in e[k * c..(k + 1) * c].iter_mut().enumerate() {
-                        let estimate = match preset.variant {
-                            gait::preset::Variant::Meanref => x.iter().sum::<f64>() / c as f64,
-                            gait::preset::Variant::Paper => x[d],
-                        };
-                        *e = (y_ref[k] - estimate) / preset.s_ref(k);
-                    }
-                }
-                for ((out, &u), g) in mean.iter_mut().zip(&state.u).zip(eq7_step(model, &e)) {
+                e[group.start * c..group.end * c]
+                    .copy_from_slice(&all[group.start * c..group.end * c]);
+                for ((out, &u), g) in mean.iter_mut().zip(&state.u).zip(eq7_step(&models[i], &e)) {
                     let stepped = u + kappa * g;
-                    let stepped = if preset.clip_gait {
+                    let stepped = if clip {
                         stepped.clamp(-1.0, 1.0)
                     } else {
                         stepped
                     };
-                    *out += stepped / active as f64;
+                    *out += stepped / active.len() as f64;
                 }
             }
             *push = span(&mean, (n, c), 1) - span(ctl.gait(), (n, c), 1);
