@@ -42,8 +42,26 @@ pub struct AicParams {
     pub variant: Variant,
     /// Clamp each model's gait to [−1, 1] after its update.
     pub clip_gait: bool,
+    /// Keep each model's gait within this distance of its base gait (None: unbounded).
+    pub trust_radius: Option<f64>,
     /// s_ref[m], one per modality.
     pub s_ref: Vec<f64>,
+}
+
+impl AicParams {
+    /// Eq. 7's bounds on one gait entry `u` whose base gait entry is `base`: the trust region,
+    /// then the clip.
+    pub fn bound(&self, u: f64, base: f64) -> f64 {
+        let u = match self.trust_radius {
+            Some(r) => u.clamp(base - r, base + r),
+            None => u,
+        };
+        if self.clip_gait {
+            u.clamp(-1.0, 1.0)
+        } else {
+            u
+        }
+    }
 }
 
 /// Preallocated room for one update, so the loop never allocates.
@@ -137,7 +155,8 @@ pub fn reference_error(p: &AicParams, x_star: &[f64], y_ref: &[f64], c: usize, e
 
 /// Eq. (7) with the new x*: u[n,c] ← u[n,c] + κ_u Σ_{m,d} e[m,d] w[m,d; n,c], where
 /// e[m,d] = (y_ref[m] − x*[m,d]) / s_ref[m] (`paper`) or
-/// e[m,d] = (y_ref[m] − (1/C) Σ_d' x*[m,d']) / s_ref[m] (`meanref`); then the optional clip.
+/// e[m,d] = (y_ref[m] − (1/C) Σ_d' x*[m,d']) / s_ref[m] (`meanref`); then the optional trust
+/// region and clip ([`AicParams::bound`]).
 pub fn control(
     p: &AicParams,
     model: &ForwardModel,
@@ -147,10 +166,7 @@ pub fn control(
 ) {
     reference_error(p, &state.x_star, y_ref, model.c, &mut s.error);
     model.transpose_times(&s.error, &mut s.step);
-    for (u, &g) in state.u.iter_mut().zip(&s.step) {
-        *u += p.kappa_u * g;
-        if p.clip_gait {
-            *u = u.clamp(-1.0, 1.0);
-        }
+    for ((u, &g), &base) in state.u.iter_mut().zip(&s.step).zip(model.base_gait()) {
+        *u = p.bound(*u + p.kappa_u * g, base);
     }
 }

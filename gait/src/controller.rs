@@ -282,6 +282,7 @@ impl Controller {
             kappa_u: preset.hyper.kappa_u,
             variant: preset.variant,
             clip_gait: preset.clip_gait,
+            trust_radius: preset.trust_radius,
             // An infinite s_ref makes a modality's error, and so its pull on the gait, zero.
             s_ref: (0..m)
                 .map(|k| match preset.control_modalities {

@@ -117,6 +117,11 @@ pub struct Preset {
     /// where the robot barely moves; a window of 2 retires it at the third join.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ensemble_window: Option<u32>,
+    /// Eq. 7 keeps each model's gait uᵢ within this distance (command units, per entry) of
+    /// the gait it was babbled around, u'ᵢ: the region its linear fit was made in (absent:
+    /// unbounded, as the paper). Applied before `clip_gait`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trust_radius: Option<f64>,
     /// Sizes.
     pub sizes: Sizes,
     /// The hyperparameters.
@@ -235,6 +240,11 @@ impl Preset {
                 "a whole number of ticks dt per period, at least C",
                 h.t,
             ));
+        }
+        if let Some(r) = self.trust_radius
+            && !(r.is_finite() && r > 0.0)
+        {
+            return Err(bad("trust_radius", "a finite number > 0", r));
         }
         if self.ensemble_window == Some(0) {
             return Err(bad("ensemble_window", "at least 1 model", 0));

@@ -176,19 +176,21 @@ pub fn r_squared(model: &ForwardModel, data: &Dataset, m: usize) -> f64 {
     coefficient_of_determination(&obs, &pred)
 }
 
-/// k-fold cross-validated R² of the period mean of modality m: the samples split into `folds`
-/// contiguous blocks of babbling periods; each block is predicted by a model fitted on the rest.
+/// k-fold cross-validated R² of the period mean of every modality: the samples split into
+/// `folds` contiguous blocks of babbling periods; each block is predicted by a model fitted on
+/// the rest. One fit per fold serves all M modalities. M entries.
 pub fn cross_validated_r2(
     sizes: (usize, usize, usize),
     base_gait: &[f64],
     data: &Dataset,
     ridge: f64,
     folds: usize,
-    m: usize,
-) -> Result<f64, FitError> {
+) -> Result<Vec<f64>, FitError> {
+    let m = sizes.1;
     let s = data.len();
     let folds = folds.clamp(2, s.max(2));
-    let (mut obs, mut pred) = (Vec::with_capacity(s), Vec::with_capacity(s));
+    let mut obs = vec![Vec::with_capacity(s); m];
+    let mut pred = vec![Vec::with_capacity(s); m];
     for f in 0..folds {
         let (lo, hi) = (f * s / folds, (f + 1) * s / folds);
         let mut train = Dataset::with_capacity(data.nc, data.mc, s - (hi - lo));
@@ -197,9 +199,28 @@ pub fn cross_validated_r2(
             train.push(u, y);
         }
         let model = fit(sizes, base_gait, &train, ridge)?;
-        period_means(&model, data, lo..hi, m, &mut obs, &mut pred);
+        // One prediction per held-out sample serves every modality.
+        let c = model.c;
+        let (mut dx, mut out) = (vec![0.0; data.nc], vec![0.0; data.mc]);
+        for j in lo..hi {
+            let (u, y) = data.sample(j);
+            model.predict(u, &mut dx, &mut out);
+            for (i, (o, p)) in obs.iter_mut().zip(&mut pred).enumerate() {
+                o.push(period_mean(y, i, c));
+                p.push(period_mean(&out, i, c));
+            }
+        }
     }
-    Ok(coefficient_of_determination(&obs, &pred))
+    Ok(obs
+        .iter()
+        .zip(&pred)
+        .map(|(o, p)| coefficient_of_determination(o, p))
+        .collect())
+}
+
+/// The mean over its C segments of modality m in `v` (M·C).
+fn period_mean(v: &[f64], m: usize, c: usize) -> f64 {
+    v[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64
 }
 
 /// Observed and predicted period means of modality m over the samples `js`.
@@ -216,8 +237,8 @@ fn period_means(
     for j in js {
         let (u, y) = data.sample(j);
         model.predict(u, &mut dx, &mut out);
-        obs.push(y[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
-        pred.push(out[m * c..(m + 1) * c].iter().sum::<f64>() / c as f64);
+        obs.push(period_mean(y, m, c));
+        pred.push(period_mean(&out, m, c));
     }
 }
 

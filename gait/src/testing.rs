@@ -12,6 +12,7 @@ pub fn small_preset() -> Preset {
         clip_gait: false,
         control_modalities: Default::default(),
         ensemble_window: None,
+        trust_radius: None,
         sizes: Sizes { n: 2, m: 6 },
         hyper: Hyper {
             c: 4,

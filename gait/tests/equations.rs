@@ -96,6 +96,7 @@ fn params(variant: Variant) -> AicParams {
         kappa_u: 0.01,
         variant,
         clip_gait: false,
+        trust_radius: None,
         s_ref: vec![0.03, 1.0],
     }
 }
@@ -201,6 +202,15 @@ fn control_eq7_by_hand() {
     };
     aic::control(&p, &f, &mut st, &y_ref, &mut Scratch::new(8, 8));
     assert_eq!((st.u[6], st.u[0]), (1.0, 1.0));
+    // trust_radius holds each entry within r of the model's base gait, then the clip.
+    p.trust_radius = Some(0.25);
+    let mut st = ModelState {
+        x_star: vec![0.0, 0.01, 0.02, 0.03, 0.0, 0.0, 0.0, 0.5],
+        u: vec![0.0; 8],
+    };
+    aic::control(&p, &f, &mut st, &y_ref, &mut Scratch::new(8, 8));
+    let base = f.base_gait();
+    assert_eq!((st.u[6], st.u[0]), (base[6] + 0.25, base[0] + 0.25));
 }
 
 #[test]

@@ -349,6 +349,43 @@ fn an_ensemble_window_retires_the_oldest_model_without_a_jump_in_the_gait() {
     assert_eq!(ctl.stage(), Stage::Deploy);
 }
 
+/// Every gait entry of every model, at its greatest distance from that model's base gait over
+/// a short bootstrap and deployment, with `trust_radius` = `r`.
+fn widest_excursion(r: Option<f64>) -> f64 {
+    let mut preset = small_preset();
+    preset.trust_radius = r;
+    preset.bootstrap.track_periods = 20;
+    let mut ctl = Controller::new(&preset, Ablation::default(), 5, Start::Bootstrap);
+    let mut data = Dataset::new(8, 24);
+    let mut widest: f64 = 0.0;
+    for k in 0..600u64 {
+        observe_lockstep(&mut ctl, &mut data, k);
+        ctl.act(&y_ref()).unwrap();
+        for (model, state) in ctl.models().iter().zip(ctl.model_states()) {
+            for (u, b) in state.u.iter().zip(model.base_gait()) {
+                widest = widest.max((u - b).abs());
+            }
+        }
+    }
+    assert_eq!(ctl.stage(), Stage::Deploy);
+    widest
+}
+
+#[test]
+fn a_trust_radius_keeps_each_models_gait_near_where_it_was_babbled() {
+    let free = widest_excursion(None);
+    assert!(free > 1e-3, "unbounded, eq. 7 moves the gait by {free}");
+    let r = free / 4.0;
+    let held = widest_excursion(Some(r));
+    assert!(
+        held <= r + 1e-12 && held > 0.9 * r,
+        "within r = {r}, and up against it: {held}"
+    );
+    let mut preset = small_preset();
+    preset.trust_radius = Some(0.0);
+    assert_eq!(preset.validate().unwrap_err().key, "trust_radius");
+}
+
 #[test]
 fn an_ensemble_window_of_zero_is_refused() {
     let mut preset = small_preset();

@@ -61,6 +61,9 @@ fn a_short_bootstrap_is_reproducible_and_faithful_to_its_data() {
         "identical JSON but for timing"
     );
     assert_eq!(a.increments.len(), 1);
+    let r2 = &a.increments[0].r2_by_modality;
+    assert_eq!(r2.len(), 23, "every modality");
+    assert_eq!(r2["heading velocity"], a.increments[0].heading_r2);
     assert_eq!(a.sim_seconds, b.sim_seconds);
     // Faithful to its data: in-sample heading R² well above 0.
     let fit = &a.increments[0];
@@ -286,5 +289,16 @@ fn the_lift_push_accounts_for_the_change_of_the_femur_span() {
         "summed {summed:.4} against {actual:.4}"
     );
     assert!(r.feet.periods >= 94 && r.feet_last_minute.periods >= 47);
+    // The course: a period per 125 ticks, a minute per 6000, the minutes adding up to the run.
+    assert_eq!((r.course.periods, r.course.minutes.len()), (96, 2));
+    let made: f64 = r.course.minutes.iter().map(|m| m.toward_goal_m).sum();
+    assert!((made - r.distance_toward_goal_m).abs() < 1e-9, "{made}");
+    assert!(r.course.minutes.iter().all(|m| m.free_energy.is_finite()));
+    let coupling = &r.gait_end.heading_coupling;
+    assert_eq!(
+        (coupling.len(), coupling[0].len()),
+        (18, 4),
+        "a row of C per joint"
+    );
     assert!((0.0..0.05).contains(&r.feet.mean_clearance_m));
 }

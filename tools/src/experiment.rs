@@ -58,6 +58,13 @@ pub enum ExperimentCommand {
         /// Minutes of each navigation.
         #[arg(long, default_value_t = 30.0)]
         minutes: f64,
+        /// Preset: a shipped name or a preset file (default: the walking preset).
+        #[arg(long)]
+        preset: Option<String>,
+        /// The rows, comma-separated (default: all five): open-single, closed-single,
+        /// open-multi, closed-multi, open-loop-literal-multi.
+        #[arg(long, value_name = "LIST")]
+        ablations: Option<String>,
         #[command(flatten)]
         robot: RobotArg,
         #[command(flatten)]
@@ -71,8 +78,44 @@ pub enum ExperimentCommand {
         plan: Option<PathBuf>,
         /// Build the table (table1.json, .md, .svg) in a --plan DIR from whatever results its
         /// jobs have written.
-        #[arg(long, value_name = "DIR", conflicts_with = "out")]
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "preset", "ablations"])]
         collect: Option<PathBuf>,
+    },
+    /// What each seed of a preset learns, and how fast and how surely it walks: per seed a
+    /// bootstrap, then --minutes toward --goal, free and with --held held the whole time.
+    /// Writes seeds.json (every report) and seeds.md (the table and its summary) into --out.
+    Seeds {
+        /// Preset: a shipped name or a preset file (default: the walking preset).
+        #[arg(long)]
+        preset: Option<String>,
+        /// Seeds 1 ..= trials.
+        #[arg(long, default_value_t = 10)]
+        trials: u64,
+        /// Minutes of each navigation.
+        #[arg(long, default_value_t = 10.0)]
+        minutes: f64,
+        /// Goal in the start frame, m (issue 18's speed: 50 m ahead).
+        #[arg(long, default_value = "50,0", value_parser = parse_xy, allow_hyphen_values = true)]
+        goal: (f64, f64),
+        /// The leg held through the second navigation: L1 … R3.
+        #[arg(long, default_value = "L2", value_name = "LEG")]
+        held: String,
+        /// The navigations' grounds, comma-separated (each from the same bootstraps, on flat
+        /// ground): flat, rough[:H], tiles[:H], pavement[:H], slope:DEG, steps.
+        #[arg(long, default_value = "flat", value_name = "LIST")]
+        terrains: String,
+        #[command(flatten)]
+        bootstrap: BootstrapArgs,
+        /// Worker threads (the machine has 2 cores).
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        #[command(flatten)]
+        robot: RobotArg,
+        #[command(flatten)]
+        engine: EngineArg,
+        /// Where seeds.json and seeds.md go.
+        #[arg(long, default_value = "seeds")]
+        out: PathBuf,
     },
     /// Deploy a checkpoint in a fresh world (robot at the origin facing +x) and navigate.
     Navigate {
@@ -132,20 +175,56 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             trials,
             jobs,
             minutes,
+            preset,
+            ablations,
             robot,
             engine,
             out,
             plan,
             collect,
-        } => match (plan, collect) {
-            (Some(dir), _) => {
-                crate::table1::plan::plan(trials, minutes, &robot, engine.engine()?, &dir)
+        } => {
+            let spec = crate::table1::Spec::new(trials, minutes, preset, ablations.as_deref())?;
+            match (plan, collect) {
+                (Some(dir), _) => crate::table1::plan::plan(&spec, &robot, engine.engine()?, &dir),
+                (None, Some(dir)) => crate::table1::plan::collect(&dir),
+                (None, None) => crate::table1::run(&spec, jobs, &robot, engine.engine()?, &out),
             }
-            (None, Some(dir)) => crate::table1::plan::collect(&dir),
-            (None, None) => {
-                crate::table1::run(trials, jobs, minutes, &robot, engine.engine()?, &out)
+        }
+        ExperimentCommand::Seeds {
+            preset,
+            trials,
+            minutes,
+            goal,
+            held,
+            terrains,
+            bootstrap,
+            jobs,
+            robot,
+            engine,
+            out,
+        } => {
+            if bootstrap.more_increments.is_some() {
+                return Err(CliError::input(
+                    "--more-increments continues a checkpoint (`walk --resume`); seeds bootstraps from the zero gait",
+                ));
             }
-        },
+            if !minutes.is_finite() || minutes <= 0.0 {
+                return Err(CliError::input(format!(
+                    "--minutes {minutes}: expected a duration > 0"
+                )));
+            }
+            let name = preset.unwrap_or_else(|| services::presets::WALKING.into());
+            let spec = crate::seeds::SeedsSpec {
+                trials,
+                preset: bootstrap.apply(services::presets::load(&name)?)?,
+                label: name,
+                minutes,
+                goal,
+                held,
+                terrains: terrains.split(',').map(|t| t.trim().to_string()).collect(),
+            };
+            crate::seeds::run(&spec, jobs, &robot, engine.engine()?, &out)
+        }
         ExperimentCommand::Walk {
             preset,
             resume,

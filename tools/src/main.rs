@@ -22,6 +22,8 @@ mod replay;
 mod report;
 mod resume;
 #[cfg(feature = "sim")]
+mod seeds;
+#[cfg(feature = "sim")]
 mod simcmd;
 mod status;
 #[cfg(feature = "sim")]

@@ -923,3 +923,41 @@ fn each_start_records_into_a_new_run_and_the_oldest_go_first_past_the_cap() {
         &format!("t-retain-{}", std::process::id()),
     ]);
 }
+
+#[test]
+fn table1_refuses_an_unknown_ablation_or_preset_and_a_collect_with_its_own_rows() {
+    let dir = temp_dir("table1-refusals");
+    let out = dir.join("t");
+    let o = gaitctl(&[
+        "experiment",
+        "table1",
+        "--ablations",
+        "closed-multi,closed",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_refused(&o, &dir, &["`closed` is not an ablation", "closed-single"]);
+    let o = gaitctl(&[
+        "experiment",
+        "table1",
+        "--preset",
+        "phantomx-fast",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_refused(
+        &o,
+        &dir,
+        &["phantomx-fast", "phantomx-sim-meanref-clip-window2"],
+    );
+    let o = gaitctl(&[
+        "experiment",
+        "table1",
+        "--collect",
+        out.to_str().unwrap(),
+        "--ablations",
+        "closed-multi",
+    ]);
+    assert_refused(&o, &dir, &["--ablations"]);
+    assert!(!out.exists(), "nothing written");
+}

@@ -1,5 +1,6 @@
 //! `gaitctl experiment table1`: the paper's Table I protocol (docs/DESIGN.md §5). One bootstrap
-//! per trial seed with the walking preset, then every ablation × scenario from that checkpoint:
+//! per trial seed with the preset (the walking preset unless `--preset`), then every ablation ×
+//! scenario from that checkpoint:
 //! goal (100 m, 100 m), turngo, 30 minutes, a leg held from minute 3 to 21. Runs are spread over
 //! `--jobs` threads; each run is deterministic, so the table does not depend on the scheduling.
 
@@ -55,6 +56,57 @@ const PAPER: [[(f64, f64); 4]; 4] = [
     [(9.9, 8.6), (12.3, 4.7), (15.5, 0.3), (15.9, 0.3)],
 ];
 
+/// What a table is: its trials, navigations and preset, and the ablations it has rows for.
+#[derive(Clone, Debug)]
+pub struct Spec {
+    /// Trials (seeds 1 ..= trials).
+    pub trials: u64,
+    /// Minutes of each navigation.
+    pub minutes: f64,
+    /// The preset: a shipped name or a preset file, as given.
+    pub preset: String,
+    /// The rows, a subset of [`ABLATIONS`] in its order.
+    pub ablations: Vec<&'static str>,
+}
+
+impl Spec {
+    /// `ablations` (comma-separated, or all of them when `None`) checked against [`ABLATIONS`].
+    pub fn new(
+        trials: u64,
+        minutes: f64,
+        preset: Option<String>,
+        ablations: Option<&str>,
+    ) -> Result<Spec, CliError> {
+        let ablations = match ablations {
+            None => ABLATIONS.to_vec(),
+            Some(list) => {
+                let names: Vec<&str> = list.split(',').map(str::trim).collect();
+                if let Some(bad) = names.iter().find(|n| !ABLATIONS.contains(n)) {
+                    return Err(CliError::input(format!(
+                        "--ablations: `{bad}` is not an ablation: expected some of {}",
+                        ABLATIONS.join(", ")
+                    )));
+                }
+                ABLATIONS
+                    .into_iter()
+                    .filter(|a| names.contains(a))
+                    .collect()
+            }
+        };
+        Ok(Spec {
+            trials,
+            minutes,
+            preset: preset.unwrap_or_else(|| services::presets::WALKING.into()),
+            ablations,
+        })
+    }
+
+    /// The preset, loaded.
+    fn load_preset(&self) -> Result<gait::Preset, CliError> {
+        Ok(services::presets::load(&self.preset)?)
+    }
+}
+
 /// One navigation of the table: `report` is `experiment navigate --json`'s object.
 #[derive(serde::Serialize, Clone)]
 struct Run {
@@ -74,15 +126,15 @@ impl Run {
 
 /// Runs `gaitctl experiment table1`.
 pub fn run(
-    trials: u64,
+    spec: &Spec,
     jobs: usize,
-    minutes: f64,
     robot: &RobotArg,
     engine: sim::Engine,
     out: &Path,
 ) -> Result<(), CliError> {
+    let (trials, minutes) = (spec.trials, spec.minutes);
     let (robot, _) = robot.load()?;
-    let preset = services::presets::load(services::presets::WALKING)?;
+    let preset = spec.load_preset()?;
     std::fs::create_dir_all(out)
         .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
     let wall = std::time::Instant::now();
@@ -138,7 +190,7 @@ pub fn run(
     // 2. Every trial × ablation × scenario.
     let mut jobs_list = Vec::new();
     for (seed, ..) in &boots {
-        for a in ABLATIONS {
+        for &a in &spec.ablations {
             for (column, _) in SCENARIOS {
                 jobs_list.push((*seed, a, column));
             }
@@ -183,7 +235,7 @@ pub fn run(
     for r in results {
         all.push(r.map_err(CliError::other)?);
     }
-    write_table(&mut all, trials, minutes, out)?;
+    write_table(&mut all, spec, out)?;
     println!(
         "{:.1} min wall on {jobs} threads",
         wall.elapsed().as_secs_f64() / 60.0
@@ -193,7 +245,8 @@ pub fn run(
 
 /// table1.json, table1.md and table1.svg into `out` from `all` (sorted here), and the table on
 /// stdout.
-fn write_table(all: &mut [Run], trials: u64, minutes: f64, out: &Path) -> Result<(), CliError> {
+fn write_table(all: &mut [Run], spec: &Spec, out: &Path) -> Result<(), CliError> {
+    let (trials, minutes, preset) = (spec.trials, spec.minutes, &spec.preset);
     all.sort_by(|a, b| {
         (a.trial, &a.ablation, &a.scenario).cmp(&(b.trial, &b.ablation, &b.scenario))
     });
@@ -202,13 +255,15 @@ fn write_table(all: &mut [Run], trials: u64, minutes: f64, out: &Path) -> Result
         serde_json::to_vec_pretty(&all).expect("serialises"),
     )
     .map_err(CliError::other)?;
-    let table = Table::of(all);
+    let table = Table::of(all, &spec.ablations);
     let title = format!(
-        "Table I: distance toward the goal (m) in {minutes} minutes, mean (std) over {trials} trials; the paper's beside ours"
+        "Table I ({preset}): distance toward the goal (m) in {minutes} minutes, mean (std) over {trials} trials; the paper's beside ours"
     );
+    let paired = paired_markdown(all, &spec.ablations);
     println!("{title}");
     print!("{}", table.text());
-    let md = format!("{title}\n\n{}", table.markdown());
+    print!("{paired}");
+    let md = format!("{title}\n\n{}\n{paired}", table.markdown());
     std::fs::write(out.join("table1.md"), md).map_err(CliError::other)?;
     table
         .svg(&out.join("table1.svg"), &title)
@@ -221,7 +276,11 @@ fn write_table(all: &mut [Run], trials: u64, minutes: f64, out: &Path) -> Result
 }
 
 /// `f` over `items` on `jobs` threads; results in the order of `items`, whatever the scheduling.
-fn parallel_map<T: Send, R: Send>(jobs: usize, items: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+pub(crate) fn parallel_map<T: Send, R: Send>(
+    jobs: usize,
+    items: Vec<T>,
+    f: impl Fn(T) -> R + Sync,
+) -> Vec<R> {
     let queue = Mutex::new(items.into_iter().enumerate().collect::<VecDeque<_>>());
     let results = Mutex::new(Vec::new());
     std::thread::scope(|s| {
@@ -252,12 +311,45 @@ struct Table {
 /// One ablation: its control and world-model columns, then (ours, the paper's) per scenario.
 type Row = (String, String, Vec<(String, String)>);
 
+/// Per column, in how many trials closed-multi went further than each other row, paired by
+/// trial (issue 18's bar: ahead in at least 7 of 10); empty without a closed-multi row.
+fn paired_markdown(all: &[Run], ablations: &[&str]) -> String {
+    const OURS: &str = "closed-multi";
+    if !ablations.contains(&OURS) {
+        return String::new();
+    }
+    let distance = |trial: u64, a: &str, column: &str| {
+        all.iter()
+            .find(|r| r.trial == trial && r.ablation == a && r.scenario == column)
+            .map(Run::distance)
+    };
+    let mut out = String::from("| closed-multi ahead, paired by trial |");
+    out += &SCENARIOS.map(|(c, _)| format!(" {c} |")).concat();
+    out += "\n|---|";
+    out += &"---:|".repeat(SCENARIOS.len());
+    out += "\n";
+    for other in ablations.iter().filter(|a| **a != OURS) {
+        out += &format!("| than {other} |");
+        for (column, _) in SCENARIOS {
+            let pairs: Vec<(f64, f64)> = all
+                .iter()
+                .filter(|r| r.ablation == OURS && r.scenario == column)
+                .filter_map(|r| Some((r.distance(), distance(r.trial, other, column)?)))
+                .collect();
+            let ahead = pairs.iter().filter(|(ours, theirs)| ours > theirs).count();
+            out += &format!(" {ahead}/{} |", pairs.len());
+        }
+        out += "\n";
+    }
+    out
+}
+
 impl Table {
-    fn of(all: &[Run]) -> Table {
-        let rows = ABLATIONS
+    fn of(all: &[Run], ablations: &[&str]) -> Table {
+        let rows = ablations
             .iter()
-            .enumerate()
-            .map(|(row, a)| {
+            .map(|a| {
+                let row = ABLATIONS.iter().position(|x| x == a).expect("an ablation");
                 let (control, wm) = a.rsplit_once('-').expect("ablation names");
                 let cells = SCENARIOS
                     .iter()

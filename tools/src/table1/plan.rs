@@ -11,7 +11,7 @@
 //! whatever results exist (missing cells show as –). `GAITCTL` names the binary a job runs
 //! (default: `gaitctl` on the PATH); `scripts/table1-slurm.sh` is an example array job.
 
-use super::{ABLATIONS, Run, SCENARIOS};
+use super::{Run, SCENARIOS, Spec};
 use crate::args::RobotArg;
 use crate::error::CliError;
 use serde::{Deserialize, Serialize};
@@ -24,17 +24,24 @@ struct Plan {
     minutes: f64,
     engine: String,
     robot: String,
+    /// Absent in a plan from before `--preset`: the walking preset.
+    #[serde(default)]
+    preset: Option<String>,
+    /// Absent in a plan from before `--ablations`: all of them.
+    #[serde(default)]
+    ablations: Option<Vec<String>>,
 }
 
 /// Writes the plan into `dir`.
 pub fn plan(
-    trials: u64,
-    minutes: f64,
+    spec: &Spec,
     robot: &RobotArg,
     engine: sim::Engine,
     dir: &Path,
 ) -> Result<(), CliError> {
+    let (trials, minutes) = (spec.trials, spec.minutes);
     robot.load()?;
+    spec.load_preset()?;
     let dir = std::path::absolute(dir)
         .map_err(|e| CliError::input(format!("--plan {}: {e}", dir.display())))?;
     for sub in ["runs", "scenarios"] {
@@ -46,7 +53,17 @@ pub fn plan(
         Ok(p) if p.exists() => p.display().to_string(),
         _ => robot.robot.clone(),
     };
-    let common = format!("--engine {} --robot {}", engine.name(), quote(&robot_flag));
+    // A preset file by its absolute path, so the jobs run from anywhere.
+    let preset = match std::path::absolute(&spec.preset) {
+        Ok(p) if p.is_file() => p.display().to_string(),
+        _ => spec.preset.clone(),
+    };
+    let common = format!(
+        "--preset {} --engine {} --robot {}",
+        quote(&preset),
+        engine.name(),
+        quote(&robot_flag)
+    );
     let mut walks = String::new();
     let mut navigations = String::new();
     for trial in 1..=trials {
@@ -55,7 +72,7 @@ pub fn plan(
             "mkdir -p {o} && \"${{GAITCTL:-gaitctl}}\" experiment walk --seed {trial} {common} --out {o} --json > {o}/walk.json\n",
             o = quote(&out.display().to_string()),
         );
-        for ablation in ABLATIONS {
+        for &ablation in &spec.ablations {
             for (column, file) in SCENARIOS {
                 let scenario = match file {
                     Some((path, text)) => {
@@ -82,12 +99,14 @@ pub fn plan(
         minutes,
         engine: engine.name().into(),
         robot: robot_flag,
+        preset: Some(preset),
+        ablations: Some(spec.ablations.iter().map(|a| a.to_string()).collect()),
     };
     write(
         &dir.join("plan.json"),
         &serde_json::to_vec_pretty(&plan).expect("serialises"),
     )?;
-    let runs = trials as usize * ABLATIONS.len() * SCENARIOS.len();
+    let runs = trials as usize * spec.ablations.len() * SCENARIOS.len();
     println!(
         "planned {trials} walks and {runs} navigations in {d}: run walk.jobs, then navigate.jobs \
          (e.g. `parallel < {d}/walk.jobs && parallel < {d}/navigate.jobs`, or \
@@ -108,10 +127,13 @@ pub fn collect(dir: &Path) -> Result<(), CliError> {
     })?;
     let plan: Plan = serde_json::from_slice(&text)
         .map_err(|e| CliError::input(format!("{}: {e}", plan_path.display())))?;
+    let ablations = plan.ablations.map(|a| a.join(","));
+    let spec = Spec::new(plan.trials, plan.minutes, plan.preset, ablations.as_deref())
+        .map_err(|e| CliError::input(format!("{}: {}", plan_path.display(), e.message)))?;
     let mut all = Vec::new();
     let mut missing = 0;
     for trial in 1..=plan.trials {
-        for ablation in ABLATIONS {
+        for &ablation in &spec.ablations {
             for (column, _) in SCENARIOS {
                 let path = run_path(dir, trial, ablation, column);
                 let Ok(bytes) = std::fs::read(&path) else {
@@ -141,7 +163,7 @@ pub fn collect(dir: &Path) -> Result<(), CliError> {
             all.len() + missing
         );
     }
-    super::write_table(&mut all, plan.trials, plan.minutes, dir)
+    super::write_table(&mut all, &spec, dir)
 }
 
 /// Where trial `trial`'s run of `ablation` under `column` writes its report.

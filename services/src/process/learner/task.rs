@@ -44,6 +44,8 @@ pub struct FitReport {
     pub heading_r2_in_sample: f64,
     /// The same, 5-fold cross-validated over periods.
     pub heading_r2: f64,
+    /// Every modality's period mean, 5-fold cross-validated (M entries, the sensors' order).
+    pub r2_by_modality: Vec<f64>,
 }
 
 /// Collects the samples of an increment and fits its model.
@@ -157,9 +159,10 @@ impl LearnerTask {
         let model = fit(self.sizes, &self.base_gait, &self.data, self.ridge)?;
         let fit_ms = t0.elapsed().as_secs_f64() * 1e3;
         let heading_r2_in_sample = r_squared(&model, &self.data, HEAD);
-        let heading_r2 =
-            cross_validated_r2(self.sizes, &self.base_gait, &self.data, self.ridge, 5, HEAD)
-                .unwrap_or(f64::NAN);
+        let r2_by_modality =
+            cross_validated_r2(self.sizes, &self.base_gait, &self.data, self.ridge, 5)
+                .unwrap_or_else(|_| vec![f64::NAN; self.sizes.1]);
+        let heading_r2 = r2_by_modality[HEAD];
         crate::process::aic::model_to_frame(
             &model,
             self.increment,
@@ -172,6 +175,7 @@ impl LearnerTask {
             fit_ms,
             heading_r2_in_sample,
             heading_r2,
+            r2_by_modality,
         };
         self.history
             .push((self.base_gait.clone(), self.data.clone()));

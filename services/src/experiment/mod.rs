@@ -10,6 +10,10 @@ use serde::Serialize;
 use sim::{Engine, Sim, Terrain};
 use std::time::Instant;
 
+mod diagnosis;
+use diagnosis::heading_error;
+pub use diagnosis::{Course, CourseLog, CourseVerdict, GaitShape, LiftPush, MinuteOfCourse};
+
 /// What `experiment walk` runs.
 #[derive(Clone, Debug)]
 pub struct WalkConfig {
@@ -49,6 +53,11 @@ pub struct IncrementReport {
     pub heading_r2: f64,
     /// Heading velocity, period mean, R² in-sample.
     pub heading_r2_in_sample: f64,
+    /// Every modality's period mean, 5-fold cross-validated, by name: the pose's five (head,
+    /// side, roll, pitch, yaw) and the 18 efforts.
+    pub r2_by_modality: std::collections::BTreeMap<String, f64>,
+    /// The gait at the end of its tracking stage, and the coupling its models found.
+    pub gait: GaitShape,
 }
 
 /// What `experiment walk` reports.
@@ -204,6 +213,11 @@ pub fn walk(
                 fit_ms: fit.as_ref().map_or(f64::NAN, |f| f.fit_ms),
                 heading_r2: fit.as_ref().map_or(f64::NAN, |f| f.heading_r2),
                 heading_r2_in_sample: fit.as_ref().map_or(f64::NAN, |f| f.heading_r2_in_sample),
+                r2_by_modality: fit.as_ref().map_or_else(Default::default, |f| {
+                    let names = (0..f.r2_by_modality.len()).map(gait::sensors::sensor_name);
+                    names.zip(f.r2_by_modality.iter().copied()).collect()
+                }),
+                gait: GaitShape::of(h.aic.controller()),
             });
         }
         if let Some((_, goal, d0)) = entered_track {
@@ -287,139 +301,9 @@ pub struct NavigateReport {
     pub gait_end: GaitShape,
     /// Which way eq. 7 moved the lift, by modality group.
     pub lift_push: LiftPush,
-}
-
-/// The shape of a gait u (N·C: joint n's weight for phase segment c), for the diagnosis of
-/// issue 17: how much each joint's command swings over a period, how much of the gait sits at
-/// `clip_gait`'s bound, and which way eq. 7 moves the lift when the robot is too slow.
-#[derive(Clone, Debug, Default, Serialize, PartialEq)]
-pub struct GaitShape {
-    /// Mean over the legs of max_c u − min_c u, the femur's: its lift in command units.
-    pub femur_span: f64,
-    /// The same for the coxa: its sweep.
-    pub coxa_span: f64,
-    /// Share of u's entries at the clip's bound (|u| ≥ 0.999; none without the clip).
-    pub at_clip: f64,
-    /// Eq. 7's step on the femur span per unit of heading-velocity error (y_ref − x* = s_ref
-    /// in every segment, no other error), by the newest model: positive, a robot that is too
-    /// slow lifts its feet higher.
-    pub femur_span_per_heading_error: f64,
-}
-
-/// Mean over legs of max_c u − min_c u for `joint` (0 coxa, 1 femur, 2 tibia) of gait `u`.
-fn span(u: &[f64], (n, c): (usize, usize), joint: usize) -> f64 {
-    let legs = n / 3;
-    let leg_span = |leg: usize| {
-        let row = &u[(3 * leg + joint) * c..(3 * leg + joint + 1) * c];
-        let hi = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let lo = row.iter().copied().fold(f64::INFINITY, f64::min);
-        hi - lo
-    };
-    (0..legs).map(leg_span).sum::<f64>() / legs.max(1) as f64
-}
-
-/// Eq. 7's step Wᵀe of `model` for error `e` (M·C), N·C entries.
-fn eq7_step(model: &gait::ForwardModel, e: &[f64]) -> Vec<f64> {
-    let (n, _, c) = model.sizes();
-    let mut step = vec![0.0; n * c];
-    model.transpose_times(e, &mut step);
-    step
-}
-
-/// How a step `g` (N·C) changes the femur span of gait `u`, per unit step.
-fn femur_span_push(u: &[f64], g: &[f64], (n, c): (usize, usize)) -> f64 {
-    let h = 1e-3;
-    let moved: Vec<f64> = u.iter().zip(g).map(|(x, g)| x + h * g).collect();
-    (span(&moved, (n, c), 1) - span(u, (n, c), 1)) / h
-}
-
-impl GaitShape {
-    /// The shape of `ctl`'s current gait.
-    pub fn of(ctl: &Controller) -> GaitShape {
-        let (n, m, c) = ctl.sizes();
-        let u = ctl.gait();
-        let at_clip = if ctl.preset().clip_gait {
-            u.iter().filter(|x| x.abs() >= 0.999).count() as f64 / u.len() as f64
-        } else {
-            0.0
-        };
-        let push = ctl.models().last().map_or(0.0, |model| {
-            let mut e = vec![0.0; m * c];
-            e[gait::sensors::HEAD * c..(gait::sensors::HEAD + 1) * c].fill(1.0);
-            femur_span_push(u, &eq7_step(model, &e), (n, c))
-        });
-        GaitShape {
-            femur_span: span(u, (n, c), 1),
-            coxa_span: span(u, (n, c), 0),
-            at_clip,
-            femur_span_per_heading_error: push,
-        }
-    }
-}
-
-/// Which way eq. 7 moved the lift over a run, by the modalities whose errors drove it: at each
-/// AIC update, the newest model's step on the femur span from the heading error alone, from
-/// the other pose modalities (side velocity, roll, pitch, yaw rate) and from the 18 efforts,
-/// with the errors as eq. 7 takes them (`meanref`: y_ref − the segments' mean x*, over s_ref).
-#[derive(Clone, Debug, Default, Serialize, PartialEq)]
-pub struct LiftPush {
-    /// AIC updates summed.
-    pub updates: u64,
-    /// Mean change of the femur span per update from the heading error's step alone.
-    pub heading: f64,
-    /// The same from side velocity, roll, pitch and yaw rate.
-    pub other_pose: f64,
-    /// The same from the joint efforts.
-    pub efforts: f64,
-}
-
-impl LiftPush {
-    /// One AIC update of `ctl` toward `y_ref`: every model of the ensemble steps its own gait
-    /// by its own errors, and the gait run is their mean.
-    pub fn add(&mut self, ctl: &Controller, y_ref: &[f64]) {
-        let models = ctl.models();
-        let active = ctl.active_models();
-        if active.is_empty() {
-            return;
-        }
-        let (n, m, c) = ctl.sizes();
-        let (kappa, clip) = (ctl.params().kappa_u, ctl.params().clip_gait);
-        let groups = [
-            0..1,
-            1..gait::sensors::POSE_MODALITIES,
-            gait::sensors::POSE_MODALITIES..m,
-        ];
-        let mut pushes = [0.0; 3];
-        let mut all = vec![0.0; m * c];
-        for (push, group) in pushes.iter_mut().zip(groups) {
-            // Each model's gait stepped by this group's errors alone, clipped as eq. 7 clips,
-            // then averaged as Line 15 does: the femur span that makes against the gait run.
-            let mut mean = vec![0.0; n * c];
-            for i in active.clone() {
-                let state = &ctl.model_states()[i];
-                gait::aic::reference_error(ctl.params(), &state.x_star, y_ref, c, &mut all);
-                let mut e = vec![0.0; m * c];
-                e[group.start * c..group.end * c]
-                    .copy_from_slice(&all[group.start * c..group.end * c]);
-                for ((out, &u), g) in mean.iter_mut().zip(&state.u).zip(eq7_step(&models[i], &e)) {
-                    let stepped = u + kappa * g;
-                    let stepped = if clip {
-                        stepped.clamp(-1.0, 1.0)
-                    } else {
-                        stepped
-                    };
-                    *out += stepped / active.len() as f64;
-                }
-            }
-            *push = span(&mean, (n, c), 1) - span(ctl.gait(), (n, c), 1);
-        }
-        let p = self.updates as f64;
-        let mean = |old: f64, new: f64| (old * p + new) / (p + 1.0);
-        self.heading = mean(self.heading, pushes[0]);
-        self.other_pose = mean(self.other_pose, pushes[1]);
-        self.efforts = mean(self.efforts, pushes[2]);
-        self.updates += 1;
-    }
+    /// The course the robot took: stalled, circling, sideways or backward, and minute by
+    /// minute the distance made and the free energy.
+    pub course: Course,
 }
 
 /// How the robot came back from a turn by hand (the paper's Fig. 5a).
@@ -435,11 +319,6 @@ pub struct TurnRecovery {
     pub distance_at_turn_m: f64,
     /// Distance to the goal 60 periods after it (or at the end), m.
     pub distance_60_periods_later_m: f64,
-}
-
-/// The angle from the heading to the goal, ground truth, rad.
-fn heading_error(p: Pose2, g: (f64, f64)) -> f64 {
-    gait::reference::wrap_angle((g.1 - p.y).atan2(g.0 - p.x) - p.heading)
 }
 
 /// Deploys a checkpoint's controller (state and world model) in a fresh world.
@@ -505,6 +384,7 @@ pub fn navigate(
     let last_minute = ticks.saturating_sub((60.0 / sim::DT).round() as u64);
     let mut whole = None;
     let mut lift_push = LiftPush::default();
+    let mut course = CourseLog::new(w0, cfg.goal, period, (60.0 / sim::DT).round() as u64);
     for i in 1..=ticks {
         let k = first_tick + i - 1;
         if i == last_minute + 1 {
@@ -514,8 +394,10 @@ pub fn navigate(
         let out = h.tick()?;
         if out.observed.segment_changed && !out.observed.stage.is_babbling() {
             lift_push.add(h.aic.controller(), h.aic.reference());
+            course.update(h.aic.controller().free_energy());
         }
         last = truth(&h.sim);
+        course.tick(i, last);
         for t in &mut turns {
             follow_turn(t, k, last, cfg.goal, period);
         }
@@ -539,6 +421,7 @@ pub fn navigate(
         gait_start,
         gait_end: GaitShape::of(h.aic.controller()),
         lift_push,
+        course: course.finish(d0 - d1),
     })
 }
 

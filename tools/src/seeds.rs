@@ -1,0 +1,231 @@
+//! `gaitctl experiment seeds`: what each seed of a preset learns, and how fast and how surely it
+//! then walks (issue 18). Per seed one bootstrap, then a navigation toward a goal ahead, free
+//! and with a leg held the whole time; per seed the fit and the gait after each increment, the
+//! distance, the speed and the course's verdict; over the seeds the median speed, how many went
+//! forward, and the share of its free speed each keeps with the leg held. Each run is
+//! deterministic, so the table does not depend on the scheduling.
+
+use crate::args::RobotArg;
+use crate::error::CliError;
+use crate::table1::parallel_map;
+use gait::reference::Strategy;
+use services::experiment::{self, NavigateConfig, NavigateReport, WalkConfig, WalkReport};
+use sim::Terrain;
+use std::path::Path;
+
+/// What the seeds run.
+pub struct SeedsSpec {
+    /// Seeds 1 ..= trials.
+    pub trials: u64,
+    /// The preset, with its bootstrap schedule as it should run.
+    pub preset: gait::Preset,
+    /// What the preset was called on the command line: a shipped name or a file.
+    pub label: String,
+    /// Minutes of each navigation.
+    pub minutes: f64,
+    /// In the start frame, m.
+    pub goal: (f64, f64),
+    /// The leg held from the navigation's first tick to its last.
+    pub held: String,
+    /// The grounds of the navigations, each from the same bootstraps (on flat ground).
+    pub terrains: Vec<String>,
+}
+
+/// One seed: its bootstrap and, per ground, its two navigations.
+#[derive(serde::Serialize)]
+struct Seed {
+    seed: u64,
+    walk: WalkReport,
+    grounds: Vec<Ground>,
+}
+
+/// A seed's navigations on one ground: free, and with the leg held.
+#[derive(serde::Serialize)]
+struct Ground {
+    terrain: String,
+    free: NavigateReport,
+    held: NavigateReport,
+}
+
+/// Distance toward the goal over the navigation's duration, m/s.
+fn speed(r: &NavigateReport) -> f64 {
+    r.distance_toward_goal_m / (r.minutes * 60.0)
+}
+
+/// Runs `gaitctl experiment seeds`.
+pub fn run(
+    spec: &SeedsSpec,
+    jobs: usize,
+    robot: &RobotArg,
+    engine: sim::Engine,
+    out: &Path,
+) -> Result<(), CliError> {
+    let preset = &spec.preset;
+    let (robot, _) = robot.load()?;
+    let leg = robot.leg_index(&spec.held).map_err(CliError::input)?;
+    // Each terrain checked before any run; shaped per seed in the run.
+    for t in &spec.terrains {
+        Terrain::named(t, 1).map_err(|e| CliError::input(format!("--terrains {t}: {e}")))?;
+    }
+    std::fs::create_dir_all(out)
+        .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
+    let wall = std::time::Instant::now();
+    let seeds = parallel_map(jobs, (1..=spec.trials).collect(), |seed| {
+        let walk = WalkConfig {
+            preset: preset.clone(),
+            robot: robot.clone(),
+            terrain: Terrain::Flat,
+            engine,
+            goal: (20.0, 0.0),
+            seed,
+            record: None,
+            resume: None,
+        };
+        let (report, h) = experiment::walk(&walk, |_| {})?;
+        let c = h.aic.controller();
+        let cp = services::files::checkpoint_of(c, None);
+        let models = c.models().to_vec();
+        let nav = |terrain, scenario| NavigateConfig {
+            preset: preset.clone(),
+            robot: robot.clone(),
+            terrain,
+            engine,
+            goal: spec.goal,
+            minutes: spec.minutes,
+            strategy: Strategy::Turngo,
+            ablation: gait::Ablation::default(),
+            scenario,
+            seed,
+            record: None,
+        };
+        let whole = spec.minutes * 60.0 + 1.0;
+        let hold = services::scenario::Scenario::paralysis(leg, 0.0, whole, preset.hyper.dt);
+        let mut grounds = Vec::new();
+        for name in &spec.terrains {
+            let t = Terrain::named(name, seed).expect("checked above");
+            let free =
+                experiment::navigate(&nav(t, Default::default()), &cp, models.clone(), |_| {})?;
+            let held = experiment::navigate(&nav(t, hold.clone()), &cp, models.clone(), |_| {})?;
+            eprintln!(
+                "seed {seed} on {name}: {:+.1} m free, {:+.1} m with {} held, {:?}",
+                free.distance_toward_goal_m,
+                held.distance_toward_goal_m,
+                spec.held,
+                free.course.verdict
+            );
+            grounds.push(Ground {
+                terrain: name.clone(),
+                free,
+                held,
+            });
+        }
+        Ok::<_, experiment::ExperimentError>(Seed {
+            seed,
+            walk: report,
+            grounds,
+        })
+    });
+    let seeds: Vec<Seed> = seeds
+        .into_iter()
+        .collect::<Result<_, _>>()
+        .map_err(CliError::other)?;
+    let write = |name: &str, bytes: &[u8]| {
+        std::fs::write(out.join(name), bytes)
+            .map_err(|e| CliError::other(format!("cannot write {}: {e}", out.join(name).display())))
+    };
+    write(
+        "seeds.json",
+        &serde_json::to_vec_pretty(&seeds).expect("serialises"),
+    )?;
+    let md = markdown(spec, &seeds);
+    print!("{md}");
+    write("seeds.md", md.as_bytes())?;
+    println!(
+        "runs in {}/seeds.json, the table in seeds.md; {:.1} min wall on {jobs} threads",
+        out.display(),
+        wall.elapsed().as_secs_f64() / 60.0
+    );
+    Ok(())
+}
+
+/// The per-seed table on the first ground, then a summary per ground.
+fn markdown(spec: &SeedsSpec, seeds: &[Seed]) -> String {
+    let mut out = format!(
+        "Seeds of `{}`: bootstrap on flat ground, then {} minutes toward ({}, {}) m, free and with {} held\n\n",
+        spec.label, spec.minutes, spec.goal.0, spec.goal.1, spec.held
+    );
+    out += &format!("On {}:\n\n", spec.terrains[0]);
+    out += "| seed | heading R² per increment (cross-validated) | excursion from u' at the end | coupling ‖∂v/∂u‖ | toward the goal | speed | course | with the leg held | share kept |\n";
+    out += "|---:|---|---:|---:|---:|---:|---|---:|---:|\n";
+    for s in seeds {
+        let r2: Vec<String> = s
+            .walk
+            .increments
+            .iter()
+            .map(|i| format!("{:.2}", i.heading_r2))
+            .collect();
+        let (f, h) = (&s.grounds[0].free, &s.grounds[0].held);
+        out += &format!(
+            "| {} | {} | {:.2} | {:.3} | {:.1} m | {:.3} m/s | {:?} | {:.1} m | {:.0} % |\n",
+            s.seed,
+            r2.join(", "),
+            f.gait_end.excursion_mean,
+            f.gait_start.heading_coupling_norm,
+            f.distance_toward_goal_m,
+            speed(f),
+            f.course.verdict,
+            h.distance_toward_goal_m,
+            100.0 * share(h, f),
+        );
+    }
+    out += &format!(
+        "\n| ground | median speed | seeds forward | distance, mean (std) | the least | with {} held: median speed | its share of the free median | the median seed's own share |\n",
+        spec.held
+    );
+    out += "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (g, terrain) in spec.terrains.iter().enumerate() {
+        let runs: Vec<&Ground> = seeds.iter().map(|s| &s.grounds[g]).collect();
+        let free: Vec<f64> = runs.iter().map(|r| speed(&r.free)).collect();
+        let held: Vec<f64> = runs.iter().map(|r| speed(&r.held)).collect();
+        let kept: Vec<f64> = runs.iter().map(|r| share(&r.held, &r.free)).collect();
+        let distances: Vec<f64> = runs.iter().map(|r| r.free.distance_toward_goal_m).collect();
+        let (mean, std) = mean_std(&distances);
+        out += &format!(
+            "| {terrain} | {:.4} m/s | {} of {} | {mean:.1} ({std:.1}) m | {:.1} m | {:.4} m/s | {:.0} % | {:.0} % |\n",
+            median(&free),
+            distances.iter().filter(|d| **d > 0.0).count(),
+            runs.len(),
+            distances.iter().copied().fold(f64::INFINITY, f64::min),
+            median(&held),
+            100.0 * median(&held) / median(&free),
+            100.0 * median(&kept),
+        );
+    }
+    out
+}
+
+/// The held run's distance as a share of the free run's (0 when the free run went nowhere).
+fn share(held: &NavigateReport, free: &NavigateReport) -> f64 {
+    if free.distance_toward_goal_m > 0.0 {
+        held.distance_toward_goal_m / free.distance_toward_goal_m
+    } else {
+        0.0
+    }
+}
+
+fn median(xs: &[f64]) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
+    }
+}
+
+/// Mean and sample standard deviation, as Table I reports them.
+fn mean_std(xs: &[f64]) -> (f64, f64) {
+    let mean = xs.iter().sum::<f64>() / xs.len().max(1) as f64;
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (xs.len().max(2) - 1) as f64;
+    (mean, var.sqrt())
+}
