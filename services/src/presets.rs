@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 /// The presets shipped under `config/`, by name.
-pub const BUILTIN: [(&str, &str); 6] = [
+pub const BUILTIN: [(&str, &str); 7] = [
     (
         "phantomx-sim",
         include_str!("../../config/phantomx-sim.toml"),
@@ -27,6 +27,10 @@ pub const BUILTIN: [(&str, &str); 6] = [
     (
         "phantomx-sim-meanref-clip-pose",
         include_str!("../../config/phantomx-sim-meanref-clip-pose.toml"),
+    ),
+    (
+        "phantomx-sim-speed",
+        include_str!("../../config/phantomx-sim-speed.toml"),
     ),
     ("daisy", include_str!("../../config/daisy.toml")),
 ];

@@ -302,3 +302,44 @@ fn the_lift_push_accounts_for_the_change_of_the_femur_span() {
     );
     assert!((0.0..0.05).contains(&r.feet.mean_clearance_m));
 }
+
+/// The speed preset does what it says on a short bootstrap: the heading reference reaches its
+/// bound of 0.12 m/s (the walking preset's stops at 0.03), and eq. 7 never takes a model's gait
+/// further than its trust radius from where that model was babbled: it reaches the bound, and
+/// without the radius the same schedule goes past it.
+#[test]
+fn the_speed_preset_asks_for_more_speed_and_keeps_each_gait_within_its_trust_radius() {
+    let walk = |name: &str| {
+        let mut cfg = short(2, 40, 60, 3);
+        let schedule = cfg.preset.bootstrap.clone();
+        cfg.preset = services::presets::load(name).unwrap();
+        cfg.preset.bootstrap = schedule;
+        let mut widest: f64 = 0.0;
+        let mut highest_reference: f64 = 0.0;
+        let (report, h) = experiment::walk(&cfg, |_| {}).unwrap();
+        let c = h.aic.controller();
+        for (model, state) in c.models().iter().zip(c.model_states()) {
+            for (u, b) in state.u.iter().zip(model.base_gait()) {
+                widest = widest.max((u - b).abs());
+            }
+        }
+        highest_reference = highest_reference.max(h.aic.reference()[gait::sensors::HEAD]);
+        (cfg.preset, report, widest, highest_reference)
+    };
+    let (speed, report, widest, reference) = walk("phantomx-sim-speed");
+    let r = speed
+        .trust_radius
+        .expect("the speed preset has a trust radius");
+    assert_eq!(speed.hyper.y_bound_planar, 0.12);
+    assert_eq!(reference, 0.12, "the goal 20 m ahead asks for the bound");
+    assert!(widest <= r + 1e-12, "within r = {r}: {widest}");
+    let last = report.increments.last().unwrap();
+    assert!(last.gait.excursion_max <= r + 1e-12);
+    let (walking, _, unbounded, reference) = walk(services::presets::WALKING);
+    assert_eq!(walking.trust_radius, None);
+    assert_eq!(reference, 0.03);
+    assert!(
+        unbounded > r && widest > 0.99 * r,
+        "the walking preset's gait went {unbounded} from its base; the speed preset's reached its bound ({widest})"
+    );
+}

@@ -71,16 +71,7 @@ pub fn run(
         .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
     let wall = std::time::Instant::now();
     let seeds = parallel_map(jobs, (1..=spec.trials).collect(), |seed| {
-        let walk = WalkConfig {
-            preset: preset.clone(),
-            robot: robot.clone(),
-            terrain: Terrain::Flat,
-            engine,
-            goal: (20.0, 0.0),
-            seed,
-            record: None,
-            resume: None,
-        };
+        let walk = WalkConfig::bootstrap(preset.clone(), robot.clone(), engine, seed);
         let (report, h) = experiment::walk(&walk, |_| {})?;
         let c = h.aic.controller();
         let cp = services::files::checkpoint_of(c, None);

@@ -152,14 +152,18 @@ fn experiment_seeds_reports_each_seed_free_and_held_the_same_on_one_thread_or_tw
         md.contains("| flat |") && md.contains("| slope:3 |"),
         "{md}"
     );
-    let o = gaitctl(&[
-        "experiment",
-        "seeds",
-        "--held",
-        "L7",
-        "--out",
-        dir.join("bad").to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("L7"));
+    let bad = dir.join("bad");
+    for (flag, value, named) in [("--held", "L7", "L7"), ("--terrains", "flat,moon", "moon")] {
+        let o = gaitctl(&[
+            "experiment",
+            "seeds",
+            flag,
+            value,
+            "--out",
+            bad.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(named));
+    }
+    assert!(!bad.exists(), "refused before anything is written");
 }

@@ -36,6 +36,23 @@ pub struct WalkConfig {
     pub resume: Option<crate::resume::Resume>,
 }
 
+impl WalkConfig {
+    /// The experiments' bootstrap from the zero gait (Table I's, and `experiment seeds`'): flat
+    /// ground, each tracking stage toward a goal 20 m ahead, no recording.
+    pub fn bootstrap(preset: Preset, robot: RobotFile, engine: Engine, seed: u64) -> Self {
+        WalkConfig {
+            preset,
+            robot,
+            terrain: Terrain::Flat,
+            engine,
+            goal: (20.0, 0.0),
+            seed,
+            record: None,
+            resume: None,
+        }
+    }
+}
+
 /// One increment of a bootstrap.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct IncrementReport {

@@ -151,16 +151,7 @@ pub fn run(
     }
     // 1. One bootstrap per trial, in parallel.
     let bootstrapped = parallel_map(jobs, (1..=trials).collect(), |seed| {
-        let cfg = WalkConfig {
-            preset: preset.clone(),
-            robot: robot.clone(),
-            terrain: Terrain::Flat,
-            engine,
-            goal: (20.0, 0.0),
-            seed,
-            record: None,
-            resume: None,
-        };
+        let cfg = WalkConfig::bootstrap(preset.clone(), robot.clone(), engine, seed);
         experiment::walk(&cfg, |_| {}).map(|(report, h)| {
             let c = h.aic.controller();
             (
