@@ -60,7 +60,6 @@ pub fn run(
     engine: sim::Engine,
     out: &Path,
 ) -> Result<(), CliError> {
-    let preset = &spec.preset;
     let (robot, _) = robot.load()?;
     let leg = robot.leg_index(&spec.held).map_err(CliError::input)?;
     // Each terrain checked before any run; shaped per seed in the run.
@@ -71,50 +70,7 @@ pub fn run(
         .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
     let wall = std::time::Instant::now();
     let seeds = parallel_map(jobs, (1..=spec.trials).collect(), |seed| {
-        let walk = WalkConfig::bootstrap(preset.clone(), robot.clone(), engine, seed);
-        let (report, h) = experiment::walk(&walk, |_| {})?;
-        let c = h.aic.controller();
-        let cp = services::files::checkpoint_of(c, None);
-        let models = c.models().to_vec();
-        let nav = |terrain, scenario| NavigateConfig {
-            preset: preset.clone(),
-            robot: robot.clone(),
-            terrain,
-            engine,
-            goal: spec.goal,
-            minutes: spec.minutes,
-            strategy: Strategy::Turngo,
-            ablation: gait::Ablation::default(),
-            scenario,
-            seed,
-            record: None,
-        };
-        let whole = spec.minutes * 60.0 + 1.0;
-        let hold = services::scenario::Scenario::paralysis(leg, 0.0, whole, preset.hyper.dt);
-        let mut grounds = Vec::new();
-        for name in &spec.terrains {
-            let t = Terrain::named(name, seed).expect("checked above");
-            let free =
-                experiment::navigate(&nav(t, Default::default()), &cp, models.clone(), |_| {})?;
-            let held = experiment::navigate(&nav(t, hold.clone()), &cp, models.clone(), |_| {})?;
-            eprintln!(
-                "seed {seed} on {name}: {:+.1} m free, {:+.1} m with {} held, {:?}",
-                free.distance_toward_goal_m,
-                held.distance_toward_goal_m,
-                spec.held,
-                free.course.verdict
-            );
-            grounds.push(Ground {
-                terrain: name.clone(),
-                free,
-                held,
-            });
-        }
-        Ok::<_, experiment::ExperimentError>(Seed {
-            seed,
-            walk: report,
-            grounds,
-        })
+        one_seed(spec, &robot, engine, leg, seed)
     });
     let seeds: Vec<Seed> = seeds
         .into_iter()
@@ -137,6 +93,61 @@ pub fn run(
         wall.elapsed().as_secs_f64() / 60.0
     );
     Ok(())
+}
+
+/// Seed `seed`: its bootstrap, then on each ground a navigation free and one with leg `leg`
+/// held.
+fn one_seed(
+    spec: &SeedsSpec,
+    robot: &hal::robot::RobotFile,
+    engine: sim::Engine,
+    leg: usize,
+    seed: u64,
+) -> Result<Seed, experiment::ExperimentError> {
+    let preset = &spec.preset;
+    let walk = WalkConfig::bootstrap(preset.clone(), robot.clone(), engine, seed);
+    let (report, h) = experiment::walk(&walk, |_| {})?;
+    let c = h.aic.controller();
+    let cp = services::files::checkpoint_of(c, None);
+    let models = c.models().to_vec();
+    let nav = |terrain, scenario| NavigateConfig {
+        preset: preset.clone(),
+        robot: robot.clone(),
+        terrain,
+        engine,
+        goal: spec.goal,
+        minutes: spec.minutes,
+        strategy: Strategy::Turngo,
+        ablation: gait::Ablation::default(),
+        scenario,
+        seed,
+        record: None,
+    };
+    let whole = spec.minutes * 60.0 + 1.0;
+    let hold = services::scenario::Scenario::paralysis(leg, 0.0, whole, preset.hyper.dt);
+    let mut grounds = Vec::new();
+    for name in &spec.terrains {
+        let t = Terrain::named(name, seed).expect("checked before any run");
+        let free = experiment::navigate(&nav(t, Default::default()), &cp, models.clone(), |_| {})?;
+        let held = experiment::navigate(&nav(t, hold.clone()), &cp, models.clone(), |_| {})?;
+        eprintln!(
+            "seed {seed} on {name}: {:+.1} m free, {:+.1} m with {} held, {:?}",
+            free.distance_toward_goal_m,
+            held.distance_toward_goal_m,
+            spec.held,
+            free.course.verdict
+        );
+        grounds.push(Ground {
+            terrain: name.clone(),
+            free,
+            held,
+        });
+    }
+    Ok(Seed {
+        seed,
+        walk: report,
+        grounds,
+    })
 }
 
 /// The per-seed table on the first ground, then a summary per ground.
