@@ -303,10 +303,11 @@ struct Table {
 type Row = (String, String, Vec<(String, String)>);
 
 /// Per column, in how many trials closed-multi went further than each other row, paired by
-/// trial (issue 18's bar: ahead in at least 7 of 10); empty without a closed-multi row.
+/// trial (issue 18's bar: ahead in at least 7 of 10); empty without a closed-multi row and
+/// another.
 fn paired_markdown(all: &[Run], ablations: &[&str]) -> String {
     const OURS: &str = "closed-multi";
-    if !ablations.contains(&OURS) {
+    if !ablations.contains(&OURS) || ablations.len() < 2 {
         return String::new();
     }
     let distance = |trial: u64, a: &str, column: &str| {
