@@ -226,7 +226,7 @@ fn median(xs: &[f64]) -> f64 {
 }
 
 /// Mean and sample standard deviation, as Table I reports them.
-fn mean_std(xs: &[f64]) -> (f64, f64) {
+pub(crate) fn mean_std(xs: &[f64]) -> (f64, f64) {
     let mean = xs.iter().sum::<f64>() / xs.len().max(1) as f64;
     let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (xs.len().max(2) - 1) as f64;
     (mean, var.sqrt())

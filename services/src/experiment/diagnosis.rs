@@ -271,7 +271,8 @@ pub(super) fn heading_error(p: Pose2, g: (f64, f64)) -> f64 {
     gait::reference::wrap_angle((g.1 - p.y).atan2(g.0 - p.x) - p.heading)
 }
 
-fn distance(a: Pose2, g: (f64, f64)) -> f64 {
+/// Distance from the pose to `g`, m.
+pub(super) fn distance(a: Pose2, g: (f64, f64)) -> f64 {
     (g.0 - a.x).hypot(g.1 - a.y)
 }
 

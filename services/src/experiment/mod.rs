@@ -11,8 +11,8 @@ use sim::{Engine, Sim, Terrain};
 use std::time::Instant;
 
 mod diagnosis;
-use diagnosis::heading_error;
 pub use diagnosis::{Course, CourseLog, CourseVerdict, GaitShape, LiftPush, MinuteOfCourse};
+use diagnosis::{distance, heading_error};
 
 /// What `experiment walk` runs.
 #[derive(Clone, Debug)]
@@ -159,10 +159,6 @@ fn truth(sim: &Sim) -> Pose2 {
         y: b.position[1],
         heading: b.heading,
     }
-}
-
-fn distance(a: Pose2, g: (f64, f64)) -> f64 {
-    (g.0 - a.x).hypot(g.1 - a.y)
 }
 
 /// Bootstraps a world model from the zero gait, or continues a checkpoint with more

@@ -359,10 +359,7 @@ impl Table {
                             // A planned table collected before every run is in.
                             return ("–".into(), paper);
                         }
-                        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
-                        let std = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>()
-                            / (xs.len().max(2) - 1) as f64)
-                            .sqrt();
+                        let (mean, std) = crate::seeds::mean_std(&xs);
                         (format!("{mean:.1}({std:.1})"), paper)
                     })
                     .collect();
