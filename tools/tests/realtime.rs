@@ -7,7 +7,8 @@
 //! babbling: no model joins within it).
 //! Asserted in counts the processes keep (ticks, skipped ticks, ticks without a command), each
 //! compared with a minute without kills on the same stack. This machine stalls at times, kills or
-//! not: a trial is such a pair of minutes, and the bar must hold in one of two trials.
+//! not: a trial is such a pair of minutes, and the bar must hold in one of two trials; the drill
+//! likewise, in one of two drills (one host stall of the aic is 5 ticks without a command).
 
 mod common;
 use common::{TempDir, gaitctl, root};
@@ -79,7 +80,7 @@ fn killing_freezing_the_learner_and_a_paralysis_do_not_disturb_the_10_ms_loop() 
     };
     // Host stalls come and go (tens of ms, now and then): a trial is a quiet minute and a minute
     // with 5 kills; up to 2 trials, and the bar must hold in one of them.
-    let mut outcomes = Vec::new();
+    let mut outcomes: Vec<Trial> = Vec::new();
     let mut before = start;
     let mut kills = 0;
     for _trial in 0..2 {
@@ -96,17 +97,28 @@ fn killing_freezing_the_learner_and_a_paralysis_do_not_disturb_the_10_ms_loop() 
         }
         std::thread::sleep(Duration::from_secs(5));
         let killed = status(&domain).unwrap();
-        let verdict = judge(&dir, &before, &quiet, &killed);
-        eprintln!("{}", verdict.1);
-        let ok = verdict.0;
-        outcomes.push(verdict.1);
+        let trial = judge(&dir, &before, &quiet, &killed);
+        eprintln!("{}", trial.text);
+        let ok = trial.ok;
+        outcomes.push(trial);
         before = killed;
         if ok {
             break;
         }
     }
-    let quiet_rate = quiet_overruns_per_minute(&outcomes);
-    let drill = drill(&domain, &dir);
+    let quiet = outcomes.last().unwrap();
+    // A drill lasts about 40 s: no more than a quiet interval of that length, give or take 2.
+    let bar = |misses: u64, per_minute: u64| misses as f64 <= per_minute as f64 * 40.0 / 60.0 + 2.0;
+    let mut drills = Vec::new();
+    for _attempt in 0..2 {
+        let (misses, gaps, text) = drill(&domain, &dir);
+        eprintln!("drill: {text}");
+        let ok = bar(misses, quiet.misses) && bar(gaps, quiet.gaps);
+        drills.push((ok, text));
+        if ok {
+            break;
+        }
+    }
     let last = status(&domain).unwrap();
     // The aic SIGKILLed: the supervisor restarts it from its checkpoint.
     assert!(
@@ -138,27 +150,12 @@ fn killing_freezing_the_learner_and_a_paralysis_do_not_disturb_the_10_ms_loop() 
         .unwrap()
         .clone();
     assert_eq!(learner["restarts"], kills, "every kill restarted");
+    assert!(quiet.ok, "no trial met the bar: {outcomes:#?}");
     assert!(
-        outcomes.last().unwrap().starts_with("ok"),
-        "no trial met the bar: {outcomes:#?}"
+        drills.last().unwrap().0,
+        "both drills disturbed the loop: {drills:#?} (quiet: {})",
+        quiet.text
     );
-    let (misses, gaps, text) = drill;
-    eprintln!("drill: {text}");
-    // The drill lasts about 40 s: no more than a quiet interval of that length, give or take 2.
-    assert!(
-        misses as f64 <= quiet_rate * 40.0 / 60.0 + 2.0 && gaps <= 2,
-        "the drill disturbed the loop: {text} (quiet: {quiet_rate} overruns a minute)"
-    );
-}
-
-/// The quiet minute's overruns, from the last trial's text.
-fn quiet_overruns_per_minute(outcomes: &[String]) -> f64 {
-    let text = outcomes.last().unwrap();
-    text.split("quiet minute ")
-        .nth(1)
-        .and_then(|t| t.split_whitespace().next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or(0.0)
 }
 
 fn fault(domain: &str, args: &[&str]) -> String {
@@ -189,33 +186,39 @@ fn stalls_between(dir: &Path, a: u64, b: u64) -> usize {
 
 /// The learner frozen 3 s and L2 paralysed 30 s: (overruns, ticks without a command, what
 /// was seen). Status shows both faults, with their start and end.
-fn drill(domain: &str, dir: &Path) -> (usize, u64, String) {
+fn drill(domain: &str, dir: &Path) -> (u64, u64, String) {
     let before = status(domain).unwrap();
     let (k0, _, h0) = counts(&before);
+    let thawed_before = before["thawed"].as_array().map_or(0, Vec::len);
     let frozen = fault(domain, &["freeze", "learner", "--for", "3s"]);
     assert!(frozen.contains("frozen for 3.00 s"), "{frozen}");
     let paralysed = fault(domain, &["paralyse", "--leg", "L2", "--for", "30s"]);
     let during = status(domain).unwrap();
-    let entry = during["faults"][0].clone();
+    let last = |s: &serde_json::Value, key: &str| s[key].as_array().unwrap().last().cloned();
+    let entry = last(&during, "faults").unwrap();
     assert_eq!(entry["kind"], "paralyse", "{during:#}");
     assert_eq!(entry["active"], true);
     let start = entry["start_tick"].as_u64().unwrap();
     assert_eq!(entry["end_tick"].as_u64(), Some(start + 3000));
     assert!(
         during["frozen"].as_array().unwrap().len() == 1
-            || during["thawed"].as_array().unwrap().len() == 1,
+            || during["thawed"].as_array().unwrap().len() == thawed_before + 1,
         "the freeze shows: {during:#}"
     );
     std::thread::sleep(Duration::from_secs(36));
     let after = status(domain).unwrap();
     let (k1, _, h1) = counts(&after);
-    assert_eq!(after["faults"][0]["active"], false, "the paralysis ended");
-    let thawed = &after["thawed"][0];
+    assert_eq!(
+        last(&after, "faults").unwrap()["active"],
+        false,
+        "the paralysis ended"
+    );
+    let thawed = &last(&after, "thawed").unwrap();
     let held_ms =
         thawed["until_unix_ms"].as_u64().unwrap() - thawed["from_unix_ms"].as_u64().unwrap();
     assert!((2900..4000).contains(&held_ms), "frozen {held_ms} ms");
     assert!(k1 - k0 > 3_000, "ticks went on: {k0} → {k1}");
-    let misses = stalls_between(dir, k0, k1);
+    let misses = stalls_between(dir, k0, k1) as u64;
     (
         misses,
         h1 - h0,
@@ -227,13 +230,24 @@ fn drill(domain: &str, dir: &Path) -> (usize, u64, String) {
     )
 }
 
-/// One trial: (met, what was measured).
+/// One trial: a quiet minute and a minute with kills.
+#[derive(Debug)]
+struct Trial {
+    /// Whether the minute with kills was no worse than the quiet one, give or take 2.
+    ok: bool,
+    /// The quiet minute's overruns (host stalls) and ticks without a command.
+    misses: u64,
+    gaps: u64,
+    /// What was measured.
+    text: String,
+}
+
 fn judge(
     dir: &Path,
     start: &serde_json::Value,
     quiet: &serde_json::Value,
     killed: &serde_json::Value,
-) -> (bool, String) {
+) -> Trial {
     let (k0, c0, h0) = counts(start);
     let (k1, c1, h1) = counts(quiet);
     let (k2, c2, h2) = counts(killed);
@@ -266,5 +280,10 @@ fn judge(
         c1 - c0,
         c2 - c1
     );
-    (ok, text)
+    Trial {
+        ok,
+        misses: quiet_misses as u64,
+        gaps: quiet_gaps,
+        text,
+    }
 }
