@@ -107,13 +107,13 @@ fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
     // Exact on a quiet machine. A SIGKILL between a chunk reaching the disk and the state
     // saved after it leaves that chunk in the file and counts its frames as dropped too (seen
     // in CI: 554 ticks over, at some 550 ticks a second), so up to one chunk (and a half, for
-    // the rate's swings) may count twice. Once, 188 of 30 000 ticks were neither in a file nor
-    // counted as dropped (cause not found: docs/RESULTS.md, issue 16's section), so up to 1 %
-    // may go unaccounted.
+    // the rate's swings) may count twice. None may go unaccounted: the first tick waits for the
+    // recorder's streams (before it did, a recorder that connected late missed the first 188
+    // or 351 frames of a stream, with no gap to count them by).
     let accounted = |topic: &str, expected: u64| {
         let n = counted[topic] + dropped(topic);
         assert!(
-            n <= expected + chunk * 3 / 2 && n + expected / 100 >= expected,
+            n <= expected + chunk * 3 / 2 && n >= expected,
             "{topic}: {n} recorded plus dropped, {expected} sent, a chunk {chunk}: {status:?}"
         );
     };

@@ -64,7 +64,9 @@ macro_rules! stream {
 // behind by, 1024 frames of the loop's streams (10 s realtime, about 0.5 s lockstep).
 // Ticks: the aic, the HAL, the recorder and tools that follow the clock (`fault list`, tests).
 stream!(Tick, service::TICK, BUFFER = 1024, SUBSCRIBERS = 8);
-stream!(TickDone, service::TICK_DONE, BUFFER = 1024);
+// The HAL and the pose reader each tick; the recorder once its streams are open (a recording
+// stack's first tick waits for it).
+stream!(TickDone, service::TICK_DONE, BUFFER = 1024, PUBLISHERS = 3);
 // The loop's streams let a tool's reader (a test, the recorder) fall 1024 ticks behind in
 // lockstep without losing a frame; their own readers take every frame as it comes.
 stream!(ServoFeedback, service::SERVO_FEEDBACK, BUFFER = 1024);

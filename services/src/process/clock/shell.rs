@@ -94,7 +94,11 @@ impl ClockShell {
                 &[Process::Aic, Process::Hal]
             })?,
             done: bus.inbox()?,
-            ready: Readiness::default(),
+            ready: if cfg.record.is_some() {
+                Readiness::recording()
+            } else {
+                Readiness::default()
+            },
             grid: None,
             lateness: Lateness::default(),
             overrun: None,

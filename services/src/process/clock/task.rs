@@ -50,7 +50,10 @@ impl Clock {
 }
 
 /// Lockstep: which tick the HAL and the pose reader are each ready for (from their
-/// `tick_done`), and so which tick may start.
+/// `tick_done`), and so which tick may start. A recording stack's first tick also waits for
+/// the recorder to have opened its streams: a recorder that connects late misses the start of
+/// each stream, and frames before a stream's first have no gap to count them as dropped (seen
+/// in CI: the first 351 ticks of the loop's streams, at the lockstep's 1000 ticks a second).
 ///
 /// ```
 /// use ipc_schema::{Process, frames::TickDone};
@@ -62,36 +65,63 @@ impl Clock {
 /// r.done(&done(7, Process::Pose));
 /// assert_eq!(r.start_next(), Some(7));
 /// assert_eq!(r.start_next(), None, "each tick starts once");
+///
+/// // Recording: tick 0 waits for the recorder; a restarted clock (tick 7) does not.
+/// let mut r = Readiness::recording();
+/// r.done(&done(0, Process::Hal));
+/// r.done(&done(0, Process::Pose));
+/// assert_eq!((r.start_next(), r.missing()), (None, Process::Recorder));
+/// r.done(&done(0, Process::Recorder));
+/// assert_eq!(r.start_next(), Some(0));
 /// ```
 #[derive(Clone, Debug, Default)]
 pub struct Readiness {
     hal: Option<u64>,
     pose: Option<u64>,
     started: Option<u64>,
+    /// Recording: whether the recorder has opened its streams (None: the stack does not record).
+    recorder: Option<bool>,
 }
 
 impl Readiness {
+    /// A recording stack's: the first tick waits for the recorder too.
+    pub fn recording() -> Self {
+        Readiness {
+            recorder: Some(false),
+            ..Readiness::default()
+        }
+    }
+
     /// A peer finished its part: it is ready for tick `d.k`. Frames of other sources are
     /// ignored; an older one never moves a peer back.
     pub fn done(&mut self, d: &TickDone) {
         let slot = match Process::from_index(d.source) {
             Some(Process::Hal) => &mut self.hal,
             Some(Process::Pose) => &mut self.pose,
+            Some(Process::Recorder) => {
+                self.recorder = self.recorder.map(|_| true);
+                return;
+            }
             _ => return,
         };
         *slot = Some(slot.map_or(d.k, |r| r.max(d.k)));
     }
 
-    /// Both peers have reported at least once.
+    /// Both peers have reported at least once (and the recorder, before the run's first tick).
     pub fn both_up(&self) -> bool {
-        self.hal.is_some() && self.pose.is_some()
+        self.hal.is_some() && self.pose.is_some() && !self.first_tick_waits()
+    }
+
+    /// The run's first tick is next, and the recorder has not opened its streams yet.
+    fn first_tick_waits(&self) -> bool {
+        self.recorder == Some(false) && (self.hal == Some(0) || self.pose == Some(0))
     }
 
     /// The tick both are ready for, if it has not started yet (it counts as started now). A
     /// restarted clock continues after the last tick both finished.
     pub fn start_next(&mut self) -> Option<u64> {
         let ready = self.hal?.min(self.pose?);
-        if self.started.is_some_and(|s| ready <= s) {
+        if self.started.is_some_and(|s| ready <= s) || self.first_tick_waits() {
             return None;
         }
         self.started = Some(ready);
@@ -103,6 +133,7 @@ impl Readiness {
         match (self.hal, self.pose) {
             (None, _) => Process::Hal,
             (_, None) => Process::Pose,
+            _ if self.first_tick_waits() => Process::Recorder,
             (Some(h), Some(p)) if h <= p => Process::Hal,
             _ => Process::Pose,
         }

@@ -2,6 +2,7 @@
 //! and the processes' logs tailed; a chunk closed and the state saved every [`FLUSH`].
 
 use super::task::{RecorderState, RecorderStatus, STATE_FILE, STATUS_FILE};
+use crate::process::clock::shell::lockstep_clock;
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
@@ -9,7 +10,7 @@ use crate::record::channels::{Derive, raw_topic};
 use crate::record::reader::file_name;
 use crate::record::writer::Chunks;
 use crate::record::{RunInfo, RunWriter};
-use crate::stack::bus::{Bus, Inbox, unix_ns};
+use crate::stack::bus::{Bus, Inbox, Outbox, unix_ns};
 use crate::stack::config::StackConfig;
 use ipc_schema::Process;
 use ipc_schema::faults::{FaultRequest, FaultTable};
@@ -68,6 +69,9 @@ pub struct RecorderShell {
     /// The live view's address, when it serves one.
     live: Option<String>,
     buf: Vec<u8>,
+    /// Tells the clock this recorder's streams are open, until a tick arrives: a recording
+    /// stack's first tick waits for it.
+    ready_out: Outbox<TickDone>,
 }
 
 /// Serves the writer's JSON channels on `addr`; its `ws://` address.
@@ -204,6 +208,7 @@ impl RecorderShell {
             models: ModelBook::restarted(cfg, &preset),
             live,
             buf: Vec::new(),
+            ready_out: bus.outbox(lockstep_clock(cfg))?,
         };
         shell.save_state()?;
         Ok(shell)
@@ -231,6 +236,19 @@ impl RecorderShell {
             n += 1;
         }
         Ok(n)
+    }
+
+    /// Until the run's first tick arrives: the streams are open, the clock may start.
+    fn announce_ready(&mut self) -> Result<(), ProcessError> {
+        if !self.state.gaps.last.contains_key(&raw_topic::<Tick>()) {
+            self.ready_out.send(&TickDone {
+                k: 0,
+                source: Process::Recorder as u32,
+                _pad: 0,
+                publish_ns: 0,
+            })?;
+        }
+        Ok(())
     }
 
     fn poll(&mut self) -> Result<u64, ProcessError> {
@@ -410,6 +428,7 @@ impl Lifecycle for RecorderShell {
         if let Event::Due = event {
             let t0 = monotonic_ns();
             let n = self.poll()?;
+            self.announce_ready()?;
             self.next_poll = t0 + POLL;
             if t0 >= self.next_flush {
                 self.flush()?;
