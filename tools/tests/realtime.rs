@@ -167,6 +167,8 @@ fn fault(domain: &str, args: &[&str]) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
+/// Overruns in ticks (a, b] as the clock logs them, one line per overrun, and overruns within
+/// 10 ticks of each other as one stall: a host stall of 100 ms is one miss of 10 ticks.
 fn stalls_between(dir: &Path, a: u64, b: u64) -> usize {
     let log = std::fs::read_to_string(dir.join("logs/clock.log")).unwrap_or_default();
     let mut stalls: Vec<u64> = Vec::new();
@@ -251,24 +253,10 @@ fn judge(
     let (k0, c0, h0) = counts(start);
     let (k1, c1, h1) = counts(quiet);
     let (k2, c2, h2) = counts(killed);
-    // Deadline misses as the clock logs them, one line per overrun, and overruns within 10 ticks
-    // of each other as one stall: a host stall of 100 ms is one miss of 10 ticks.
-    let log = std::fs::read_to_string(dir.join("logs/clock.log")).unwrap_or_default();
-    let overruns = log.lines().filter_map(|l| {
-        l.strip_prefix("clock: tick ")?
-            .split(':')
-            .next()?
-            .parse::<u64>()
-            .ok()
-    });
-    let mut stalls: Vec<u64> = Vec::new();
-    for k in overruns {
-        if stalls.last().is_none_or(|&l| k > l + 10) {
-            stalls.push(k);
-        }
-    }
-    let in_window = |a: u64, b: u64| stalls.iter().filter(|&&k| k > a && k <= b).count();
-    let (quiet_misses, kill_misses) = (in_window(k0, k1), in_window(k1, k2));
+    let (quiet_misses, kill_misses) = (
+        stalls_between(dir, k0, k1) as u64,
+        stalls_between(dir, k1, k2) as u64,
+    );
     // The command stream: ticks the HAL had no command for.
     let (quiet_gaps, kill_gaps) = (h1 - h0, h2 - h1);
     // Ticks never stopped: about 100 per second, skipped ones counted by the clock.
@@ -282,7 +270,7 @@ fn judge(
     );
     Trial {
         ok,
-        misses: quiet_misses as u64,
+        misses: quiet_misses,
         gaps: quiet_gaps,
         text,
     }
