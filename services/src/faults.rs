@@ -470,12 +470,6 @@ impl FaultBook {
     }
 }
 
-/// The book's file in a state directory: the clock writes it on every change, and a restarted
-/// clock starts from it, so active faults survive the restart of any process.
-pub fn book_path(state_dir: &std::path::Path) -> std::path::PathBuf {
-    state_dir.join("faults.json")
-}
-
 /// Why the book's file was not taken.
 #[derive(Debug, thiserror::Error)]
 pub enum BookFileError {
@@ -498,13 +492,11 @@ pub enum BookFileError {
 }
 
 impl FaultBook {
-    /// The book in `state_dir` (empty if there is none).
-    pub fn load(
-        state_dir: &std::path::Path,
-        legs: usize,
-        joints: usize,
-    ) -> Result<Self, BookFileError> {
-        let path = book_path(state_dir);
+    /// The book in its file `path` (the state directory's `faults.json`; empty if there is
+    /// none). The clock writes it on every change, and a restarted clock starts from it, so
+    /// active faults survive the restart of any process.
+    pub fn load(path: &std::path::Path, legs: usize, joints: usize) -> Result<Self, BookFileError> {
+        let path = path.to_path_buf();
         let Ok(text) = std::fs::read(&path) else {
             return Ok(FaultBook::default());
         };
@@ -517,10 +509,10 @@ impl FaultBook {
             .map_err(|source| BookFileError::Fault { path, source })
     }
 
-    /// Writes the book into `state_dir` (atomically).
-    pub fn save(&self, state_dir: &std::path::Path) -> std::io::Result<()> {
+    /// Writes the book into its file `path` (atomically).
+    pub fn save(&self, path: &std::path::Path) -> std::io::Result<()> {
         let json = serde_json::to_vec_pretty(&self.stored()).expect("serialises");
-        crate::atomic::write(&book_path(state_dir), &json)
+        crate::atomic::write(path, &json)
     }
 }
 

@@ -11,16 +11,14 @@
 #![warn(missing_docs)]
 
 pub mod atomic;
-#[cfg(feature = "sim")]
-pub mod experiment;
+pub mod control;
 pub mod faults;
 pub mod files;
-#[cfg(feature = "sim")]
-pub mod harness;
 pub mod journal;
 pub mod presets;
 pub mod process;
 pub mod record;
+pub mod replay;
 pub mod resume;
 pub mod scenario;
 pub mod stack;

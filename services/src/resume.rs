@@ -141,21 +141,4 @@ impl Resume {
         )?;
         Ok((ctl, cp.state.last_tick.map_or(0, |k| k + 1)))
     }
-
-    /// The learner that continues its world model: its next fit is increment B + 1.
-    pub fn learner(&self, preset: &Preset) -> crate::process::learner::LearnerTask {
-        let sizes = (preset.sizes.n, preset.sizes.m, preset.hyper.c);
-        let samples = self
-            .checkpoint
-            .world_model
-            .provenance
-            .as_ref()
-            .map_or(&[][..], |p| &p.samples_per_model[..]);
-        crate::process::learner::LearnerTask::seeded(
-            sizes,
-            preset.bootstrap.ridge,
-            self.models.clone(),
-            samples,
-        )
-    }
 }

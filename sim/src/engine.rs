@@ -4,9 +4,44 @@
 //! lives once in [`crate::Sim`] and [`crate::t265`].
 
 use crate::contacts::FootContact;
-use crate::world::BodyState;
+use crate::terrain::Terrain;
+use hal::robot::RobotFile;
 use hal::servo::JointState;
 use serde::{Deserialize, Serialize};
+
+/// The controller's tick, s.
+pub const DT: f64 = 0.01;
+
+/// Ground truth of the body in the world frame (z up): position of the body's centre,
+/// rotation (quaternion x, y, z, w), velocities, and velocities in the body frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BodyState {
+    /// Position of the body's centre, m, world frame.
+    pub position: [f64; 3],
+    /// Rotation, quaternion (x, y, z, w).
+    pub rotation: [f64; 4],
+    /// Velocity, m/s, world frame.
+    pub linvel: [f64; 3],
+    /// Angular velocity, rad/s, world frame.
+    pub angvel: [f64; 3],
+    /// Velocity in the body frame: forward, left, up (m/s).
+    pub body_linvel: [f64; 3],
+    /// Angular velocity in the body frame: roll, pitch, yaw rates (rad/s).
+    pub body_angvel: [f64; 3],
+    /// Heading (rad, counter-clockwise from world x) and tilt from upright (rad).
+    pub heading: f64,
+    /// Tilt from upright, rad.
+    pub tilt: f64,
+}
+
+/// Height of the body's centre in the build pose: the feet 2 mm above the highest ground
+/// within the robot's reach, coxa and femur straight out, tibia straight down.
+pub(crate) fn build_height(robot: &RobotFile, terrain: &Terrain) -> f64 {
+    let l = &robot.links;
+    let [bx, by, _] = robot.body.size;
+    let reach = 0.5 * bx.hypot(by) + l.coxa_length + l.femur_length + l.foot_radius;
+    terrain.highest_within(reach) + l.tibia_length + l.foot_radius + 0.002
+}
 
 /// Which physics engine steps the simulated robot.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]

@@ -7,8 +7,8 @@ use clap::{Args, ValueEnum};
 use gait::Preset;
 use gait::reference::{Drive, Strategy};
 use hal::robot::RobotFile;
+use services::control::client::Stack;
 use services::presets::Schedule;
-use services::stack::client::Stack;
 use services::stack::domain::Domain;
 use std::path::PathBuf;
 
@@ -183,6 +183,31 @@ pub fn parse_duration(s: &str) -> Result<f64, String> {
         "s" | "" => Ok(v),
         _ => Err(format!("`{s}`: expected a duration like 3m or 180s")),
     }
+}
+
+/// The flags of every run on the simulated robot (`experiment walk`, `experiment navigate`,
+/// `sim tripod`): the robot, the ground, the engine, the seed and the recording.
+#[derive(Args, Clone, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub robot: RobotArg,
+    #[command(flatten)]
+    pub terrain: TerrainArg,
+    #[command(flatten)]
+    pub engine: EngineArg,
+    /// Seeds the babbling, the camera's noise and rough ground.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub record: RecordArg,
+}
+
+/// `--json`: the result as one JSON object on stdout instead of text.
+#[derive(Args, Clone, Copy, Debug)]
+pub struct JsonArg {
+    /// One JSON object on stdout instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `--record FILE.mcap`: the run into one MCAP file (simulated time: the same bytes every run).

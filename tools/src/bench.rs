@@ -1,15 +1,9 @@
-//! `gaitctl bench gait`: the controller's per-tick cost (the stack's benchmarks are in
-//! `benchstack`), warm, as latency percentiles.
-//!
-//! Each tick is timed on its own (the clock read costs tens of ns and is included), and split
-//! into plain ticks and segment-change ticks (the AIC update of every model). The models are
-//! dense and fixed (no babbling), at the preset's sizes; the figures depend only on the sizes.
+//! `gaitctl bench …`: the benchmarks of `experiment::bench`, printed as tables (the figures
+//! docs/RESULTS.md cites).
 
 use crate::CliError;
 use clap::Subcommand;
-use gait::{Ablation, Controller, ForwardModel, Start};
-use nalgebra::DMatrix;
-use std::time::Instant;
+use experiment::bench::{self, COMMAND_BYTES, FEEDBACK_BYTES};
 
 #[derive(Subcommand)]
 pub enum BenchCommand {
@@ -72,48 +66,44 @@ pub enum BenchCommand {
     },
 }
 
-/// A dense, deterministic model of the given sizes (smooth bounded values; no RNG needed).
-fn dense(n: usize, m: usize, c: usize, salt: f64) -> ForwardModel {
-    let (nc, mc) = (n * c, m * c);
-    let base = (0..nc)
-        .map(|j| 0.1 * (j as f64 * 0.7 + salt).sin())
-        .collect();
-    let bias = (0..mc)
-        .map(|i| 0.01 * (i as f64 * 0.3 + salt).cos())
-        .collect();
-    let w = DMatrix::from_fn(mc, nc, |i, j| {
-        0.02 * ((i * 31 + j * 17) as f64 * 0.013 + salt).sin()
-    });
-    ForwardModel::new((n, m, c), base, bias, w).expect("sizes")
-}
-
+/// Runs a `gaitctl bench` command.
 pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
-    let (preset, models, ticks) = match cmd {
+    let exe = || std::env::current_exe().map_err(CliError::other);
+    match cmd {
         BenchCommand::Gait {
             preset,
             models,
             ticks,
-        } => (preset, models, ticks),
+        } => gait(&preset, models, ticks),
         BenchCommand::Ipc {
             round_trips,
             rounds,
             spin,
-        } => return crate::benchstack::ipc(round_trips, rounds, spin),
+        } => ipc(
+            &bench::ipc(&exe()?, round_trips, rounds, spin)?,
+            rounds,
+            spin,
+        ),
         BenchCommand::IpcEcho {
             domain,
             socket,
             spin,
-        } => return crate::benchstack::ipc_echo(&domain, &socket, spin),
-        BenchCommand::Lockstep { ticks } => return crate::benchstack::lockstep(ticks),
+        } => Ok(bench::ipc_echo(&domain, &socket, spin)?),
+        BenchCommand::Lockstep { ticks } => lockstep(&bench::lockstep(&exe()?, ticks)?, ticks),
         BenchCommand::Chain { ticks, domain } => {
-            return crate::benchstack::chain(&domain.domain()?, ticks);
+            let b = bench::chain(&domain.domain()?, ticks)?;
+            println!("{}", serde_json::to_string(&b).expect("serialises"));
+            Ok(())
         }
         BenchCommand::Fit {
             preset,
             samples,
             repeats,
-        } => return crate::benchstack::fit(&preset, samples, repeats),
-    };
+        } => fit(&preset, samples, repeats),
+    }
+}
+
+fn gait(presets: &[String], models: usize, ticks: u64) -> Result<(), CliError> {
     println!(
         "gaitctl bench gait: {models} models, {ticks} ticks each, warm; latency of one tick in µs"
     );
@@ -121,56 +111,92 @@ pub fn run(cmd: BenchCommand) -> Result<(), CliError> {
         "{:<14} {:>4} {:>4} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
         "preset", "M·C", "N·C", "kind", "count", "p50", "p90", "p99", "max", "mean"
     );
-    for name in &preset {
+    for name in presets {
         let p = services::presets::load(name)?;
-        let (n, m, c) = (p.sizes.n, p.sizes.m, p.hyper.c);
-        let ensemble: Vec<ForwardModel> = (0..models).map(|i| dense(n, m, c, i as f64)).collect();
-        let mut ctl = Controller::new(&p, Ablation::default(), 1, Start::Deploy(ensemble));
-        let mut gamma = vec![0.0; m];
-        let mut y_ref = vec![0.0; m];
-        y_ref[gait::sensors::HEAD] = 0.03;
-        let (mut plain, mut update) = (Vec::with_capacity(ticks as usize), Vec::new());
-        let warm = 5_000u64;
-        for k in 0..warm + ticks {
-            for (i, g) in gamma.iter_mut().enumerate() {
-                *g = 0.05 * ((k as f64) * 0.05 + i as f64).sin();
-            }
-            let t0 = Instant::now();
-            let (obs, v) = ctl.step(k, &gamma, &y_ref).expect("valid input");
-            std::hint::black_box(v);
-            let dt = t0.elapsed().as_nanos() as f64 / 1000.0;
-            if k >= warm {
-                if obs.segment_changed {
-                    update.push(dt)
-                } else {
-                    plain.push(dt)
-                }
-            }
-        }
-        for (kind, xs) in [("plain", &mut plain), ("update", &mut update)] {
-            xs.sort_by(f64::total_cmp);
-            let q = |f: f64| xs[((xs.len() - 1) as f64 * f).round() as usize];
-            let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let (nc, mc) = (p.sizes.n * p.hyper.c, p.sizes.m * p.hyper.c);
+        let b = bench::gait(&p, models, ticks);
+        for (kind, l) in [("plain", b.plain), ("update", b.update)] {
             println!(
                 "{:<14} {:>4} {:>4} {:>8} {:>8} {:>8.3} {:>8.3} {:>8.3} {:>8.1} {:>8.3}",
-                p.name,
-                m * c,
-                n * c,
-                kind,
-                xs.len(),
-                q(0.5),
-                q(0.9),
-                q(0.99),
-                q(1.0),
-                mean
+                p.name, mc, nc, kind, l.count, l.p50, l.p90, l.p99, l.max, l.mean
             );
         }
-        let flops = 2.0 * 2.0 * (m * c * n * c) as f64 * models as f64;
         println!(
             "{:<14} update arithmetic ≈ {:.0} kflop (two passes over {} weights per model)",
             "",
-            flops / 1000.0,
-            m * c * n * c
+            b.update_kflop,
+            mc * nc
+        );
+    }
+    Ok(())
+}
+
+fn ipc(b: &bench::IpcBench, rounds: usize, spin: bool) -> Result<(), CliError> {
+    println!(
+        "gaitctl bench ipc: {} round trips each ({rounds} alternating rounds), sensor frame {FEEDBACK_BYTES} B out, motor command {COMMAND_BYTES} B back, µs",
+        b.round_trips
+    );
+    println!("{:<28} {:>9} {:>9}", "transport", "p50", "p99");
+    let mode = if spin {
+        "iceoryx2 (pub-sub, polling)"
+    } else {
+        "iceoryx2 (pub-sub + event)"
+    };
+    let ((s50, s99), (u50, u99)) = (b.iceoryx2_us, b.socket_us);
+    println!("{:<28} {:>9.1} {:>9.1}", mode, s50, s99);
+    println!("{:<28} {:>9.1} {:>9.1}", "Unix domain socket", u50, u99);
+    println!(
+        "{:<28} {:>9.2} {:>9.2}",
+        "ratio iceoryx2 / socket",
+        s50 / u50,
+        s99 / u99
+    );
+    Ok(())
+}
+
+fn lockstep(b: &bench::LockstepBench, ticks: u64) -> Result<(), CliError> {
+    let sim_s = b.sim_s;
+    println!(
+        "gaitctl bench lockstep: {ticks} ticks of the default bootstrap, seed 1 ({sim_s:.0} s simulated)"
+    );
+    println!("{:<40} {:>9} {:>14}", "", "wall s", "real-time ×");
+    println!(
+        "{:<40} {:>9.2} {:>14.1}",
+        "in-process harness",
+        b.harness_s,
+        sim_s / b.harness_s
+    );
+    println!(
+        "{:<40} {:>9.2} {:>14.1}",
+        "multi-process stack (incl. start, stop)",
+        b.stack_s,
+        sim_s / b.stack_s
+    );
+    println!(
+        "{:<40} {:>9.2}",
+        "ratio stack / harness (wall)",
+        b.stack_s / b.harness_s
+    );
+    Ok(())
+}
+
+fn fit(presets: &[String], samples: usize, repeats: usize) -> Result<(), CliError> {
+    println!("gaitctl bench fit: {samples} samples, {repeats} fits per preset, ms");
+    println!(
+        "{:<14} {:>5} {:>5} {:>8} {:>8} {:>8}",
+        "preset", "N·C", "M·C", "p50", "min", "max"
+    );
+    for name in presets {
+        let p = services::presets::load(name)?;
+        let b = bench::fit(&p, samples, repeats)?;
+        println!(
+            "{:<14} {:>5} {:>5} {:>8.1} {:>8.1} {:>8.1}",
+            name,
+            p.sizes.n * p.hyper.c,
+            p.sizes.m * p.hyper.c,
+            b.p50,
+            b.min,
+            b.max
         );
     }
     Ok(())

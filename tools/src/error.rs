@@ -2,9 +2,9 @@
 //! named on the command line), 1 for anything else. Commands return typed errors with `?`;
 //! the conversions below decide.
 
+use services::control::client::ClientError;
 use services::files::{ReadError, WriteError};
 use services::presets::PresetError;
-use services::stack::client::ClientError;
 use services::stack::config::ConfigError;
 use services::stack::domain::DomainNameError;
 
@@ -67,20 +67,51 @@ input!(
 );
 other!(
     WriteError,
-    services::stack::supervisor::UpError,
+    services::control::supervisor::UpError,
     services::process::ProcessError,
     services::stack::bus::BusError,
     services::record::RecordError
 );
 #[cfg(feature = "sim")]
 other!(
-    services::experiment::ExperimentError,
-    services::harness::HarnessError
+    experiment::ExperimentError,
+    experiment::harness::HarnessError,
+    experiment::bench::BenchError
 );
+input!(experiment::InputError);
+other!(experiment::OutputError);
 
-impl From<services::record::replay::ReplayError> for CliError {
-    fn from(e: services::record::replay::ReplayError) -> Self {
-        use services::record::replay::ReplayError as E;
+#[cfg(feature = "sim")]
+impl From<experiment::StudyError> for CliError {
+    fn from(e: experiment::StudyError) -> Self {
+        match e {
+            experiment::StudyError::Input(e) => e.into(),
+            _ => CliError::other(e),
+        }
+    }
+}
+
+impl From<experiment::offline::OfflineError> for CliError {
+    fn from(e: experiment::offline::OfflineError) -> Self {
+        match e {
+            experiment::offline::OfflineError::Input(e) => e.into(),
+            _ => CliError::other(e),
+        }
+    }
+}
+
+impl From<experiment::figures::ReportError> for CliError {
+    fn from(e: experiment::figures::ReportError) -> Self {
+        match e {
+            experiment::figures::ReportError::Read(e) => e.into(),
+            _ => CliError::other(e),
+        }
+    }
+}
+
+impl From<services::replay::ReplayError> for CliError {
+    fn from(e: services::replay::ReplayError) -> Self {
+        use services::replay::ReplayError as E;
         match e {
             // The recording named on the command line cannot be replayed.
             E::Read(_) | E::NoLog(_) | E::Log { .. } => CliError::input(e),

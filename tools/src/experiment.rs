@@ -1,14 +1,17 @@
 //! `gaitctl experiment …`: learning to walk on the simulated robot.
 
 use crate::args::{
-    BootstrapArgs, EngineArg, RecordArg, RobotArg, StrategyArg, TerrainArg, parse_duration,
-    parse_xy,
+    BootstrapArgs, EngineArg, JsonArg, RobotArg, RunArgs, StrategyArg, parse_duration, parse_xy,
 };
 use crate::error::CliError;
+use crate::output;
 use clap::Subcommand;
+use experiment::navigate::{NavigateConfig, NavigateReport};
+use experiment::walk::{WalkConfig, WalkReport};
+use experiment::{seeds, table1};
 use gait::Ablation;
-use services::experiment::{self, NavigateConfig, WalkConfig};
-use std::path::PathBuf;
+use services::scenario::Scenario;
+use std::path::{Path, PathBuf};
 
 #[derive(Subcommand)]
 pub enum ExperimentCommand {
@@ -24,28 +27,18 @@ pub enum ExperimentCommand {
         /// Continue this deployed checkpoint (needs --more-increments).
         #[arg(long, value_name = "CHECKPOINT", requires = "more_increments")]
         resume: Option<PathBuf>,
-        #[command(flatten)]
-        robot: RobotArg,
         /// Goal in the robot's frame, m: forward,left.
         #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
         goal: (f64, f64),
         #[command(flatten)]
-        terrain: TerrainArg,
-        #[command(flatten)]
-        engine: EngineArg,
-        /// Seeds the babbling, the camera's noise and rough ground.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        run: RunArgs,
         #[command(flatten)]
         bootstrap: BootstrapArgs,
         /// Where world_model.json and checkpoint.json go.
         #[arg(long, default_value = "walk")]
         out: PathBuf,
         #[command(flatten)]
-        record: RecordArg,
-        /// One JSON object on stdout.
-        #[arg(long)]
-        json: bool,
+        json: JsonArg,
     },
     /// The paper's Table I: per trial one bootstrap, then every ablation × scenario (a leg held
     /// from minute 3 to 21) for 30 minutes toward (100 m, 100 m).
@@ -152,22 +145,11 @@ pub enum ExperimentCommand {
         #[arg(long, default_value = "21m", value_parser = parse_duration)]
         to: f64,
         #[command(flatten)]
-        terrain: TerrainArg,
+        run: RunArgs,
         #[command(flatten)]
-        engine: EngineArg,
-        /// Seeds the camera's noise and rough ground.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        #[command(flatten)]
-        robot: RobotArg,
-        #[command(flatten)]
-        record: RecordArg,
-        /// One JSON object on stdout.
-        #[arg(long)]
-        json: bool,
+        json: JsonArg,
     },
 }
-
 /// Runs a `gaitctl experiment` command.
 pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
     match cmd {
@@ -183,12 +165,16 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             plan,
             collect,
         } => {
-            let spec = crate::table1::Spec::new(trials, minutes, preset, ablations.as_deref())?;
-            match (plan, collect) {
-                (Some(dir), _) => crate::table1::plan::plan(&spec, &robot, engine.engine()?, &dir),
-                (None, Some(dir)) => crate::table1::plan::collect(&dir),
-                (None, None) => crate::table1::run(&spec, jobs, &robot, engine.engine()?, &out),
-            }
+            let spec = table1::Spec::new(trials, minutes, preset, ablations.as_deref())?;
+            table1(
+                &spec,
+                jobs,
+                &robot,
+                &engine,
+                &out,
+                plan.as_deref(),
+                collect.as_deref(),
+            )
         }
         ExperimentCommand::Seeds {
             preset,
@@ -203,137 +189,33 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             engine,
             out,
         } => {
-            if bootstrap.more_increments.is_some() {
-                return Err(CliError::input(
-                    "--more-increments continues a checkpoint (`walk --resume`); seeds bootstraps from the zero gait",
-                ));
-            }
-            if !minutes.is_finite() || minutes <= 0.0 {
-                return Err(CliError::input(format!(
-                    "--minutes {minutes}: expected a duration > 0"
-                )));
-            }
-            let name = preset.unwrap_or_else(|| services::presets::WALKING.into());
-            let spec = crate::seeds::SeedsSpec {
+            let spec = SeedsFlags {
+                preset,
                 trials,
-                preset: bootstrap.apply(services::presets::load(&name)?)?,
-                label: name,
                 minutes,
                 goal,
                 held,
-                terrains: terrains.split(',').map(|t| t.trim().to_string()).collect(),
+                terrains,
             };
-            crate::seeds::run(&spec, jobs, &robot, engine.engine()?, &out)
+            seeds_run(spec.spec(&bootstrap)?, jobs, &robot, &engine, &out)
         }
         ExperimentCommand::Walk {
             preset,
             resume,
-            robot,
             goal,
-            terrain,
-            engine,
-            seed,
+            run,
             bootstrap,
             out,
-            record,
             json,
-        } => {
-            let (robot_file, robot_text) = robot.load()?;
-            let (preset, resume) = match &resume {
-                Some(path) => {
-                    let (r, p) = crate::resume::resumed(
-                        path,
-                        preset.as_deref(),
-                        &bootstrap,
-                        &robot,
-                        &robot_text,
-                    )?;
-                    (p, Some(r))
-                }
-                None if bootstrap.more_increments.is_some() => {
-                    return Err(CliError::input(
-                        "--more-increments continues a checkpoint: give --resume CHECKPOINT",
-                    ));
-                }
-                None => {
-                    let name = preset.as_deref().unwrap_or(services::presets::WALKING);
-                    (bootstrap.apply(services::presets::load(name)?)?, None)
-                }
-            };
-            let cfg = WalkConfig {
-                preset,
-                robot: robot_file,
-                terrain: terrain.terrain(seed)?,
-                engine: engine.engine()?,
-                goal,
-                seed,
-                record: record.path.clone(),
-                resume,
-            };
-            if let Some(r) = &cfg.resume
-                && let Some(note) =
-                    services::files::engine_note(&r.checkpoint.world_model, cfg.engine.name())
-            {
-                eprintln!("note: {note}");
-            }
-            std::fs::create_dir_all(&out)
-                .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
-            let new = cfg.preset.bootstrap.increments as usize
-                - cfg.resume.as_ref().map_or(0, |r| r.models.len());
-            let total = new as u64
-                * (cfg.preset.bootstrap.babble_periods + cfg.preset.bootstrap.track_periods) as u64
-                + 1;
-            let bar = indicatif::ProgressBar::new(total);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] period {pos}/{len} {msg}",
-                )
-                .expect("template"),
-            );
-            let (report, harness) = experiment::walk(&cfg, |p| {
-                bar.set_position(p.period);
-                bar.set_message(format!(
-                    "{}, {:+.2} m toward the goal",
-                    p.stage, p.distance_toward_goal_m
-                ));
-            })?;
-            bar.finish_and_clear();
-            let ctl = harness.aic.controller();
-            let provenance = provenance(&cfg, &robot.robot, &robot_text, &harness);
-            let wm = gait::world_model::WorldModel::from_models(
-                ctl.sizes(),
-                ctl.models(),
-                Some(provenance.clone()),
-            );
-            services::files::write_world_model(&out.join("world_model.json"), &wm)?;
-            services::files::write_checkpoint(
-                &out.join("checkpoint.json"),
-                &services::files::checkpoint_of(ctl, Some(provenance)),
-            )?;
-            if json {
-                println!("{}", serde_json::to_string(&report).expect("serialises"));
-            } else {
-                for i in &report.increments {
-                    println!(
-                        "increment {}: {:+.2} m toward the goal in {} tracking periods (fit {:.0} ms, heading R² {:.2} cross-validated, {:.2} in-sample)",
-                        i.index,
-                        i.distance_toward_goal_m,
-                        i.track_periods,
-                        i.fit_ms,
-                        i.heading_r2,
-                        i.heading_r2_in_sample
-                    );
-                }
-                println!(
-                    "{:.1} simulated minutes in {:.1} s ({:.0}× real time); world model and checkpoint in {}",
-                    report.sim_seconds / 60.0,
-                    report.wall_seconds,
-                    report.sim_seconds / report.wall_seconds,
-                    out.display()
-                );
-            }
-            Ok(())
-        }
+        } => walk(
+            preset.as_deref(),
+            resume.as_deref(),
+            goal,
+            &run,
+            &bootstrap,
+            &out,
+            json,
+        ),
         ExperimentCommand::Navigate {
             checkpoint,
             preset,
@@ -345,137 +227,384 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
             paralyse,
             from,
             to,
-            terrain,
-            engine,
-            seed,
-            robot,
-            record,
+            run,
             json,
         } => {
-            let (cp, models) = services::files::read_checkpoint(&checkpoint)?;
-            let preset = crate::resume::checkpoint_preset(&checkpoint, &cp, preset.as_deref())?;
-            if strategy == StrategyArg::Manual {
-                return Err(CliError::input(
-                    "--strategy manual drives a running stack (`gaitctl drive`); navigate takes turngo or anygo",
-                ));
-            }
-            let strategy = strategy.strategy();
-            let robot = robot.load()?.0;
-            let dt = preset.hyper.dt;
-            let scenario = match (scenario, paralyse) {
-                (Some(path), _) => {
-                    let s = services::scenario::Scenario::load(&path, &robot, dt)
-                        .map_err(CliError::input)?;
-                    if let Some((k, p)) = s.kills(0).first() {
-                        return Err(CliError::input(format!(
-                            "{}: kills `{}` at tick {k}: the harness runs no processes (play it on a stack: `gaitctl up --scenario`)",
-                            path.display(),
-                            p.name()
-                        )));
-                    }
-                    s
-                }
-                (None, Some(l)) => services::scenario::Scenario::paralysis(
-                    robot.leg_index(&l).map_err(CliError::input)?,
-                    from,
-                    to,
-                    dt,
-                ),
-                (None, None) => services::scenario::Scenario::default(),
-            };
-            if !minutes.is_finite() || minutes <= 0.0 {
-                return Err(CliError::input(format!(
-                    "--minutes {minutes}: expected a duration > 0"
-                )));
-            }
-            let cfg = NavigateConfig {
-                preset,
-                robot,
-                terrain: terrain.terrain(seed)?,
-                engine: engine.engine()?,
+            let opts = NavigateOpts {
                 goal,
                 minutes,
                 strategy,
                 ablation,
                 scenario,
-                seed,
-                record: record.path,
+                paralyse,
+                span: (from, to),
             };
-            if let Some(note) = services::files::engine_note(&cp.world_model, cfg.engine.name()) {
-                eprintln!("note: {note}");
-            }
-            let report = experiment::navigate(&cfg, &cp, models, |_| {})?;
-            if json {
-                println!("{}", serde_json::to_string(&report).expect("serialises"));
-            } else {
-                println!(
-                    "{:+.2} m toward the goal in {} minutes ({:.2} m left, {:.1} m walked), {:.1} s wall",
-                    report.distance_toward_goal_m,
-                    report.minutes,
-                    report.final_distance_m,
-                    report.path_length_m,
-                    report.wall_seconds
-                );
-                let f = &report.feet;
-                println!(
-                    "feet over {} periods: clearance {:.1} cm, swinging {:.0} % of a period, stride {:.1} cm (means over the legs)",
-                    f.periods,
-                    100.0 * f.mean_clearance_m,
-                    100.0 * f.mean_swing_share,
-                    100.0 * f.mean_stride_m
-                );
-                for t in &report.turns {
-                    let back = t
-                        .periods_to_recover
-                        .map_or("not within the run".into(), |p| {
-                            format!("below 20° again after {p:.1} periods")
-                        });
-                    println!(
-                        "turn by hand at tick {}: heading error {:.0}°, {back}; distance to the goal {:.2} m at the turn, {:.2} m 60 periods later",
-                        t.tick,
-                        t.heading_error_deg,
-                        t.distance_at_turn_m,
-                        t.distance_60_periods_later_m
-                    );
-                }
-            }
-            Ok(())
+            navigate(&checkpoint, preset.as_deref(), opts, run, json)
         }
     }
 }
 
-fn provenance(
-    cfg: &WalkConfig,
-    robot: &str,
-    robot_text: &str,
-    h: &services::harness::Harness,
-) -> gait::world_model::Provenance {
-    let (n, m, _) = h.aic.controller().sizes();
-    gait::world_model::Provenance {
-        preset: Some(cfg.preset.name.clone()),
-        robot: Some(robot.to_string()),
-        robot_hash: Some(services::files::crc32_label(robot_text.as_bytes())),
-        joint_names: cfg.robot.joint_names(),
-        sensor_names: (0..m).map(gait::sensors::sensor_name).collect(),
-        sensor_units: (0..m)
-            .map(|i| gait::sensors::sensor_unit(i).to_string())
-            .collect(),
-        ridge: Some(cfg.preset.bootstrap.ridge),
-        engine: Some(cfg.engine.name().to_string()),
-        seed: Some(cfg.seed),
-        samples_per_model: h.learner.samples_per_model(),
-        note: Some(match &cfg.resume {
-            None => format!(
-                "gaitctl experiment walk on {}, {}, {n} joints, goal {:?} in the robot's frame",
-                cfg.terrain, cfg.engine, cfg.goal
-            ),
-            Some(r) => format!(
-                "gaitctl experiment walk --resume: models 1–{} from a checkpoint, the rest learned on {}, {}, goal {:?} in the robot's frame",
-                r.models.len(),
-                cfg.terrain,
-                cfg.engine,
-                cfg.goal
-            ),
-        }),
+/// `experiment table1`: in one call, as a plan, or collected from a plan's runs.
+fn table1(
+    spec: &table1::Spec,
+    jobs: usize,
+    robot: &RobotArg,
+    engine: &EngineArg,
+    out: &Path,
+    plan: Option<&Path>,
+    collect: Option<&Path>,
+) -> Result<(), CliError> {
+    match (plan, collect) {
+        (Some(dir), _) => {
+            let planned = table1::plan::plan(spec, &robot.robot, engine.engine()?, dir)?;
+            print_plan(&planned);
+        }
+        (None, Some(dir)) => {
+            let c = table1::plan::collect(dir)?;
+            if c.missing > 0 {
+                eprintln!(
+                    "{} of {} runs have no result yet: their cells count the trials that do",
+                    c.missing, c.total
+                );
+            }
+            print_table(&c.table);
+        }
+        (None, None) => table1_run(spec, jobs, robot, engine, out)?,
     }
+    Ok(())
+}
+
+/// `experiment navigate`'s own flags.
+struct NavigateOpts {
+    goal: (f64, f64),
+    minutes: f64,
+    strategy: StrategyArg,
+    ablation: Ablation,
+    scenario: Option<PathBuf>,
+    paralyse: Option<String>,
+    span: (f64, f64),
+}
+
+/// `experiment navigate`: the checkpoint, its preset and the scenario checked, then the run.
+fn navigate(
+    checkpoint: &Path,
+    preset: Option<&str>,
+    o: NavigateOpts,
+    run: RunArgs,
+    json: JsonArg,
+) -> Result<(), CliError> {
+    let (cp, models) = services::files::read_checkpoint(checkpoint)?;
+    let preset = crate::resume::checkpoint_preset(checkpoint, &cp, preset)?;
+    if o.strategy == StrategyArg::Manual {
+        return Err(CliError::input(
+            "--strategy manual drives a running stack (`gaitctl drive`); navigate takes turngo or anygo",
+        ));
+    }
+    if !o.minutes.is_finite() || o.minutes <= 0.0 {
+        return Err(CliError::input(format!(
+            "--minutes {}: expected a duration > 0",
+            o.minutes
+        )));
+    }
+    let (robot, _) = run.robot.load()?;
+    let dt = preset.hyper.dt;
+    let scenario = navigate_scenario(o.scenario.as_deref(), o.paralyse, o.span, &robot, dt)?;
+    let cfg = NavigateConfig {
+        preset,
+        robot,
+        terrain: run.terrain.terrain(run.seed)?,
+        engine: run.engine.engine()?,
+        goal: o.goal,
+        minutes: o.minutes,
+        strategy: o.strategy.strategy(),
+        ablation: o.ablation,
+        scenario,
+        seed: run.seed,
+        record: run.record.path,
+    };
+    if let Some(note) = services::files::engine_note(&cp.world_model, cfg.engine.name()) {
+        eprintln!("note: {note}");
+    }
+    let report = experiment::navigate::navigate(&cfg, &cp, models, |_| {})?;
+    output::print(json, &report, navigate_text);
+    Ok(())
+}
+
+fn print_plan(p: &table1::plan::Planned) {
+    println!(
+        "planned {} walks and {} navigations in {d}: run walk.jobs, then navigate.jobs \
+         (e.g. `parallel < {d}/walk.jobs && parallel < {d}/navigate.jobs`, or \
+         scripts/table1-slurm.sh), then `gaitctl experiment table1 --collect {d}`",
+        p.walks,
+        p.navigations,
+        d = p.dir.display()
+    );
+}
+
+fn print_table(t: &table1::Written) {
+    println!("{}", t.title);
+    print!("{}", t.text);
+    print!("{}", t.paired);
+    println!(
+        "[paper's Table I]; runs in {}/table1.json, the table in table1.md and table1.svg",
+        t.dir.display()
+    );
+}
+
+fn table1_run(
+    spec: &table1::Spec,
+    jobs: usize,
+    robot: &RobotArg,
+    engine: &EngineArg,
+    out: &Path,
+) -> Result<(), CliError> {
+    let wall = std::time::Instant::now();
+    let written = table1::run(
+        spec,
+        jobs,
+        &robot.load()?.0,
+        engine.engine()?,
+        out,
+        |p| match p {
+            table1::Progress::Bootstrapped { seed, distance_m } => {
+                eprintln!("trial {seed}: bootstrapped, last tracking stage {distance_m:+.2} m")
+            }
+            table1::Progress::Navigated { done, total } => {
+                eprint!("\r{done}/{total} runs");
+                if done == total {
+                    eprintln!();
+                }
+            }
+        },
+    )?;
+    print_table(&written);
+    println!(
+        "{:.1} min wall on {jobs} threads",
+        wall.elapsed().as_secs_f64() / 60.0
+    );
+    Ok(())
+}
+
+/// `experiment seeds`' own flags.
+struct SeedsFlags {
+    preset: Option<String>,
+    trials: u64,
+    minutes: f64,
+    goal: (f64, f64),
+    held: String,
+    terrains: String,
+}
+
+impl SeedsFlags {
+    fn spec(self, bootstrap: &BootstrapArgs) -> Result<seeds::SeedsSpec, CliError> {
+        if bootstrap.more_increments.is_some() {
+            return Err(CliError::input(
+                "--more-increments continues a checkpoint (`walk --resume`); seeds bootstraps from the zero gait",
+            ));
+        }
+        let name = self
+            .preset
+            .unwrap_or_else(|| services::presets::WALKING.into());
+        Ok(seeds::SeedsSpec {
+            trials: self.trials,
+            preset: bootstrap.apply(services::presets::load(&name)?)?,
+            label: name,
+            minutes: self.minutes,
+            goal: self.goal,
+            held: self.held,
+            terrains: self
+                .terrains
+                .split(',')
+                .map(|t| t.trim().to_string())
+                .collect(),
+        })
+    }
+}
+
+fn seeds_run(
+    spec: seeds::SeedsSpec,
+    jobs: usize,
+    robot: &RobotArg,
+    engine: &EngineArg,
+    out: &Path,
+) -> Result<(), CliError> {
+    let wall = std::time::Instant::now();
+    let spec = &spec;
+    let written = seeds::run(spec, jobs, &robot.load()?.0, engine.engine()?, out, |p| {
+        eprintln!(
+            "seed {} on {}: {:+.1} m free, {:+.1} m with {} held, {:?}",
+            p.seed,
+            p.terrain,
+            p.free.distance_toward_goal_m,
+            p.held.distance_toward_goal_m,
+            spec.held,
+            p.free.course.verdict
+        )
+    })?;
+    print!("{}", written.markdown);
+    println!(
+        "runs in {}/seeds.json, the table in seeds.md; {:.1} min wall on {jobs} threads",
+        written.dir.display(),
+        wall.elapsed().as_secs_f64() / 60.0
+    );
+    Ok(())
+}
+
+/// `experiment walk`: the preset (or the checkpoint it resumes), the walk with a progress bar,
+/// then the world model and checkpoint into `out`.
+fn walk(
+    preset: Option<&str>,
+    resume: Option<&Path>,
+    goal: (f64, f64),
+    run: &RunArgs,
+    bootstrap: &BootstrapArgs,
+    out: &Path,
+    json: JsonArg,
+) -> Result<(), CliError> {
+    let (robot_file, robot_text) = run.robot.load()?;
+    let (preset, resume) = match resume {
+        Some(path) => {
+            let (r, p) = crate::resume::resumed(path, preset, bootstrap, &run.robot, &robot_text)?;
+            (p, Some(r))
+        }
+        None if bootstrap.more_increments.is_some() => {
+            return Err(CliError::input(
+                "--more-increments continues a checkpoint: give --resume CHECKPOINT",
+            ));
+        }
+        None => {
+            let name = preset.unwrap_or(services::presets::WALKING);
+            (bootstrap.apply(services::presets::load(name)?)?, None)
+        }
+    };
+    let cfg = WalkConfig {
+        preset,
+        robot: robot_file,
+        terrain: run.terrain.terrain(run.seed)?,
+        engine: run.engine.engine()?,
+        goal,
+        seed: run.seed,
+        record: run.record.path.clone(),
+        resume,
+    };
+    if let Some(r) = &cfg.resume
+        && let Some(note) =
+            services::files::engine_note(&r.checkpoint.world_model, cfg.engine.name())
+    {
+        eprintln!("note: {note}");
+    }
+    experiment::error::create_dir(out)?;
+    let bar = walk_bar(&cfg);
+    let (report, harness) = experiment::walk::walk(&cfg, |p| {
+        bar.set_position(p.period);
+        bar.set_message(format!(
+            "{}, {:+.2} m toward the goal",
+            p.stage, p.distance_toward_goal_m
+        ));
+    })?;
+    bar.finish_and_clear();
+    let provenance = experiment::provenance::of_walk(&cfg, &run.robot.robot, &robot_text, &harness);
+    experiment::provenance::save_walk(out, &harness, provenance)?;
+    output::print(json, &report, |r| walk_text(r, out));
+    Ok(())
+}
+
+/// A progress bar over the walk's gait periods.
+fn walk_bar(cfg: &WalkConfig) -> indicatif::ProgressBar {
+    let new = cfg.preset.bootstrap.increments as usize
+        - cfg.resume.as_ref().map_or(0, |r| r.models.len());
+    let b = &cfg.preset.bootstrap;
+    let total = new as u64 * (b.babble_periods + b.track_periods) as u64 + 1;
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] period {pos}/{len} {msg}",
+        )
+        .expect("template"),
+    );
+    bar
+}
+
+fn walk_text(report: &WalkReport, out: &Path) -> String {
+    let mut s = String::new();
+    for i in &report.increments {
+        s += &format!(
+            "increment {}: {:+.2} m toward the goal in {} tracking periods (fit {:.0} ms, heading R² {:.2} cross-validated, {:.2} in-sample)\n",
+            i.index,
+            i.distance_toward_goal_m,
+            i.track_periods,
+            i.fit_ms,
+            i.heading_r2,
+            i.heading_r2_in_sample
+        );
+    }
+    s + &format!(
+        "{:.1} simulated minutes in {:.1} s ({:.0}× real time); world model and checkpoint in {}\n",
+        report.sim_seconds / 60.0,
+        report.wall_seconds,
+        report.sim_seconds / report.wall_seconds,
+        out.display()
+    )
+}
+
+/// The navigation's scenario: a file (no kills: the harness runs no processes), a leg held
+/// over `span` seconds, or none.
+fn navigate_scenario(
+    file: Option<&Path>,
+    paralyse: Option<String>,
+    span: (f64, f64),
+    robot: &hal::robot::RobotFile,
+    dt: f64,
+) -> Result<Scenario, CliError> {
+    match (file, paralyse) {
+        (Some(path), _) => {
+            let s = Scenario::load(path, robot, dt).map_err(CliError::input)?;
+            if let Some((k, p)) = s.kills(0).first() {
+                return Err(CliError::input(format!(
+                    "{}: kills `{}` at tick {k}: the harness runs no processes (play it on a stack: `gaitctl up --scenario`)",
+                    path.display(),
+                    p.name()
+                )));
+            }
+            Ok(s)
+        }
+        (None, Some(l)) => Ok(Scenario::paralysis(
+            robot.leg_index(&l).map_err(CliError::input)?,
+            span.0,
+            span.1,
+            dt,
+        )),
+        (None, None) => Ok(Scenario::default()),
+    }
+}
+
+fn navigate_text(report: &NavigateReport) -> String {
+    let mut s = format!(
+        "{:+.2} m toward the goal in {} minutes ({:.2} m left, {:.1} m walked), {:.1} s wall\n",
+        report.distance_toward_goal_m,
+        report.minutes,
+        report.final_distance_m,
+        report.path_length_m,
+        report.wall_seconds
+    );
+    let f = &report.feet;
+    s += &format!(
+        "feet over {} periods: clearance {:.1} cm, swinging {:.0} % of a period, stride {:.1} cm (means over the legs)\n",
+        f.periods,
+        100.0 * f.mean_clearance_m,
+        100.0 * f.mean_swing_share,
+        100.0 * f.mean_stride_m
+    );
+    for t in &report.turns {
+        let back = t
+            .periods_to_recover
+            .map_or("not within the run".into(), |p| {
+                format!("below 20° again after {p:.1} periods")
+            });
+        s += &format!(
+            "turn by hand at tick {}: heading error {:.0}°, {back}; distance to the goal {:.2} m at the turn, {:.2} m 60 periods later\n",
+            t.tick, t.heading_error_deg, t.distance_at_turn_m, t.distance_60_periods_later_m
+        );
+    }
+    s
 }

@@ -1,13 +1,14 @@
 //! `gaitctl fault …`: drill faults on a running stack, list them, clear them.
 
-use crate::args::DomainArg;
+use crate::args::{DomainArg, JsonArg};
 use crate::error::CliError;
 use clap::{Args, Subcommand, ValueEnum};
 use ipc_schema::Process;
-use ipc_schema::faults::{FaultEntry, FaultTable, OPEN_END};
+use ipc_schema::faults::{FaultTable, OPEN_END};
+use services::control::client::Stack;
+use services::control::snapshot::{FaultView, describe};
 use services::faults::{Fault, LegMode};
 use services::scenario::Span;
-use services::stack::client::Stack;
 use services::stack::config::StackConfig;
 
 /// A fault's or a freeze's duration (`--for`): a scenario's span, longer than zero.
@@ -150,9 +151,8 @@ pub enum FaultCommand {
     },
     /// Every active fault and the recently ended ones.
     List {
-        /// One JSON object instead of text.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        json: JsonArg,
         #[command(flatten)]
         domain: DomainArg,
     },
@@ -318,11 +318,6 @@ fn resolve(named: Named, robot: &hal::robot::RobotFile) -> Result<Fault, CliErro
     })
 }
 
-fn describe(fault: &Fault, robot: &hal::robot::RobotFile) -> String {
-    let legs: Vec<String> = robot.legs.iter().map(|l| l.name.clone()).collect();
-    fault.describe(&legs, &robot.joint_names())
-}
-
 fn freeze(stack: &Stack, process: &str, duration: Span) -> Result<(), CliError> {
     let p = Process::from_name(process).ok_or_else(|| {
         CliError::input(format!(
@@ -338,86 +333,67 @@ fn freeze(stack: &Stack, process: &str, duration: Span) -> Result<(), CliError> 
     Ok(())
 }
 
-/// One fault as `fault list --json` and `status --json` show it.
-pub fn entry_json(
-    e: &FaultEntry,
-    now: Option<u64>,
-    robot: &hal::robot::RobotFile,
-) -> serde_json::Value {
-    let fault = Fault::from_entry(e).ok();
-    let active = now.is_none_or(|k| e.active_at(k));
-    serde_json::json!({
-        "id": e.id,
-        "kind": fault.map_or("unknown", |f| f.kind_name()),
-        "fault": fault,
-        "description": fault.map(|f| describe(&f, robot)),
-        "start_tick": e.start_tick,
-        "end_tick": (e.end_tick != OPEN_END).then_some(e.end_tick),
-        "ticks_left": match (now, e.end_tick) {
-            (_, OPEN_END) | (None, _) => None,
-            (Some(k), end) => Some(end.saturating_sub(k)),
-        },
-        "active": active,
-        "set_by": if e.source == ipc_schema::faults::FaultSource::Scenario as u32 { "scenario" } else { "cli" },
-    })
-}
-
 /// One line per fault for `fault list` and `status`.
-pub fn entry_line(e: &FaultEntry, now: Option<u64>, robot: &hal::robot::RobotFile) -> String {
-    let what = Fault::from_entry(e).map_or("unknown fault".into(), |f| describe(&f, robot));
-    let set_by = if e.source == ipc_schema::faults::FaultSource::Scenario as u32 {
-        "scenario"
-    } else {
-        "cli"
-    };
-    let window = match (e.end_tick, now) {
-        (OPEN_END, _) => format!("from tick {}, until cleared", e.start_tick),
-        (end, Some(k)) if e.active_at(k) => {
-            format!("from tick {}, {} ticks left", e.start_tick, end - k)
+pub fn view_line(f: &FaultView) -> String {
+    let what = f
+        .description
+        .clone()
+        .unwrap_or_else(|| "unknown fault".into());
+    let window = match (f.end_tick, f.at_tick) {
+        (None, _) => format!("from tick {}, until cleared", f.start_tick),
+        (Some(end), Some(k)) if f.active => {
+            format!("from tick {}, {} ticks left", f.start_tick, end - k)
         }
-        (end, Some(k)) if k < e.start_tick => format!("ticks {}..{end}, not started", e.start_tick),
-        (end, _) => format!("ticks {}..{end}, ended", e.start_tick),
+        (Some(end), Some(k)) if k < f.start_tick => {
+            format!("ticks {}..{end}, not started", f.start_tick)
+        }
+        (Some(end), _) => format!("ticks {}..{end}, ended", f.start_tick),
     };
-    format!("{:>4}  {what:<34} {window} (set by {set_by})", e.id)
+    format!("{:>4}  {what:<34} {window} (set by {})", f.id, f.set_by)
 }
 
-fn list(stack: &Stack, json: bool) -> Result<(), CliError> {
+/// `fault list --json`.
+#[derive(serde::Serialize)]
+struct Listed {
+    tick: Option<u64>,
+    faults: Vec<FaultView>,
+    frozen: Vec<services::stack::state_dir::Frozen>,
+    thawed: Vec<services::stack::state_dir::Frozen>,
+}
+
+fn list(stack: &Stack, json: JsonArg) -> Result<(), CliError> {
     let table: FaultTable = stack.fault_table()?;
     let cfg = StackConfig::load(stack.state_dir())?;
     let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
     let now = stack.current_tick()?;
     let sup = stack.supervisor_state();
-    if json {
-        let faults: Vec<_> = table
+    let listed = Listed {
+        tick: now,
+        faults: table
             .entries()
             .iter()
-            .map(|e| entry_json(e, now, &robot))
-            .collect();
-        let value = serde_json::json!({
-            "tick": now,
-            "faults": faults,
-            "frozen": sup.frozen,
-            "thawed": sup.thawed,
-        });
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&value).expect("serialises")
-        );
-        return Ok(());
-    }
-    if table.entries().is_empty() && sup.frozen.is_empty() {
-        println!("no faults");
-    }
-    for e in table.entries() {
-        println!("{}", entry_line(e, now, &robot));
-    }
-    let now_ms = services::stack::drill::unix_ms();
-    for f in &sup.frozen {
-        let left = f.until_unix_ms.saturating_sub(now_ms) as f64 / 1e3;
-        println!(
-            "      freeze {} (pid {}) by the supervisor, {left:.1} s left",
-            f.process, f.pid
-        );
-    }
+            .map(|e| FaultView::of(e, now, &robot))
+            .collect(),
+        frozen: sup.frozen,
+        thawed: sup.thawed,
+    };
+    crate::output::print(json, &listed, |l| {
+        let mut s = String::new();
+        if l.faults.is_empty() && l.frozen.is_empty() {
+            s += "no faults\n";
+        }
+        for f in &l.faults {
+            s += &format!("{}\n", view_line(f));
+        }
+        let now_ms = services::stack::bus::unix_ms();
+        for f in &l.frozen {
+            let left = f.until_unix_ms.saturating_sub(now_ms) as f64 / 1e3;
+            s += &format!(
+                "      freeze {} (pid {}) by the supervisor, {left:.1} s left\n",
+                f.process, f.pid
+            );
+        }
+        s
+    });
     Ok(())
 }

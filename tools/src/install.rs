@@ -3,6 +3,7 @@
 
 use crate::error::CliError;
 use clap::Args;
+use services::control::units::{Layout, UnitFile, render};
 use std::path::{Path, PathBuf};
 
 /// `gaitctl install-units`.
@@ -27,84 +28,6 @@ pub struct InstallArgs {
     pub dry_run: bool,
 }
 
-/// The units, as deploy/systemd/ holds them.
-pub const UNITS: [(&str, &str); 9] = [
-    (
-        "aicgait.target",
-        include_str!("../../deploy/systemd/aicgait.target"),
-    ),
-    (
-        "aicgait-prepare.service",
-        include_str!("../../deploy/systemd/aicgait-prepare.service"),
-    ),
-    (
-        "aicgait-clock.service",
-        include_str!("../../deploy/systemd/aicgait-clock.service"),
-    ),
-    (
-        "aicgait-hal.service",
-        include_str!("../../deploy/systemd/aicgait-hal.service"),
-    ),
-    (
-        "aicgait-pose.service",
-        include_str!("../../deploy/systemd/aicgait-pose.service"),
-    ),
-    (
-        "aicgait-aic.service",
-        include_str!("../../deploy/systemd/aicgait-aic.service"),
-    ),
-    (
-        "aicgait-learner.service",
-        include_str!("../../deploy/systemd/aicgait-learner.service"),
-    ),
-    (
-        "aicgait-recorder.service",
-        include_str!("../../deploy/systemd/aicgait-recorder.service"),
-    ),
-    (
-        "aicgait-sim.service",
-        include_str!("../../deploy/systemd/aicgait-sim.service"),
-    ),
-];
-
-/// The real-time drop-ins (deploy/systemd/realtime/).
-pub const REALTIME: [(&str, &str); 6] = [
-    (
-        "aicgait-clock.service.d/realtime.conf",
-        include_str!("../../deploy/systemd/realtime/aicgait-clock.service.d/realtime.conf"),
-    ),
-    (
-        "aicgait-aic.service.d/realtime.conf",
-        include_str!("../../deploy/systemd/realtime/aicgait-aic.service.d/realtime.conf"),
-    ),
-    (
-        "aicgait-hal.service.d/realtime.conf",
-        include_str!("../../deploy/systemd/realtime/aicgait-hal.service.d/realtime.conf"),
-    ),
-    (
-        "aicgait-pose.service.d/realtime.conf",
-        include_str!("../../deploy/systemd/realtime/aicgait-pose.service.d/realtime.conf"),
-    ),
-    (
-        "aicgait-learner.service.d/realtime.conf",
-        include_str!("../../deploy/systemd/realtime/aicgait-learner.service.d/realtime.conf"),
-    ),
-    (
-        "aicgait-recorder.service.d/realtime.conf",
-        include_str!("../../deploy/systemd/realtime/aicgait-recorder.service.d/realtime.conf"),
-    ),
-];
-
-/// The configuration's template (deploy/systemd/aicgait.env).
-pub const ENV_FILE: &str = include_str!("../../deploy/systemd/aicgait.env");
-
-/// One file to write, and whether an existing one is kept (the operator's configuration).
-struct Output {
-    path: PathBuf,
-    text: String,
-    keep_existing: bool,
-}
-
 /// `gaitctl install-units`.
 pub fn run(a: InstallArgs) -> Result<(), CliError> {
     let exe = std::env::current_exe()
@@ -112,37 +35,14 @@ pub fn run(a: InstallArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::other(format!("cannot find the gaitctl binary: {e}")))?;
     let root = std::path::absolute(&a.prefix)
         .map_err(|e| CliError::input(format!("--prefix {}: {e}", a.prefix.display())))?;
-    let (units, config, state) = (
-        root.join("etc/systemd/system"),
-        root.join("etc/aicgait"),
-        root.join("var/lib/aicgait"),
-    );
-    let render = |text: &str| {
-        text.replace("@GAITCTL@", &exe.to_string_lossy())
-            .replace("@USER@", &a.user)
-            .replace("@CONFIG_DIR@", &config.to_string_lossy())
-            .replace("@STATE_DIR@", &state.to_string_lossy())
-    };
-    let mut out: Vec<Output> = UNITS
-        .iter()
-        .chain(if a.realtime { &REALTIME[..] } else { &[] })
-        .map(|(name, text)| Output {
-            path: units.join(name),
-            text: render(text),
-            keep_existing: false,
-        })
-        .collect();
-    out.push(Output {
-        path: config.join("aicgait.env"),
-        text: render(ENV_FILE),
-        keep_existing: true,
-    });
+    let layout = Layout::under(&root);
+    let mut out = render(&exe, &a.user, &layout, a.realtime);
     if let Some(robot) = &a.robot {
         let text = std::fs::read_to_string(robot)
             .map_err(|e| CliError::input(format!("--robot {}: {e}", robot.display())))?;
         hal::robot::RobotFile::parse(robot, &text).map_err(CliError::input)?;
-        out.push(Output {
-            path: config.join("robot.toml"),
+        out.push(UnitFile {
+            path: layout.config.join("robot.toml"),
             text,
             keep_existing: true,
         });
@@ -156,14 +56,14 @@ pub fn run(a: InstallArgs) -> Result<(), CliError> {
     for o in &out {
         write(o)?;
     }
-    create_state_dir(&state, &a.user)?;
+    create_state_dir(&layout.state, &a.user)?;
     println!(
         "then: systemctl daemon-reload && systemctl enable --now aicgait.target (docs/DEPLOY.md, \"systemd\")"
     );
     Ok(())
 }
 
-fn write(o: &Output) -> Result<(), CliError> {
+fn write(o: &UnitFile) -> Result<(), CliError> {
     let fail =
         |e: std::io::Error| CliError::other(format!("cannot write {}: {e}", o.path.display()));
     if o.keep_existing && o.path.exists() {

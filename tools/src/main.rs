@@ -5,8 +5,6 @@
 mod args;
 #[cfg(feature = "sim")]
 mod bench;
-#[cfg(feature = "sim")]
-mod benchstack;
 mod domain;
 mod error;
 #[cfg(feature = "sim")]
@@ -15,19 +13,15 @@ mod fault;
 mod hw;
 mod install;
 mod model;
-mod numfmt;
 mod offline;
 mod operate;
+mod output;
 mod replay;
 mod report;
 mod resume;
 #[cfg(feature = "sim")]
-mod seeds;
-#[cfg(feature = "sim")]
 mod simcmd;
 mod status;
-#[cfg(feature = "sim")]
-mod table1;
 mod up;
 
 use args::DomainArg;

@@ -3,7 +3,7 @@
 use crate::error::CliError;
 use clap::Args;
 use gait::Ablation;
-use services::record::replay;
+use services::replay;
 use std::path::PathBuf;
 
 /// `gaitctl replay`.
@@ -24,30 +24,28 @@ pub struct ReplayArgs {
     /// Where the counterfactual recording goes.
     #[arg(long, value_name = "FILE.mcap", default_value = "counterfactual.mcap")]
     pub out: PathBuf,
-    /// One JSON object on stdout.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub json: crate::args::JsonArg,
 }
 
 /// Runs `gaitctl replay`.
 pub fn run(a: ReplayArgs) -> Result<(), CliError> {
     if a.verify {
         let v = replay::verify(&a.run)?;
-        if a.json {
-            println!("{}", serde_json::to_string(&v).expect("serialises"));
-        } else {
+        crate::output::print(a.json, &v, |v| {
             let (first, last) = v.ticks.unwrap_or((0, 0));
-            println!(
-                "verified: {} commands (ticks {first}..={last}) re-computed bit for bit over {} start(s) of the aic, {} model offers; {} commands caught on the bus agree",
+            let mut s = format!(
+                "verified: {} commands (ticks {first}..={last}) re-computed bit for bit over {} start(s) of the aic, {} model offers; {} commands caught on the bus agree\n",
                 v.commands, v.incarnations, v.offers, v.bus_commands
             );
             if v.unlogged > 0 {
-                println!(
-                    "{} ticks have no logged command: an aic was killed before its log reached the disk",
+                s += &format!(
+                    "{} ticks have no logged command: an aic was killed before its log reached the disk\n",
                     v.unlogged
                 );
             }
-        }
+            s
+        });
         return Ok(());
     }
     if a.preset.is_none() && a.ablation.is_none() {
@@ -68,17 +66,15 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
     );
     let info = services::record::RunInfo::new("replay", &command).with("replayed", a.run.display());
     let c = replay::counterfactual(&a.run, preset.as_ref(), a.ablation, &a.out, info)?;
-    if a.json {
-        println!("{}", serde_json::to_string(&c).expect("serialises"));
-    } else {
-        println!(
-            "{} commands re-computed into {}; {} differ from the logged ones{}",
+    crate::output::print(a.json, &c, |c| {
+        format!(
+            "{} commands re-computed into {}; {} differ from the logged ones{}\n",
             c.commands,
             c.out,
             c.differing,
             c.first_difference
                 .map_or(String::new(), |k| format!(", the first at tick {k}"))
-        );
-    }
+        )
+    });
     Ok(())
 }

@@ -3,11 +3,10 @@
 
 use crate::error::CliError;
 use clap::Args;
+use experiment::figures;
 use indicatif::{ProgressBar, ProgressStyle};
-use plotters::coord::Shift;
-use plotters::prelude::*;
-use services::record::figures::{self, FigureChoice, Figures};
-use std::path::{Path, PathBuf};
+use services::record::figures::FigureChoice;
+use std::path::PathBuf;
 
 /// `gaitctl report`.
 #[derive(Args)]
@@ -23,17 +22,6 @@ pub struct ReportArgs {
     /// Fig. 6's joint, e.g. "R2 femur".
     #[arg(long, default_value = "R2 femur")]
     pub joint: String,
-}
-
-type Drawn = Result<(), Box<dyn std::error::Error>>;
-
-/// The embedded font, registered once as "sans-serif".
-pub fn register_font() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let bytes = include_bytes!("../assets/DejaVuSans.ttf");
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, bytes);
-    });
 }
 
 fn choice(a: &ReportArgs) -> Result<FigureChoice, CliError> {
@@ -62,375 +50,27 @@ fn choice(a: &ReportArgs) -> Result<FigureChoice, CliError> {
 
 /// Runs `gaitctl report`.
 pub fn run(a: ReportArgs) -> Result<(), CliError> {
-    register_font();
     let choice = choice(&a)?;
     let files = services::record::reader::files_of(&a.run)?;
-    let bar = ProgressBar::new(files.len() as u64 + FIGURES.len() as u64).with_style(
+    let bar = ProgressBar::new(figures::steps(files.len()) as u64).with_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}").expect("a valid template"),
     );
-    let f = figures::figures(&a.run, &choice, |p| {
-        bar.set_message(format!("reading {}", p.display()));
+    let drawn = figures::draw_report(&a.run, &a.out, &choice, |step| {
+        match step {
+            figures::Step::Reading(p) => bar.set_message(format!("reading {}", p.display())),
+            figures::Step::Drawing(name) => bar.set_message(format!("drawing {name}")),
+        }
         bar.inc(1);
     })?;
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| CliError::other(format!("cannot create {}: {e}", a.out.display())))?;
-    for (fig, name, title) in FIGURES {
-        bar.set_message(format!("drawing {name}"));
-        draw_both(&a.out, name, &f, *fig).map_err(|e| CliError::other(format!("{title}: {e}")))?;
-        bar.inc(1);
-    }
     bar.finish_and_clear();
-    let write = |name: &str, bytes: &[u8]| {
-        let p = a.out.join(name);
-        std::fs::write(&p, bytes)
-            .map_err(|e| CliError::other(format!("cannot write {}: {e}", p.display())))
-    };
-    write(
-        "figures.json",
-        &serde_json::to_vec_pretty(&f).expect("serialises"),
-    )?;
-    write("index.html", index_html(&a.run).as_bytes())?;
-    for file in &f.cut_short {
+    for file in &drawn.cut_short {
         println!("{file}: cut short (its recorder was killed), read to its last complete chunk");
     }
     println!(
         "report of {} in {}: {} figures, index.html, figures.json",
         a.run.display(),
         a.out.display(),
-        FIGURES.len()
+        drawn.figures
     );
     Ok(())
-}
-
-/// The figures, each with its file name and title.
-#[derive(Clone, Copy)]
-enum Fig {
-    GoalDistance,
-    ReferenceEstimate,
-    Trajectory,
-    Gait,
-    Weights,
-}
-
-const FIGURES: &[(Fig, &str, &str)] = &[
-    (
-        Fig::GoalDistance,
-        "fig2_goal_distance",
-        "Fig. 2: distance to the goal, stages marked",
-    ),
-    (
-        Fig::ReferenceEstimate,
-        "fig4_reference_estimate",
-        "Fig. 4 (left): reference and estimate per modality, ‖u‖",
-    ),
-    (
-        Fig::Trajectory,
-        "fig4_trajectory",
-        "Fig. 4 (right): trajectory coloured by heading, goal",
-    ),
-    (
-        Fig::Gait,
-        "fig3_gait",
-        "Fig. 3: first and last gait, coxa/femur plane",
-    ),
-    (
-        Fig::Weights,
-        "fig6_weights",
-        "Fig. 6: phase × phase weights, sensor against joint",
-    ),
-];
-
-fn draw<DB: DrawingBackend>(fig: Fig, root: &DrawingArea<DB, Shift>, f: &Figures) -> Drawn
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE)?;
-    match fig {
-        Fig::GoalDistance => fig2(root, f)?,
-        Fig::ReferenceEstimate => fig4_left(root, f)?,
-        Fig::Trajectory => fig4_right(root, f)?,
-        Fig::Gait => fig3(root, f)?,
-        Fig::Weights => fig6(root, f)?,
-    }
-    root.present()?;
-    Ok(())
-}
-
-const SIZE: (u32, u32) = (1000, 700);
-
-fn draw_both(out: &Path, name: &str, f: &Figures, fig: Fig) -> Drawn {
-    let svg = out.join(format!("{name}.svg"));
-    draw(fig, &SVGBackend::new(&svg, SIZE).into_drawing_area(), f)?;
-    let png = out.join(format!("{name}.png"));
-    draw(fig, &BitMapBackend::new(&png, SIZE).into_drawing_area(), f)
-}
-
-/// The range of `values`, widened a little (and never empty).
-fn range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
-    if !lo.is_finite() {
-        return 0.0..1.0;
-    }
-    let pad = ((hi - lo) * 0.05).max(1e-6);
-    lo - pad..hi + pad
-}
-
-fn stage_colour(stage: &str) -> RGBAColor {
-    match stage {
-        "babble" => RGBColor(255, 200, 120).mix(0.35),
-        "track" => RGBColor(120, 200, 255).mix(0.35),
-        _ => RGBColor(160, 230, 160).mix(0.35),
-    }
-}
-
-fn fig2<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Figures) -> Drawn
-where
-    DB::ErrorType: 'static,
-{
-    let xs = range(f.goal_distance.iter().map(|p| p.0));
-    let ys = range(f.goal_distance.iter().map(|p| p.1).chain([0.0]));
-    let mut chart = ChartBuilder::on(root)
-        .caption("Distance to the goal", ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(xs, ys.clone())?;
-    chart
-        .configure_mesh()
-        .x_desc("time, s")
-        .y_desc("distance to the goal, m")
-        .draw()?;
-    for s in &f.stages {
-        chart.draw_series(std::iter::once(Rectangle::new(
-            [(s.from_s, ys.start), (s.to_s, ys.end)],
-            stage_colour(&s.stage).filled(),
-        )))?;
-    }
-    chart
-        .draw_series(LineSeries::new(f.goal_distance.iter().copied(), &BLUE))?
-        .label("distance to the goal")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    for stage in ["babble", "track", "deploy"] {
-        if f.stages.iter().any(|s| s.stage == stage) {
-            chart
-                .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())?
-                .label(stage)
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 20, y + 5)], stage_colour(stage).filled())
-                });
-        }
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
-    Ok(())
-}
-
-fn fig4_left<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Figures) -> Drawn
-where
-    DB::ErrorType: 'static,
-{
-    let rows = root.split_evenly((f.modalities.len() + 1, 1));
-    let xs = range(f.gait_norm.iter().map(|p| p.0));
-    for (area, m) in rows.iter().zip(&f.modalities) {
-        let ys = range(m.reference.iter().chain(&m.estimate).map(|p| p.1));
-        let mut chart = ChartBuilder::on(area)
-            .margin(6)
-            .x_label_area_size(20)
-            .y_label_area_size(60)
-            .caption(format!("{} ({})", m.name, m.unit), ("sans-serif", 14))
-            .build_cartesian_2d(xs.clone(), ys)?;
-        chart.configure_mesh().max_light_lines(0).draw()?;
-        chart
-            .draw_series(LineSeries::new(m.reference.iter().copied(), &RED))?
-            .label("reference")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-        chart
-            .draw_series(LineSeries::new(m.estimate.iter().copied(), &BLUE))?
-            .label("estimate x*")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-        chart.configure_series_labels().border_style(BLACK).draw()?;
-    }
-    let area = rows.last().expect("one row for ‖u‖");
-    let mut chart = ChartBuilder::on(area)
-        .margin(6)
-        .x_label_area_size(30)
-        .y_label_area_size(60)
-        .caption("‖u‖", ("sans-serif", 14))
-        .build_cartesian_2d(xs, range(f.gait_norm.iter().map(|p| p.1)))?;
-    chart
-        .configure_mesh()
-        .max_light_lines(0)
-        .x_desc("time, s")
-        .draw()?;
-    chart.draw_series(LineSeries::new(f.gait_norm.iter().copied(), &BLACK))?;
-    Ok(())
-}
-
-fn fig4_right<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Figures) -> Drawn
-where
-    DB::ErrorType: 'static,
-{
-    let all_x = f
-        .trajectory
-        .iter()
-        .map(|p| p.0)
-        .chain(f.goals.iter().map(|g| g.0));
-    let all_y = f
-        .trajectory
-        .iter()
-        .map(|p| p.1)
-        .chain(f.goals.iter().map(|g| g.1));
-    let mut chart = ChartBuilder::on(root)
-        .caption("Trajectory, coloured by heading", ("sans-serif", 24))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(range(all_x), range(all_y))?;
-    chart
-        .configure_mesh()
-        .x_desc("x, m")
-        .y_desc("y, m")
-        .draw()?;
-    // Every point drawn, in runs of 50 coloured by the heading at their start.
-    let hue = |h: f64| {
-        HSLColor(
-            (h.rem_euclid(std::f64::consts::TAU)) / std::f64::consts::TAU,
-            0.8,
-            0.45,
-        )
-    };
-    for run in f.trajectory.chunks(50) {
-        let points: Vec<(f64, f64)> = run.iter().map(|p| (p.0, p.1)).collect();
-        chart.draw_series(std::iter::once(PathElement::new(
-            points,
-            hue(run[0].2).stroke_width(2),
-        )))?;
-    }
-    chart
-        .draw_series(
-            f.goals
-                .iter()
-                .map(|g| Cross::new(*g, 8, BLACK.stroke_width(2))),
-        )?
-        .label("goal")
-        .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK));
-    chart.configure_series_labels().border_style(BLACK).draw()?;
-    Ok(())
-}
-
-fn fig3<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Figures) -> Drawn
-where
-    DB::ErrorType: 'static,
-{
-    let pts = || f.gaits.iter().flat_map(|g| g.points.iter());
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            format!("{} leg: first and last gait", f.gait_leg),
-            ("sans-serif", 24),
-        )
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(range(pts().map(|p| p.0)), range(pts().map(|p| p.1)))?;
-    chart
-        .configure_mesh()
-        .x_desc("coxa command v")
-        .y_desc("femur command v")
-        .draw()?;
-    for (i, g) in f.gaits.iter().enumerate() {
-        let colour = if i == 0 { RED } else { BLUE };
-        let label = format!(
-            "{} (period from tick {})",
-            if i == 0 { "first" } else { "last" },
-            g.from_tick
-        );
-        let mut closed = g.points.clone();
-        if let Some(p) = g.points.first() {
-            closed.push(*p);
-        }
-        chart
-            .draw_series(LineSeries::new(closed, colour.stroke_width(2)))?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
-    }
-    chart.configure_series_labels().border_style(BLACK).draw()?;
-    Ok(())
-}
-
-/// A diverging colour: blue for negative, red for positive, white at 0.
-fn diverging(v: f64, scale: f64) -> RGBColor {
-    let t = (v / scale).clamp(-1.0, 1.0);
-    let fade = |c: u8| (255.0 - (255.0 - f64::from(c)) * t.abs()) as u8;
-    if t >= 0.0 {
-        RGBColor(255, fade(40), fade(40))
-    } else {
-        RGBColor(fade(40), fade(40), 255)
-    }
-}
-
-fn fig6<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Figures) -> Drawn
-where
-    DB::ErrorType: 'static,
-{
-    let scale = f
-        .weight_maps
-        .iter()
-        .flat_map(|m| m.cells.iter().flatten())
-        .fold(0.0f64, |a, v| a.max(v.abs()))
-        .max(1e-12);
-    let title = format!(
-        "{} against {} (red +, blue −; full colour at ±{scale:.3})",
-        f.weight_pair.0, f.weight_pair.1
-    );
-    let root = root.titled(&title, ("sans-serif", 22))?;
-    if f.weight_maps.is_empty() {
-        root.draw_text(
-            "no world model in the recording",
-            &("sans-serif", 20).into_text_style(&root),
-            (40, 40),
-        )?;
-        return Ok(());
-    }
-    let panels = root.split_evenly((1, f.weight_maps.len()));
-    for (area, map) in panels.iter().zip(&f.weight_maps) {
-        let c = map.cells.len();
-        let mut chart = ChartBuilder::on(area)
-            .caption(format!("model {}", map.model), ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(35)
-            .build_cartesian_2d(0..c, 0..c)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("motor phase")
-            .y_desc("sensor phase")
-            .draw()?;
-        chart.draw_series(map.cells.iter().enumerate().flat_map(|(row, cells)| {
-            cells.iter().enumerate().map(move |(d, v)| {
-                Rectangle::new([(d, row), (d + 1, row + 1)], diverging(*v, scale).filled())
-            })
-        }))?;
-    }
-    Ok(())
-}
-
-fn index_html(run: &Path) -> String {
-    let mut body = String::new();
-    for (_, name, title) in FIGURES {
-        body += &format!(
-            "<h2>{title}</h2>\n<p><a href=\"{name}.svg\">SVG</a> · <a href=\"{name}.png\">PNG</a></p>\n<img src=\"{name}.png\" alt=\"{title}\" width=\"800\">\n"
-        );
-    }
-    format!(
-        "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>aicgait report: {run}</title></head>\n<body>\n<h1>aicgait report: {run}</h1>\n<p>The data each figure draws: <a href=\"figures.json\">figures.json</a>.</p>\n{body}</body></html>\n",
-        run = run.display()
-    )
 }

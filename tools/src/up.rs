@@ -8,9 +8,9 @@ use crate::error::CliError;
 use clap::{Args, ValueEnum};
 use gait::Ablation;
 use ipc_schema::Process;
-use services::stack::client::{Stack, stop_live_processes};
+use services::control::client::{Stack, stop_live_processes};
+use services::control::supervisor::{describe, is_alive, registration_path};
 use services::stack::config::{ClockMode, DeadmanConfig, Sched, StackConfig, WaitPolicy};
-use services::stack::supervisor::{describe, is_alive, registration_path};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -308,6 +308,18 @@ impl UpArgs {
                 SchedArg::Fifo => Sched::Fifo,
             },
         };
+        self.check(&cfg)?;
+        let origin =
+            services::process::aic::checkpoint::first_tick(&cfg).map_err(CliError::other)?;
+        Ok(StackConfig {
+            scenario_origin: origin,
+            ..cfg
+        })
+    }
+
+    /// What `config` cannot check by itself: the flags that go together, the preset, the robot,
+    /// the checkpoint and the scenario, each refused before anything starts.
+    fn check(&self, cfg: &StackConfig) -> Result<(), CliError> {
         if cfg.sched == Sched::Fifo && cfg.clock == ClockMode::Lockstep {
             return Err(CliError::input(
                 "--sched fifo is for a realtime clock: a lockstep loop runs flat out and would starve the machine",
@@ -332,12 +344,7 @@ impl UpArgs {
             services::scenario::Scenario::load(path, &robot, cfg.preset()?.hyper.dt)
                 .map_err(CliError::input)?;
         }
-        let origin =
-            services::process::aic::checkpoint::first_tick(&cfg).map_err(CliError::other)?;
-        Ok(StackConfig {
-            scenario_origin: origin,
-            ..cfg
-        })
+        Ok(())
     }
 }
 
@@ -394,7 +401,7 @@ pub fn up(a: UpArgs) -> Result<(), CliError> {
         ));
     }
     if a.prepare {
-        let (_, kills) = services::stack::supervisor::prepare(&cfg, None)?;
+        let (_, kills) = services::control::supervisor::prepare(&cfg, None)?;
         if !kills.is_empty() {
             eprintln!(
                 "up: the scenario's {} kill(s) are left out: only `gaitctl up`'s supervisor plays them",
@@ -416,7 +423,7 @@ pub fn up(a: UpArgs) -> Result<(), CliError> {
         cfg.state_dir.display(),
         cfg.log_dir().display()
     );
-    Ok(services::stack::supervisor::up(&cfg, &exe)?)
+    Ok(services::control::supervisor::up(&cfg, &exe)?)
 }
 
 /// `gaitctl down`: stops the domain's stack (through its supervisor, or, when that is gone,

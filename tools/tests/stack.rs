@@ -6,7 +6,7 @@ mod common;
 use common::stack::TestStack;
 use common::{gaitctl, root};
 
-use services::harness::Harness;
+use experiment::harness::Harness;
 use services::process::aic::CommandDigest;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -537,7 +537,7 @@ fn pids(s: &serde_json::Value) -> Vec<(String, u64)> {
 }
 
 fn alive(pid: u64) -> bool {
-    services::stack::supervisor::is_alive(pid as u32)
+    services::control::supervisor::is_alive(pid as u32)
 }
 
 #[test]
@@ -602,7 +602,7 @@ fn a_sigkilled_supervisor_leaves_no_stack_running_and_down_stops_what_it_cannot_
     );
     stack.assert_no_leftovers();
     let d = services::stack::domain::Domain::new(&stack.domain).unwrap();
-    let registration = services::stack::supervisor::registration_path(&d);
+    let registration = services::control::supervisor::registration_path(&d);
     assert!(
         !registration.exists(),
         "the dead supervisor's registration is removed"

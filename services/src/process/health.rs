@@ -142,3 +142,30 @@ impl Health {
         self.changed = false;
     }
 }
+
+/// The process exists and has not ended (a zombie, ended but not yet reaped by its parent,
+/// counts as ended).
+pub fn is_alive(pid: u32) -> bool {
+    // SAFETY: signal 0 only checks that the process exists; EPERM says it does, another
+    // user's (a stack that user runs).
+    if unsafe { libc::kill(pid as i32, 0) } != 0
+        && std::io::Error::last_os_error().raw_os_error() != Some(libc::EPERM)
+    {
+        return false;
+    }
+    // /proc/<pid>/stat: "pid (comm) S ..."; the state follows the last ')'.
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|s| {
+            s.rsplit_once(')')
+                .map(|(_, rest)| rest.trim_start().starts_with('Z'))
+        })
+        .is_none_or(|zombie| !zombie)
+}
+
+/// Whom a process waits for, by name, as its heartbeat `h` says (`None`: nobody).
+pub fn waiting_for(h: &ipc_schema::supervision::Heartbeat) -> Option<&'static str> {
+    (h.waiting_for != ipc_schema::supervision::NO_PEER).then(|| {
+        ipc_schema::Process::from_index(h.waiting_for).map_or("?", ipc_schema::Process::name)
+    })
+}

@@ -167,16 +167,7 @@ pub fn run<S: Lifecycle>(
                 );
                 break StopReason::Orphaned;
             }
-            shell.refresh();
-            flow = shell.on(Event::Interval, &mut cx)?;
-            if let Some(peer) = cx.overdue(shell.wait())
-                && flow == Flow::Continue
-            {
-                flow = shell.on(Event::Overdue(peer), &mut cx)?;
-            }
-            if cx.health.publish_due() && notifier.enabled() {
-                notifier.status(&status_line(&shell, &cx));
-            }
+            flow = housekeep(&mut shell, &mut cx, &mut notifier)?;
         }
         shell.postprocess(&mut cx)?;
         if flow == Flow::Stop {
@@ -202,6 +193,26 @@ pub fn run<S: Lifecycle>(
     Ok(())
 }
 
+/// Once per [`HOUSEKEEPING`]: the shell's refresh and interval, a peer overdue, systemd's
+/// status line.
+fn housekeep<S: Lifecycle>(
+    shell: &mut S,
+    cx: &mut Context,
+    notifier: &mut Notifier,
+) -> Result<Flow, ProcessError> {
+    shell.refresh();
+    let mut flow = shell.on(Event::Interval, cx)?;
+    if let Some(peer) = cx.overdue(shell.wait())
+        && flow == Flow::Continue
+    {
+        flow = shell.on(Event::Overdue(peer), cx)?;
+    }
+    if cx.health.publish_due() && notifier.enabled() {
+        notifier.status(&status_line(shell, cx));
+    }
+    Ok(flow)
+}
+
 /// "babbling, increment 2; tick 4100 at 100.0 Hz, p99 84 µs": what systemd shows of it.
 fn status_line<S: Lifecycle>(shell: &S, cx: &Context) -> String {
     let hb = cx.health.heartbeat();
@@ -215,7 +226,7 @@ fn status_line<S: Lifecycle>(shell: &S, cx: &Context) -> String {
         hb.tick_rate_hz,
         hb.latency_ns_p99 / 1000
     ));
-    if let Some(peer) = crate::stack::client::Status::waiting_for(hb) {
+    if let Some(peer) = super::health::waiting_for(hb) {
         line.push_str(&format!(", waiting for {peer}"));
     }
     line

@@ -108,24 +108,7 @@ pub fn figures(
     choice: &FigureChoice,
     mut progress: impl FnMut(&Path),
 ) -> Result<Figures, ReadError> {
-    let mut f = Figures {
-        gait_leg: gait::sensors::LEGS
-            .get(choice.leg)
-            .map_or("?".into(), |l| l.to_string()),
-        weight_pair: (
-            gait::sensors::sensor_name(choice.sensor),
-            gait::sensors::joint_name(choice.joint),
-        ),
-        ..Figures::default()
-    };
-    for m in 0..gait::sensors::POSE_MODALITIES {
-        f.modalities.push(ModalitySeries {
-            name: gait::sensors::sensor_name(m),
-            unit: gait::sensors::sensor_unit(m).into(),
-            reference: Vec::new(),
-            estimate: Vec::new(),
-        });
-    }
+    let mut f = Figures::empty(choice);
     let (status_topic, odo_topic, cmd_topic, tick_topic) = (
         raw_topic::<AicStatus>(),
         raw_topic::<Odometry>(),
@@ -152,29 +135,7 @@ pub fn figures(
                     let Some(s) = AicStatus::from_bytes(data) else {
                         return;
                     };
-                    let ts = t(publish_ns);
-                    f.goal_distance.push((ts, s.goal_distance));
-                    f.gait_norm.push((ts, s.gait_norm));
-                    for (m, series) in f.modalities.iter_mut().enumerate() {
-                        series.reference.push((ts, s.reference[m]));
-                        series.estimate.push((ts, s.estimate[m]));
-                    }
-                    let goal = (s.goal[0], s.goal[1]);
-                    if f.goals.last() != Some(&goal) {
-                        f.goals.push(goal);
-                    }
-                    let name = stage_name(s.stage);
-                    match f.stages.last_mut() {
-                        Some(span) if span.stage == name && span.increment == s.increment => {
-                            span.to_s = ts
-                        }
-                        _ => f.stages.push(StageSpan {
-                            stage: name.into(),
-                            increment: s.increment,
-                            from_s: ts,
-                            to_s: ts,
-                        }),
-                    }
+                    add_status(&mut f, &s, t(publish_ns));
                     if s.models > 0 {
                         first_model_tick.get_or_insert(s.tick);
                     }
@@ -207,6 +168,56 @@ pub fn figures(
         f.weight_maps = weight_maps(&bytes, choice);
     }
     Ok(f)
+}
+
+impl Figures {
+    /// No data yet: the series named, for `choice`.
+    fn empty(choice: &FigureChoice) -> Figures {
+        let mut f = Figures {
+            gait_leg: gait::sensors::LEGS
+                .get(choice.leg)
+                .map_or("?".into(), |l| l.to_string()),
+            weight_pair: (
+                gait::sensors::sensor_name(choice.sensor),
+                gait::sensors::joint_name(choice.joint),
+            ),
+            ..Figures::default()
+        };
+        for m in 0..gait::sensors::POSE_MODALITIES {
+            f.modalities.push(ModalitySeries {
+                name: gait::sensors::sensor_name(m),
+                unit: gait::sensors::sensor_unit(m).into(),
+                reference: Vec::new(),
+                estimate: Vec::new(),
+            });
+        }
+        f
+    }
+}
+
+/// The aic's status `s` at `ts` seconds into the run: Fig. 2's distance and stages, Fig. 4's
+/// series and goals.
+fn add_status(f: &mut Figures, s: &AicStatus, ts: f64) {
+    f.goal_distance.push((ts, s.goal_distance));
+    f.gait_norm.push((ts, s.gait_norm));
+    for (m, series) in f.modalities.iter_mut().enumerate() {
+        series.reference.push((ts, s.reference[m]));
+        series.estimate.push((ts, s.estimate[m]));
+    }
+    let goal = (s.goal[0], s.goal[1]);
+    if f.goals.last() != Some(&goal) {
+        f.goals.push(goal);
+    }
+    let name = stage_name(s.stage);
+    match f.stages.last_mut() {
+        Some(span) if span.stage == name && span.increment == s.increment => span.to_s = ts,
+        _ => f.stages.push(StageSpan {
+            stage: name.into(),
+            increment: s.increment,
+            from_s: ts,
+            to_s: ts,
+        }),
+    }
 }
 
 /// The first period (after the first model joined, if one did) and the last complete one.

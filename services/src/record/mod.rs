@@ -8,7 +8,6 @@ pub mod figures;
 #[cfg(feature = "foxglove")]
 pub mod live;
 pub mod reader;
-pub mod replay;
 pub mod retention;
 pub mod writer;
 

@@ -429,6 +429,11 @@ pub fn unix_ns() -> u64 {
         .map_or(0, |d| d.as_nanos() as u64)
 }
 
+/// Now, ms since the Unix epoch: the freeze drills' times.
+pub fn unix_ms() -> u64 {
+    unix_ns() / 1_000_000
+}
+
 /// A subscriber of `T`.
 pub struct Inbox<T: Stream> {
     subscriber: Subscriber<ipc::Service, T, ()>,

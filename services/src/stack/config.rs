@@ -171,9 +171,6 @@ pub struct DeadmanConfig {
     pub bind: String,
 }
 
-/// The configuration's file in a state directory.
-pub const FILE: &str = "stack.json";
-
 /// Why a stack's configuration cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -251,7 +248,7 @@ impl StackConfig {
 
     /// Where a state directory keeps it.
     pub fn path(state_dir: &Path) -> PathBuf {
-        state_dir.join(FILE)
+        super::state_dir::StateDir::at(state_dir).config()
     }
 
     /// Reads it from a state directory.
@@ -309,13 +306,18 @@ impl StackConfig {
         Ok(Some(crate::resume::Resume { checkpoint, models }))
     }
 
+    /// Its state directory's files.
+    pub fn state(&self) -> super::state_dir::StateDir {
+        super::state_dir::StateDir::at(&self.state_dir)
+    }
+
     /// The aic's checkpoint.
     pub fn checkpoint_path(&self) -> PathBuf {
-        self.state_dir.join("checkpoint.json")
+        self.state().checkpoint()
     }
 
     /// The processes' logs.
     pub fn log_dir(&self) -> PathBuf {
-        self.state_dir.join("logs")
+        self.state().logs()
     }
 }

@@ -11,9 +11,9 @@
 mod mjcf;
 
 use crate::contacts::FootContact;
+use crate::engine::{BodyState, DT, build_height};
 use crate::engine::{EngineError, Physics, ServoLaw, StateHasher};
 use crate::terrain::{Patch, Terrain};
-use crate::world::{BodyState, DT, build_height};
 use glam::{DQuat, DVec3};
 use hal::robot::RobotFile;
 use hal::servo::JointState;

@@ -1,7 +1,7 @@
 //! Foot contact on rapier: where and how hard, from the contact solver's last impulses.
 
 use crate::contacts::FootContact;
-use crate::world::DT;
+use crate::engine::DT;
 use rapier3d::prelude::*;
 
 /// The force the ground applied to `foot` during the last step, or None in the air. Normal

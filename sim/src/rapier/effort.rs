@@ -9,7 +9,7 @@
 //! sensor.
 
 use super::RapierWorld;
-use crate::world::DT;
+use crate::engine::DT;
 use rapier3d::prelude::*;
 
 /// Linear and angular velocity of one link before a step.

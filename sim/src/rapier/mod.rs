@@ -11,9 +11,9 @@ mod contacts;
 mod effort;
 
 use crate::contacts::FootContact;
+use crate::engine::{BodyState, DT, build_height};
 use crate::engine::{Physics, ServoLaw, StateHasher};
 use crate::terrain::{Patch, Terrain};
-use crate::world::{BodyState, DT, build_height};
 use effort::LinkVelocity;
 use hal::robot::RobotFile;
 use hal::servo::JointState;

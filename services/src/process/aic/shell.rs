@@ -149,7 +149,7 @@ impl AicShell {
             // A restarted aic applies the changes it missed, in order, at its first tick.
             task.set_aim_changes(s.aim_changes(cfg.scenario_origin));
         }
-        let operator = crate::stack::client::Operator::load(&cfg.state_dir);
+        let operator = cfg.state().read_operator();
         if let Some(g) = operator.goal {
             task.set_goal(g);
         }
@@ -194,7 +194,7 @@ impl AicShell {
             checkpoint_due: false,
             joined_at: None,
             status_due: false,
-            final_report: cfg.state_dir.join("aic-final.json"),
+            final_report: cfg.state().aic_final(),
             replay,
             said: (0, 0),
             task,

@@ -13,6 +13,7 @@ use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
 use crate::stack::bus::{Bus, BusError, Inbox, Outbox};
 use crate::stack::config::{ClockMode, StackConfig};
+use crate::stack::state_dir::StateDir;
 use ipc_schema::Process;
 use ipc_schema::faults::{FaultRequest, FaultTable};
 use ipc_schema::frames::{Tick, TickDone};
@@ -69,10 +70,10 @@ impl ClockShell {
     pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
         let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
         let robot_size = (robot.legs.len(), robot.joint_count());
-        let book = match FaultBook::load(&cfg.state_dir, robot_size.0, robot_size.1) {
+        let book = match FaultBook::load(&cfg.state().faults(), robot_size.0, robot_size.1) {
             Ok(book) => book,
             Err(e) => {
-                let path = crate::faults::book_path(&cfg.state_dir);
+                let path = cfg.state().faults();
                 let aside = path.with_extension("json.refused");
                 let _ = std::fs::rename(&path, &aside);
                 eprintln!(
@@ -189,7 +190,7 @@ impl ClockShell {
 
     /// t0 from `clock.json`, or `now` (written there).
     fn origin(&self, now: u64) -> Result<u64, ProcessError> {
-        let path = self.state_dir.join("clock.json");
+        let path = StateDir::at(&self.state_dir).clock();
         if let Ok(text) = std::fs::read_to_string(&path)
             && let Ok(t0) = text.trim().parse::<u64>()
             && t0 <= now
@@ -241,7 +242,7 @@ impl Lifecycle for ClockShell {
         }
         let revision = self.book.table().revision;
         if revision != self.saved_revision {
-            match self.book.save(&self.state_dir) {
+            match self.book.save(&StateDir::at(&self.state_dir).faults()) {
                 Ok(()) => self.saved_revision = revision,
                 Err(e) => eprintln!("clock: cannot keep the faults in the state directory: {e}"),
             }
@@ -256,7 +257,7 @@ impl Lifecycle for ClockShell {
 
     fn stop(&mut self, _cx: &mut Context, _why: StopReason) -> Result<(), ProcessError> {
         if self.mode == ClockMode::Realtime {
-            let path = self.state_dir.join("clock-report.json");
+            let path = StateDir::at(&self.state_dir).clock_report();
             let report = serde_json::to_vec_pretty(&self.lateness.report()).expect("serialises");
             let _ = crate::atomic::write(&path, &report);
         }

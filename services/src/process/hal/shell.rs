@@ -112,7 +112,7 @@ impl DirectBus {
             totals: (0, 0, 0),
             saved: None,
             names: robot.joint_names(),
-            status_out: status_writer(state_dir.join(super::SERVO_STATUS_FILE)),
+            status_out: status_writer(crate::stack::state_dir::StateDir::at(state_dir).servos()),
         }))
     }
 
@@ -391,7 +391,7 @@ impl HalShell {
         }
         // `gaitctl estop` leaves its flag in the state directory before it tells the HAL: a
         // HAL that (re)starts while it is set stays stopped.
-        if crate::stack::client::estop_flag(&self.cfg.state_dir).exists() {
+        if self.cfg.state().estop().exists() {
             task.estop();
         }
         self.targets = self.positions();
@@ -661,7 +661,7 @@ impl Lifecycle for HalShell {
                 if let Phase::Command(_, since) = self.phase
                     && since.elapsed() >= LATE_COMMAND
                     && let Some(pid) = self.wait.aic_pid()
-                    && !crate::stack::supervisor::is_alive(pid)
+                    && !crate::process::health::is_alive(pid)
                 {
                     self.wait.aic_died();
                 }

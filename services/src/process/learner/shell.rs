@@ -19,15 +19,15 @@ use std::time::{Duration, Instant};
 
 /// Where the stack's babbling journal is.
 pub fn journal_path(cfg: &StackConfig) -> PathBuf {
-    cfg.journal_dir
-        .as_deref()
-        .unwrap_or(&cfg.state_dir)
-        .join("journal.jsonl")
+    match &cfg.journal_dir {
+        Some(dir) => dir.join(crate::stack::state_dir::JOURNAL),
+        None => cfg.state().journal(),
+    }
 }
 
 /// Where the learner writes the world model.
 pub fn world_model_path(state_dir: &Path) -> PathBuf {
-    state_dir.join("world_model.json")
+    crate::stack::state_dir::StateDir::at(state_dir).world_model()
 }
 
 struct Learner {
@@ -187,7 +187,7 @@ impl LearnerShell {
             last: None,
         };
         if let Some(r) = cfg.resume()? {
-            learner.seed(r.learner(&preset));
+            learner.seed(LearnerTask::resuming(&r, &preset));
         }
         let jpath = journal_path(cfg);
         let journal = learner.replay(&jpath)?;

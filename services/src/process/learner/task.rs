@@ -100,6 +100,24 @@ impl LearnerTask {
         }
     }
 
+    /// The learner that continues `resume`'s world model under `preset`: its next fit is
+    /// increment B + 1.
+    pub fn resuming(resume: &crate::resume::Resume, preset: &gait::Preset) -> LearnerTask {
+        let sizes = (preset.sizes.n, preset.sizes.m, preset.hyper.c);
+        let samples = resume
+            .checkpoint
+            .world_model
+            .provenance
+            .as_ref()
+            .map_or(&[][..], |p| &p.samples_per_model[..]);
+        LearnerTask::seeded(
+            sizes,
+            preset.bootstrap.ridge,
+            resume.models.clone(),
+            samples,
+        )
+    }
+
     /// A learner that continues a world model (`gaitctl up --checkpoint --more-increments`):
     /// `models` are increments 1 … B, fitted elsewhere on `samples_per_model` periods each
     /// (their data is not here), and its next increment is B + 1.

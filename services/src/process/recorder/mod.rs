@@ -8,4 +8,5 @@
 pub mod shell;
 pub mod task;
 
-pub use task::{Gaps, RecorderState, RecorderStatus, STATE_FILE, STATUS_FILE};
+pub use crate::stack::state_dir::RecorderStatus;
+pub use task::{Gaps, RecorderState, STATE_FILE};

@@ -1,7 +1,7 @@
 //! The recorder's shell: every stream's inbox, polled every [`POLL`]; the aic's replay logs
 //! and the processes' logs tailed; a chunk closed and the state saved every [`FLUSH`].
 
-use super::task::{RecorderState, RecorderStatus, STATE_FILE, STATUS_FILE};
+use super::task::{RecorderState, STATE_FILE};
 use crate::process::clock::shell::lockstep_clock;
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
@@ -12,6 +12,7 @@ use crate::record::writer::Chunks;
 use crate::record::{RunInfo, RunWriter};
 use crate::stack::bus::{Bus, Inbox, Outbox, unix_ns};
 use crate::stack::config::StackConfig;
+use crate::stack::state_dir::{RecorderStatus, StateDir};
 use ipc_schema::Process;
 use ipc_schema::faults::{FaultRequest, FaultTable};
 use ipc_schema::frames::{
@@ -29,7 +30,7 @@ pub const FLUSH: u64 = 1_000_000_000;
 
 /// Where the aic's replay logs are, in the state directory.
 pub fn replay_dir(cfg: &StackConfig) -> PathBuf {
-    cfg.state_dir.join("replay")
+    StateDir::at(&cfg.state_dir).replay()
 }
 
 struct Streams {
@@ -151,7 +152,7 @@ impl RecorderShell {
         let dir = cfg
             .record
             .clone()
-            .unwrap_or_else(|| cfg.state_dir.join("record"));
+            .unwrap_or_else(|| StateDir::at(&cfg.state_dir).default_recording());
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
         let state_path = dir.join(STATE_FILE);
         let state = std::fs::read(&state_path)
@@ -200,7 +201,7 @@ impl RecorderShell {
             writer: Some(writer),
             dir,
             state,
-            status_path: cfg.state_dir.join(STATUS_FILE),
+            status_path: StateDir::at(&cfg.state_dir).recorder(),
             replay_dir: replay_dir(cfg),
             log_dir: cfg.log_dir(),
             next_poll: 0,

@@ -6,8 +6,6 @@ use std::collections::BTreeMap;
 
 /// The recorder's state in the run's directory: survives its restarts.
 pub const STATE_FILE: &str = "recorder-state.json";
-/// What `gaitctl status` shows, in the stack's state directory.
-pub const STATUS_FILE: &str = "recorder.json";
 
 /// Where the recorder is: what a restarted recorder goes on from. Saved right after each chunk
 /// reaches the disk, so it never points past what the files hold.
@@ -84,20 +82,4 @@ impl Gaps {
     pub fn clock_skipped(&mut self, ticks: u64) {
         self.skipped += ticks;
     }
-}
-
-/// What `gaitctl status` shows of the recorder (`recorder.json`).
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct RecorderStatus {
-    /// The file being written.
-    pub file: String,
-    /// Messages written to it, per channel.
-    pub written: BTreeMap<String, u64>,
-    /// Frames missed in the whole run, per stream.
-    pub dropped: BTreeMap<String, u64>,
-    /// Bytes of the file so far.
-    pub bytes: u64,
-    /// The live view's address (`ws://HOST:PORT`), when it serves one.
-    #[serde(default)]
-    pub live: Option<String>,
 }

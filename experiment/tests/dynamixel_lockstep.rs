@@ -4,6 +4,7 @@
 //! as an AX quantizes); read round-robin under a 1 ms USB latency, the bootstrap still learns,
 //! and each joint's feedback age is what the schedule says.
 
+use experiment::harness::{Harness, SimServos};
 use gait::reference::Strategy;
 use gait::{Ablation, Controller, Start};
 use hal::dynamixel::ax::{AxModel, JointMap};
@@ -12,7 +13,6 @@ use hal::dynamixel::{DynamixelBus, DynamixelSettings};
 use hal::robot::RobotFile;
 use hal::servo::{JointReading, JointState, ServoCommand};
 use serialport::TTYPort;
-use services::harness::{Harness, SimServos};
 use services::process::aic::AicTask;
 use sim::Sim;
 use sim::ax_bus::{AxBus, Served};

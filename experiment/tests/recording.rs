@@ -2,13 +2,14 @@
 //! refused at the tick it was tampered with, and read by an independent reader (Foxglove's
 //! Python `mcap` package and a JSON Schema validator, installed by `.ci/run`).
 
+use experiment::navigate::{NavigateConfig, navigate};
+use experiment::walk::{WalkConfig, walk};
 use hal::robot::RobotFile;
 use ipc_schema::frames::MotorCommand;
 use ipc_schema::wire::Frame;
-use services::experiment::{self, NavigateConfig, WalkConfig};
 use services::process::aic::replay_log::{self, Input, Kind};
 use services::record::reader::{self, Item};
-use services::record::replay::{self, ReplayError};
+use services::replay::{self, ReplayError};
 use services::testing::{TempDir, independent_reader};
 use sim::Terrain;
 use std::collections::BTreeMap;
@@ -87,8 +88,8 @@ fn nudge(c: &mut MotorCommand) {
 fn a_harness_recording_is_the_same_to_the_byte_and_replays_bit_for_bit() {
     let dir = TempDir::new("aicgait-rec-replay");
     let (a, b) = (dir.join("a.mcap"), dir.join("b.mcap"));
-    let (report, h) = experiment::walk(&short_walk(&a), |_| {}).unwrap();
-    experiment::walk(&short_walk(&b), |_| {}).unwrap();
+    let (report, h) = walk(&short_walk(&a), |_| {}).unwrap();
+    walk(&short_walk(&b), |_| {}).unwrap();
     assert_eq!(
         std::fs::read(&a).unwrap(),
         std::fs::read(&b).unwrap(),
@@ -176,8 +177,8 @@ fn counts(path: &Path) -> BTreeMap<String, u64> {
 #[test]
 fn an_independent_reader_finds_every_channel_and_valid_foxglove_json() {
     let dir = TempDir::new("aicgait-rec-python");
-    let walk = dir.join("walk.mcap");
-    let (_, h) = experiment::walk(&short_walk(&walk), |_| {}).unwrap();
+    let walk_file = dir.join("walk.mcap");
+    let (_, h) = walk(&short_walk(&walk_file), |_| {}).unwrap();
     let nav = dir.join("navigate.mcap");
     let cfg = NavigateConfig {
         preset: h.aic.controller().preset().clone(),
@@ -194,10 +195,10 @@ fn an_independent_reader_finds_every_channel_and_valid_foxglove_json() {
         record: Some(nav.clone()),
     };
     let cp = services::files::checkpoint_of(h.aic.controller(), None);
-    experiment::navigate(&cfg, &cp, h.aic.controller().models().to_vec(), |_| {}).unwrap();
+    navigate(&cfg, &cp, h.aic.controller().models().to_vec(), |_| {}).unwrap();
 
     let walked = h.aic.controller().state().last_tick.unwrap() + 1;
-    for (path, ticks, models) in [(&walk, walked, 2), (&nav, 600, 2)] {
+    for (path, ticks, models) in [(&walk_file, walked, 2), (&nav, 600, 2)] {
         let py = independent_reader(&[path.to_str().unwrap()]);
         let topics = py["topics"].as_object().unwrap();
         let ours = counts(path);
@@ -244,7 +245,7 @@ fn an_independent_reader_finds_every_channel_and_valid_foxglove_json() {
         assert_eq!(py["metadata"]["aicgait.drops"], serde_json::json!({}));
         assert!(py["summary"].as_bool().unwrap());
         let attachments = py["attachments"].as_array().unwrap();
-        if path == &walk {
+        if path == &walk_file {
             assert_eq!(attachments.len(), models, "one world model per join");
             assert_eq!(attachments[1]["name"], "world_model-2.json");
         }

@@ -1,8 +1,9 @@
 //! Learning to walk, CI-sized: short stages, and one full default walk.
 
+use experiment::navigate::{NavigateConfig, navigate};
+use experiment::walk::{WalkConfig, WalkReport, walk};
 use gait::Stage;
 use hal::robot::RobotFile;
-use services::experiment::{self, NavigateConfig, WalkConfig, WalkReport};
 use sim::Terrain;
 use std::path::Path;
 
@@ -42,9 +43,9 @@ fn without_timing(mut r: WalkReport) -> WalkReport {
 #[test]
 fn a_short_bootstrap_is_reproducible_and_faithful_to_its_data() {
     let cfg = short(1, 60, 30, 5);
-    let (a, ha) = experiment::walk(&cfg, |_| {}).unwrap();
-    let (b, hb) = experiment::walk(&cfg, |_| {}).unwrap();
-    let bytes = |h: &services::harness::Harness| {
+    let (a, ha) = walk(&cfg, |_| {}).unwrap();
+    let (b, hb) = walk(&cfg, |_| {}).unwrap();
+    let bytes = |h: &experiment::harness::Harness| {
         let c = h.aic.controller();
         serde_json::to_vec(&gait::world_model::WorldModel::from_models(
             c.sizes(),
@@ -112,7 +113,7 @@ fn the_harness_stage_machine_freezes_joins_at_a_boundary_and_keeps_the_gait_cont
     );
     let aic =
         services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
-    let mut h = services::harness::Harness::new(&cfg.robot, sim, aic, 0, cfg.seed);
+    let mut h = experiment::harness::Harness::new(&cfg.robot, sim, aic, 0, cfg.seed);
     let mut frozen: Option<Vec<gait::aic::ModelState>> = None;
     let mut joins = Vec::new();
     loop {
@@ -164,7 +165,7 @@ fn the_harness_stage_machine_freezes_joins_at_a_boundary_and_keeps_the_gait_cont
 #[test]
 fn navigate_holds_the_paralysed_leg_at_the_hal_exactly_inside_its_window() {
     let cfg = short(1, 80, 10, 2);
-    let (_, h) = experiment::walk(&cfg, |_| {}).unwrap();
+    let (_, h) = walk(&cfg, |_| {}).unwrap();
     let cp = services::files::checkpoint_of(h.aic.controller(), None);
     let models = h.aic.controller().models().to_vec();
     let nav = NavigateConfig {
@@ -186,7 +187,7 @@ fn navigate_holds_the_paralysed_leg_at_the_hal_exactly_inside_its_window() {
     let mut t0 = None;
     let mut mapped = vec![0.0; 18];
     let mut last = cfg.robot.standing_pose();
-    experiment::navigate(&nav, &cp, models, |h| {
+    navigate(&nav, &cp, models, |h| {
         let start = *t0.get_or_insert(h.sim.time() - sim::DT);
         let t = h.sim.time() - sim::DT - start; // the step just taken began at t
         let applied = h.sim.applied_targets();
@@ -238,7 +239,7 @@ fn one_full_default_walk_learns_to_go_toward_the_goal() {
         record: None,
         resume: None,
     };
-    let (report, _) = experiment::walk(&cfg, |_| {}).unwrap();
+    let (report, _) = walk(&cfg, |_| {}).unwrap();
     let d: Vec<f64> = report
         .increments
         .iter()
@@ -279,7 +280,7 @@ fn the_lift_push_accounts_for_the_change_of_the_femur_span() {
         seed: 2,
         record: None,
     };
-    let r = experiment::navigate(&nav, &cp, models, |_| {}).unwrap();
+    let r = navigate(&nav, &cp, models, |_| {}).unwrap();
     let p = &r.lift_push;
     assert_eq!(p.updates, 2 * 60 * 100 / 125 * 4, "one per segment change");
     let summed = (p.heading + p.other_pose + p.efforts) * p.updates as f64;
@@ -316,7 +317,7 @@ fn the_speed_preset_asks_for_more_speed_and_keeps_each_gait_within_its_trust_rad
         cfg.preset.bootstrap = schedule;
         let mut widest: f64 = 0.0;
         let mut highest_reference: f64 = 0.0;
-        let (report, h) = experiment::walk(&cfg, |_| {}).unwrap();
+        let (report, h) = walk(&cfg, |_| {}).unwrap();
         let c = h.aic.controller();
         for (model, state) in c.models().iter().zip(c.model_states()) {
             for (u, b) in state.u.iter().zip(model.base_gait()) {

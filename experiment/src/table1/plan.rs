@@ -11,9 +11,8 @@
 //! whatever results exist (missing cells show as –). `GAITCTL` names the binary a job runs
 //! (default: `gaitctl` on the PATH); `scripts/table1-slurm.sh` is an example array job.
 
-use super::{Run, SCENARIOS, Spec};
-use crate::args::RobotArg;
-use crate::error::CliError;
+use super::{Run, SCENARIOS, Spec, Written};
+use crate::error::{InputError, OutputError, StudyError, create_dir};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -32,26 +31,34 @@ struct Plan {
     ablations: Option<Vec<String>>,
 }
 
-/// Writes the plan into `dir`.
+/// A plan written: its directory, and how many walks and navigations its job lists hold.
+#[derive(Clone, Debug)]
+pub struct Planned {
+    /// The plan's directory, absolute.
+    pub dir: PathBuf,
+    /// Lines of `walk.jobs`.
+    pub walks: u64,
+    /// Lines of `navigate.jobs`.
+    pub navigations: usize,
+}
+
+/// Writes the plan into `dir`; `robot` is a shipped robot's name or a robot file's path.
 pub fn plan(
     spec: &Spec,
-    robot: &RobotArg,
+    robot: &str,
     engine: sim::Engine,
     dir: &Path,
-) -> Result<(), CliError> {
+) -> Result<Planned, StudyError> {
     let (trials, minutes) = (spec.trials, spec.minutes);
-    robot.load()?;
+    hal::robot::RobotFile::open(robot).map_err(InputError::from)?;
     spec.load_preset()?;
-    let dir = std::path::absolute(dir)
-        .map_err(|e| CliError::input(format!("--plan {}: {e}", dir.display())))?;
+    let dir = std::path::absolute(dir).map_err(|e| InputError::flag("--plan", dir.display(), e))?;
     for sub in ["runs", "scenarios"] {
-        let d = dir.join(sub);
-        std::fs::create_dir_all(&d)
-            .map_err(|e| CliError::other(format!("cannot create {}: {e}", d.display())))?;
+        create_dir(&dir.join(sub))?;
     }
-    let robot_flag = match std::path::absolute(&robot.robot) {
+    let robot_flag = match std::path::absolute(robot) {
         Ok(p) if p.exists() => p.display().to_string(),
-        _ => robot.robot.clone(),
+        _ => robot.to_string(),
     };
     // A preset file by its absolute path, so the jobs run from anywhere.
     let preset = match std::path::absolute(&spec.preset) {
@@ -106,30 +113,33 @@ pub fn plan(
         &dir.join("plan.json"),
         &serde_json::to_vec_pretty(&plan).expect("serialises"),
     )?;
-    let runs = trials as usize * spec.ablations.len() * SCENARIOS.len();
-    println!(
-        "planned {trials} walks and {runs} navigations in {d}: run walk.jobs, then navigate.jobs \
-         (e.g. `parallel < {d}/walk.jobs && parallel < {d}/navigate.jobs`, or \
-         scripts/table1-slurm.sh), then `gaitctl experiment table1 --collect {d}`",
-        d = dir.display()
-    );
-    Ok(())
+    Ok(Planned {
+        navigations: trials as usize * spec.ablations.len() * SCENARIOS.len(),
+        walks: trials,
+        dir,
+    })
+}
+
+/// A table collected from a plan's runs.
+#[derive(Clone, Debug)]
+pub struct Collected {
+    /// The table, written into the plan's directory.
+    pub table: Written,
+    /// Runs of the plan with no result yet: their cells count the trials that have one.
+    pub missing: usize,
+    /// Runs in the plan.
+    pub total: usize,
 }
 
 /// Builds the table in `dir` from the runs there.
-pub fn collect(dir: &Path) -> Result<(), CliError> {
+pub fn collect(dir: &Path) -> Result<Collected, StudyError> {
     let plan_path = dir.join("plan.json");
-    let text = std::fs::read(&plan_path).map_err(|e| {
-        CliError::input(format!(
-            "{}: {e} (not a --plan directory?)",
-            plan_path.display()
-        ))
-    })?;
-    let plan: Plan = serde_json::from_slice(&text)
-        .map_err(|e| CliError::input(format!("{}: {e}", plan_path.display())))?;
+    let text = std::fs::read(&plan_path)
+        .map_err(|e| InputError::file(&plan_path, format!("{e} (not a --plan directory?)")))?;
+    let plan: Plan = serde_json::from_slice(&text).map_err(|e| InputError::file(&plan_path, e))?;
     let ablations = plan.ablations.map(|a| a.join(","));
     let spec = Spec::new(plan.trials, plan.minutes, plan.preset, ablations.as_deref())
-        .map_err(|e| CliError::input(format!("{}: {}", plan_path.display(), e.message)))?;
+        .map_err(|e| InputError::file(&plan_path, e))?;
     let mut all = Vec::new();
     let mut missing = 0;
     for trial in 1..=plan.trials {
@@ -140,13 +150,14 @@ pub fn collect(dir: &Path) -> Result<(), CliError> {
                     missing += 1;
                     continue;
                 };
-                let report: serde_json::Value = serde_json::from_slice(&bytes)
-                    .map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
+                let report: serde_json::Value =
+                    serde_json::from_slice(&bytes).map_err(|e| InputError::file(&path, e))?;
                 if !report["distance_toward_goal_m"].is_number() {
-                    return Err(CliError::input(format!(
-                        "{}: no `distance_toward_goal_m`: expected `experiment navigate --json`'s output",
-                        path.display()
-                    )));
+                    return Err(InputError::file(
+                        &path,
+                        "no `distance_toward_goal_m`: expected `experiment navigate --json`'s output",
+                    )
+                    .into());
                 }
                 all.push(Run {
                     trial,
@@ -157,13 +168,13 @@ pub fn collect(dir: &Path) -> Result<(), CliError> {
             }
         }
     }
-    if missing > 0 {
-        eprintln!(
-            "{missing} of {} runs have no result yet: their cells count the trials that do",
-            all.len() + missing
-        );
-    }
-    super::write_table(&mut all, &spec, dir)
+    let total = all.len() + missing;
+    let table = super::write_table(&mut all, &spec, dir)?;
+    Ok(Collected {
+        table,
+        missing,
+        total,
+    })
 }
 
 /// Where trial `trial`'s run of `ablation` under `column` writes its report.
@@ -172,9 +183,8 @@ fn run_path(dir: &Path, trial: u64, ablation: &str, column: &str) -> PathBuf {
         .join(format!("{trial}-{ablation}-{}.json", column.to_lowercase()))
 }
 
-fn write(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
-    std::fs::write(path, bytes)
-        .map_err(|e| CliError::other(format!("cannot write {}: {e}", path.display())))
+fn write(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    crate::error::write(path, bytes)
 }
 
 /// `s` as one word for sh: in single quotes, each `'` closed, escaped and reopened.

@@ -1,52 +1,79 @@
-//! `gaitctl bench ipc` and `gaitctl bench lockstep`: what crossing processes costs.
+//! What crossing processes costs.
 //!
 //! - ipc: a sensor frame (`ServoFeedback`, 592 B) to another process, which answers with a motor
 //!   command (`MotorCommand`, 208 B): the round trip through iceoryx2 (publish + event wake),
 //!   then the same bytes through a Unix domain socket, alternating in rounds within one run.
 //! - lockstep: the same short bootstrap in the in-process harness and in the whole
 //!   multi-process stack, as real-time factors.
+//! - chain: a running stack's whole chain per tick, from its frames' publish times.
+//!
+//! The other processes are `gaitctl` itself (`exe`): `bench ipc-echo` and `up --clock lockstep`.
 
-use crate::CliError;
+use super::BenchError;
+use crate::stats::percentile;
 use ipc_schema::frames::{MotorCommand, ServoFeedback};
 use services::stack::bus::Bus;
 use services::stack::domain::Domain;
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const FEEDBACK: usize = std::mem::size_of::<ServoFeedback>();
-const COMMAND: usize = std::mem::size_of::<MotorCommand>();
+/// A sensor frame's size, bytes.
+pub const FEEDBACK_BYTES: usize = std::mem::size_of::<ServoFeedback>();
+/// A motor command's size, bytes.
+pub const COMMAND_BYTES: usize = std::mem::size_of::<MotorCommand>();
 const ECHO: &str = "bench-echo";
 const MAIN: &str = "bench-main";
 
+/// The `q`-th percentile (0–100) of `v`, sorted here.
 fn pct(v: &mut [f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
-    v[((v.len() as f64 * q) as usize).min(v.len() - 1)]
+    percentile(v, q)
 }
 
-pub fn ipc(round_trips: usize, rounds: usize, spin: bool) -> Result<(), CliError> {
+/// `bench ipc`: round trips, µs.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct IpcBench {
+    /// Round trips per transport.
+    pub round_trips: usize,
+    /// iceoryx2: median, 99th percentile.
+    pub iceoryx2_us: (f64, f64),
+    /// The Unix domain socket: median, 99th percentile.
+    pub socket_us: (f64, f64),
+}
+
+/// `round_trips` × `rounds` frames to `exe bench ipc-echo` and back over each transport,
+/// alternating; `spin`: both ends poll iceoryx2 instead of waiting for its event.
+pub fn ipc(
+    exe: &Path,
+    round_trips: usize,
+    rounds: usize,
+    spin: bool,
+) -> Result<IpcBench, BenchError> {
     let name = format!("bench-ipc-{}", std::process::id());
     let domain = Domain::new(&name)?;
     let sock = std::env::temp_dir().join(format!("{name}.sock"));
     let _ = std::fs::remove_file(&sock);
-    let listener = UnixListener::bind(&sock).map_err(CliError::other)?;
+    let listener = UnixListener::bind(&sock).map_err(BenchError::io("cannot bind the socket"))?;
     let bus = Bus::open_named(&domain, "bench")?;
     let out = bus.outbox_waking::<ServoFeedback>(&[ECHO])?;
     let back = bus.inbox::<MotorCommand>()?;
     let wake = bus.wake(MAIN)?;
-    let exe = std::env::current_exe().map_err(CliError::other)?;
     let mut child = Command::new(exe)
         .args(["bench", "ipc-echo", "--domain", &name, "--socket"])
         .arg(&sock)
         .args(spin.then_some("--spin"))
         .stdout(Stdio::null())
         .spawn()
-        .map_err(CliError::other)?;
-    let (mut stream, _) = listener.accept().map_err(CliError::other)?;
+        .map_err(BenchError::io("cannot start the echo"))?;
+    let (mut stream, _) = listener
+        .accept()
+        .map_err(BenchError::io("the echo did not connect"))?;
     let mut fb = ServoFeedback::default();
     let (mut shm, mut uds) = (Vec::new(), Vec::new());
-    let (tx, mut rx) = (vec![7u8; FEEDBACK], vec![0u8; COMMAND]);
+    let (tx, mut rx) = (vec![7u8; FEEDBACK_BYTES], vec![0u8; COMMAND_BYTES]);
     // Let the echo connect its ports.
     let t0 = Instant::now();
     'connect: while t0.elapsed() < Duration::from_secs(10) {
@@ -81,8 +108,12 @@ pub fn ipc(round_trips: usize, rounds: usize, spin: bool) -> Result<(), CliError
         }
         for _ in 0..round_trips {
             let t = Instant::now();
-            stream.write_all(&tx).map_err(CliError::other)?;
-            stream.read_exact(&mut rx).map_err(CliError::other)?;
+            stream
+                .write_all(&tx)
+                .map_err(BenchError::io("the socket"))?;
+            stream
+                .read_exact(&mut rx)
+                .map_err(BenchError::io("the socket"))?;
             uds.push(t.elapsed().as_secs_f64() * 1e6);
         }
     }
@@ -93,39 +124,24 @@ pub fn ipc(round_trips: usize, rounds: usize, spin: bool) -> Result<(), CliError
     let _ = std::fs::remove_file(&sock);
     drop((out, back, wake, bus));
     let _ = domain.remove_all();
-    let (s50, s99) = (pct(&mut shm, 0.5), pct(&mut shm, 0.99));
-    let (u50, u99) = (pct(&mut uds, 0.5), pct(&mut uds, 0.99));
-    println!(
-        "gaitctl bench ipc: {} round trips each ({rounds} alternating rounds), sensor frame {FEEDBACK} B out, motor command {COMMAND} B back, µs",
-        round_trips * rounds
-    );
-    println!("{:<28} {:>9} {:>9}", "transport", "p50", "p99");
-    let mode = if spin {
-        "iceoryx2 (pub-sub, polling)"
-    } else {
-        "iceoryx2 (pub-sub + event)"
-    };
-    println!("{:<28} {:>9.1} {:>9.1}", mode, s50, s99);
-    println!("{:<28} {:>9.1} {:>9.1}", "Unix domain socket", u50, u99);
-    println!(
-        "{:<28} {:>9.2} {:>9.2}",
-        "ratio iceoryx2 / socket",
-        s50 / u50,
-        s99 / u99
-    );
-    Ok(())
+    Ok(IpcBench {
+        round_trips: round_trips * rounds,
+        iceoryx2_us: (pct(&mut shm, 50.0), pct(&mut shm, 99.0)),
+        socket_us: (pct(&mut uds, 50.0), pct(&mut uds, 99.0)),
+    })
 }
 
 /// The other end of `ipc`: answers every frame, both ways, until the last.
-pub fn ipc_echo(domain: &str, socket: &std::path::Path, spin: bool) -> Result<(), CliError> {
+pub fn ipc_echo(domain: &str, socket: &std::path::Path, spin: bool) -> Result<(), BenchError> {
     let domain = Domain::new(domain)?;
     let bus = Bus::open_named(&domain, "bench-echo")?;
     let inbox = bus.inbox::<ServoFeedback>()?;
     let out = bus.outbox_waking::<MotorCommand>(&[MAIN])?;
     let wake = bus.wake(ECHO)?;
-    let mut stream = UnixStream::connect(socket).map_err(CliError::other)?;
+    let mut stream =
+        UnixStream::connect(socket).map_err(BenchError::io("cannot connect to the socket"))?;
     let uds = std::thread::spawn(move || {
-        let (mut rx, tx) = (vec![0u8; FEEDBACK], vec![9u8; COMMAND]);
+        let (mut rx, tx) = (vec![0u8; FEEDBACK_BYTES], vec![9u8; COMMAND_BYTES]);
         while stream.read_exact(&mut rx).is_ok() {
             if stream.write_all(&tx).is_err() {
                 break;
@@ -148,8 +164,20 @@ pub fn ipc_echo(domain: &str, socket: &std::path::Path, spin: bool) -> Result<()
     Ok(())
 }
 
-pub fn lockstep(ticks: u64) -> Result<(), CliError> {
-    let fail = |e: String| CliError::other(e);
+/// `bench lockstep`: wall seconds of the same bootstrap, in the harness and in the stack.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct LockstepBench {
+    /// Simulated seconds.
+    pub sim_s: f64,
+    /// The in-process harness.
+    pub harness_s: f64,
+    /// The multi-process stack, with its start and stop.
+    pub stack_s: f64,
+}
+
+/// `ticks` ticks of the default bootstrap (seed 1) in the harness, then in `exe up --sim
+/// --clock lockstep`.
+pub fn lockstep(exe: &Path, ticks: u64) -> Result<LockstepBench, BenchError> {
     let (robot, _) = hal::robot::RobotFile::open(hal::robot::DEFAULT)?;
     let preset = services::presets::load(services::presets::WALKING)?;
     let t = Instant::now();
@@ -162,14 +190,13 @@ pub fn lockstep(ticks: u64) -> Result<(), CliError> {
     );
     let aic =
         services::process::aic::AicTask::new(ctl, gait::reference::Strategy::Turngo, (20.0, 0.0));
-    let mut h = services::harness::Harness::new(&robot, sim, aic, 0, 1);
+    let mut h = crate::harness::Harness::new(&robot, sim, aic, 0, 1);
     for _ in 0..ticks {
-        h.tick().map_err(CliError::other)?;
+        h.tick()?;
     }
     let harness_s = t.elapsed().as_secs_f64();
     let name = format!("bench-lockstep-{}", std::process::id());
     let dir = std::env::temp_dir().join(&name);
-    let exe = std::env::current_exe().map_err(CliError::other)?;
     let t = Instant::now();
     let status = Command::new(exe)
         .args([
@@ -186,93 +213,36 @@ pub fn lockstep(ticks: u64) -> Result<(), CliError> {
         .arg(&dir)
         .stderr(Stdio::null())
         .status()
-        .map_err(CliError::other)?;
+        .map_err(BenchError::io("cannot start the stack"))?;
     let stack_s = t.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&dir);
     if !status.success() {
-        return Err(fail(format!("the lockstep stack failed ({status})")));
+        return Err(BenchError::Stack(format!(
+            "the lockstep stack failed ({status})"
+        )));
     }
-    let sim_s = ticks as f64 * sim::DT;
-    println!(
-        "gaitctl bench lockstep: {ticks} ticks of the default bootstrap, seed 1 ({sim_s:.0} s simulated)"
-    );
-    println!("{:<40} {:>9} {:>14}", "", "wall s", "real-time ×");
-    println!(
-        "{:<40} {:>9.2} {:>14.1}",
-        "in-process harness",
+    Ok(LockstepBench {
+        sim_s: ticks as f64 * sim::DT,
         harness_s,
-        sim_s / harness_s
-    );
-    println!(
-        "{:<40} {:>9.2} {:>14.1}",
-        "multi-process stack (incl. start, stop)",
         stack_s,
-        sim_s / stack_s
-    );
-    println!(
-        "{:<40} {:>9.2}",
-        "ratio stack / harness (wall)",
-        stack_s / harness_s
-    );
-    Ok(())
+    })
 }
 
-/// One model fit (eq. 1's ridge regression, all M·C outputs at once) from `samples` babbling
-/// periods at each preset's sizes; the samples are a fixed smooth function plus babbling-like
-/// spread, so the figure depends only on the sizes.
-pub fn fit(presets: &[String], samples: usize, repeats: usize) -> Result<(), CliError> {
-    use gait::regression::{Dataset, fit};
-    println!("gaitctl bench fit: {samples} samples, {repeats} fits per preset, ms");
-    println!(
-        "{:<14} {:>5} {:>5} {:>8} {:>8} {:>8}",
-        "preset", "N·C", "M·C", "p50", "min", "max"
-    );
-    for name in presets {
-        let p = services::presets::load(name)?;
-        let (n, m, c) = (p.sizes.n, p.sizes.m, p.hyper.c);
-        let (nc, mc) = (n * c, m * c);
-        let mut data = Dataset::with_capacity(nc, mc, samples);
-        let base = vec![0.0; nc];
-        for j in 0..samples {
-            let u: Vec<f64> = (0..nc)
-                .map(|i| 0.2 * ((j * 7919 + i * 104_729) as f64 * 1e-3).sin())
-                .collect();
-            let y: Vec<f64> = (0..mc)
-                .map(|r| {
-                    u.iter()
-                        .enumerate()
-                        .map(|(i, x)| x * ((r + i) as f64).cos())
-                        .sum::<f64>()
-                        * 0.01
-                })
-                .collect();
-            data.push(&u, &y);
-        }
-        let mut times = Vec::new();
-        for _ in 0..repeats {
-            let t = Instant::now();
-            fit((n, m, c), &base, &data, p.bootstrap.ridge).map_err(CliError::other)?;
-            times.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-        let min = times.iter().copied().fold(f64::INFINITY, f64::min);
-        let max = times.iter().copied().fold(0.0, f64::max);
-        println!(
-            "{:<14} {:>5} {:>5} {:>8.1} {:>8.1} {:>8.1}",
-            name,
-            nc,
-            mc,
-            pct(&mut times, 0.5),
-            min,
-            max
-        );
-    }
-    Ok(())
+/// `bench chain`: a running stack's tick chain, µs.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct ChainBench {
+    /// Ticks measured.
+    pub ticks: usize,
+    /// Median.
+    pub chain_us_p50: f64,
+    /// 99th percentile.
+    pub chain_us_p99: f64,
 }
 
 /// `gaitctl bench chain`: per tick, from the clock's `Tick` to the later of the HAL's and the
 /// pose reader's `tick_done` for the next tick (their publish times, one clock), read off a
 /// running stack by a subscriber of its own.
-pub fn chain(domain: &Domain, ticks: u64) -> Result<(), CliError> {
+pub fn chain(domain: &Domain, ticks: u64) -> Result<ChainBench, BenchError> {
     use ipc_schema::frames::{Tick, TickDone};
     let bus = Bus::open_named(domain, "bench-chain")?;
     let tick_in = bus.inbox::<Tick>()?;
@@ -283,7 +253,7 @@ pub fn chain(domain: &Domain, ticks: u64) -> Result<(), CliError> {
     let t0 = Instant::now();
     while (chain_us.len() as u64) < ticks {
         if t0.elapsed() > Duration::from_secs(ticks / 50 + 30) {
-            return Err(CliError::other(format!(
+            return Err(BenchError::Stack(format!(
                 "only {} ticks measured: is a realtime stack up in domain `{}`?",
                 chain_us.len(),
                 domain.name()
@@ -310,8 +280,9 @@ pub fn chain(domain: &Domain, ticks: u64) -> Result<(), CliError> {
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let n = chain_us.len();
-    let (p50, p99) = (pct(&mut chain_us, 0.5), pct(&mut chain_us, 0.99));
-    println!("{{\"ticks\": {n}, \"chain_us_p50\": {p50:.1}, \"chain_us_p99\": {p99:.1}}}");
-    Ok(())
+    Ok(ChainBench {
+        ticks: chain_us.len(),
+        chain_us_p50: pct(&mut chain_us, 50.0),
+        chain_us_p99: pct(&mut chain_us, 99.0),
+    })
 }

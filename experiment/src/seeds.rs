@@ -5,13 +5,14 @@
 //! forward, and the share of its free speed each keeps with the leg held. Each run is
 //! deterministic, so the table does not depend on the scheduling.
 
-use crate::args::RobotArg;
-use crate::error::CliError;
-use crate::table1::parallel_map;
+use crate::error::{ExperimentError, InputError, StudyError, create_dir, write};
+use crate::navigate::{NavigateConfig, NavigateReport, navigate};
+use crate::stats::{mean_std, median, parallel_map};
+use crate::walk::{WalkConfig, WalkReport, walk};
 use gait::reference::Strategy;
-use services::experiment::{self, NavigateConfig, NavigateReport, WalkConfig, WalkReport};
+use hal::robot::RobotFile;
 use sim::Terrain;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// What the seeds run.
 pub struct SeedsSpec {
@@ -33,18 +34,44 @@ pub struct SeedsSpec {
 
 /// One seed: its bootstrap and, per ground, its two navigations.
 #[derive(serde::Serialize)]
-struct Seed {
-    seed: u64,
-    walk: WalkReport,
-    grounds: Vec<Ground>,
+pub struct Seed {
+    /// The seed.
+    pub seed: u64,
+    /// Its bootstrap.
+    pub walk: WalkReport,
+    /// Its navigations, per ground in the spec's order.
+    pub grounds: Vec<Ground>,
 }
 
 /// A seed's navigations on one ground: free, and with the leg held.
 #[derive(serde::Serialize)]
-struct Ground {
-    terrain: String,
-    free: NavigateReport,
-    held: NavigateReport,
+pub struct Ground {
+    /// The ground, as named in the spec.
+    pub terrain: String,
+    /// The navigation with every leg free.
+    pub free: NavigateReport,
+    /// The navigation with the spec's leg held.
+    pub held: NavigateReport,
+}
+
+/// A seed has run on a ground, for a progress display.
+pub struct Progress<'a> {
+    /// The seed.
+    pub seed: u64,
+    /// The ground.
+    pub terrain: &'a str,
+    /// Its navigation with every leg free.
+    pub free: &'a NavigateReport,
+    /// With the leg held.
+    pub held: &'a NavigateReport,
+}
+
+/// The seeds written: `seeds.json` (every run) and `seeds.md` (the table).
+pub struct Written {
+    /// The table, as in `seeds.md`.
+    pub markdown: String,
+    /// Where it was written.
+    pub dir: PathBuf,
 }
 
 /// Distance toward the goal over the navigation's duration, m/s.
@@ -52,61 +79,53 @@ fn speed(r: &NavigateReport) -> f64 {
     r.distance_toward_goal_m / (r.minutes * 60.0)
 }
 
-/// Runs `gaitctl experiment seeds`.
+/// Runs the seeds of `spec` on `robot` and `engine` into `out`, on `jobs` threads.
 pub fn run(
     spec: &SeedsSpec,
     jobs: usize,
-    robot: &RobotArg,
+    robot: &RobotFile,
     engine: sim::Engine,
     out: &Path,
-) -> Result<(), CliError> {
-    let (robot, _) = robot.load()?;
-    let leg = robot.leg_index(&spec.held).map_err(CliError::input)?;
+    progress: impl Fn(Progress) + Sync,
+) -> Result<Written, StudyError> {
+    let leg = robot.leg_index(&spec.held).map_err(InputError::from)?;
+    if !spec.minutes.is_finite() || spec.minutes <= 0.0 {
+        return Err(InputError::flag("--minutes", spec.minutes, "expected a duration > 0").into());
+    }
     // Each terrain checked before any run; shaped per seed in the run.
     for t in &spec.terrains {
-        Terrain::named(t, 1).map_err(|e| CliError::input(format!("--terrains {t}: {e}")))?;
+        Terrain::named(t, 1).map_err(|e| InputError::flag("--terrains", t, e))?;
     }
-    std::fs::create_dir_all(out)
-        .map_err(|e| CliError::other(format!("cannot create {}: {e}", out.display())))?;
-    let wall = std::time::Instant::now();
+    create_dir(out)?;
     let seeds = parallel_map(jobs, (1..=spec.trials).collect(), |seed| {
-        one_seed(spec, &robot, engine, leg, seed)
+        one_seed(spec, robot, engine, leg, seed, &progress)
     });
-    let seeds: Vec<Seed> = seeds
-        .into_iter()
-        .collect::<Result<_, _>>()
-        .map_err(CliError::other)?;
-    let write = |name: &str, bytes: &[u8]| {
-        std::fs::write(out.join(name), bytes)
-            .map_err(|e| CliError::other(format!("cannot write {}: {e}", out.join(name).display())))
-    };
+    let seeds: Vec<Seed> = seeds.into_iter().collect::<Result<_, _>>()?;
     write(
-        "seeds.json",
+        &out.join("seeds.json"),
         &serde_json::to_vec_pretty(&seeds).expect("serialises"),
     )?;
-    let md = markdown(spec, &seeds);
-    print!("{md}");
-    write("seeds.md", md.as_bytes())?;
-    println!(
-        "runs in {}/seeds.json, the table in seeds.md; {:.1} min wall on {jobs} threads",
-        out.display(),
-        wall.elapsed().as_secs_f64() / 60.0
-    );
-    Ok(())
+    let markdown = markdown(spec, &seeds);
+    write(&out.join("seeds.md"), markdown.as_bytes())?;
+    Ok(Written {
+        markdown,
+        dir: out.into(),
+    })
 }
 
 /// Seed `seed`: its bootstrap, then on each ground a navigation free and one with leg `leg`
 /// held.
 fn one_seed(
     spec: &SeedsSpec,
-    robot: &hal::robot::RobotFile,
+    robot: &RobotFile,
     engine: sim::Engine,
     leg: usize,
     seed: u64,
-) -> Result<Seed, experiment::ExperimentError> {
+    progress: &(impl Fn(Progress) + Sync),
+) -> Result<Seed, ExperimentError> {
     let preset = &spec.preset;
-    let walk = WalkConfig::bootstrap(preset.clone(), robot.clone(), engine, seed);
-    let (report, h) = experiment::walk(&walk, |_| {})?;
+    let cfg = WalkConfig::bootstrap(preset.clone(), robot.clone(), engine, seed);
+    let (report, h) = walk(&cfg, |_| {})?;
     let c = h.aic.controller();
     let cp = services::files::checkpoint_of(c, None);
     let models = c.models().to_vec();
@@ -128,15 +147,14 @@ fn one_seed(
     let mut grounds = Vec::new();
     for name in &spec.terrains {
         let t = Terrain::named(name, seed).expect("checked before any run");
-        let free = experiment::navigate(&nav(t, Default::default()), &cp, models.clone(), |_| {})?;
-        let held = experiment::navigate(&nav(t, hold.clone()), &cp, models.clone(), |_| {})?;
-        eprintln!(
-            "seed {seed} on {name}: {:+.1} m free, {:+.1} m with {} held, {:?}",
-            free.distance_toward_goal_m,
-            held.distance_toward_goal_m,
-            spec.held,
-            free.course.verdict
-        );
+        let free = navigate(&nav(t, Default::default()), &cp, models.clone(), |_| {})?;
+        let held = navigate(&nav(t, hold.clone()), &cp, models.clone(), |_| {})?;
+        progress(Progress {
+            seed,
+            terrain: name,
+            free: &free,
+            held: &held,
+        });
         grounds.push(Ground {
             terrain: name.clone(),
             free,
@@ -213,21 +231,4 @@ fn share(held: &NavigateReport, free: &NavigateReport) -> f64 {
     } else {
         0.0
     }
-}
-
-fn median(xs: &[f64]) -> f64 {
-    let mut v = xs.to_vec();
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
-    }
-}
-
-/// Mean and sample standard deviation, as Table I reports them.
-pub(crate) fn mean_std(xs: &[f64]) -> (f64, f64) {
-    let mean = xs.iter().sum::<f64>() / xs.len().max(1) as f64;
-    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (xs.len().max(2) - 1) as f64;
-    (mean, var.sqrt())
 }

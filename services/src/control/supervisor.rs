@@ -3,12 +3,15 @@
 //! in order), restarts a process that dies within a second, and on SIGINT/SIGTERM (or when the
 //! clock reaches `until_tick`) stops them all and removes the domain's shared memory.
 //!
-//! Restart policy: at once, then with a 0.5 s pause once a process has died 5 times within
-//! 10 s; it gives up (and stops the stack) only after 30 restarts of one process within a
-//! minute.
+//! Restart policy ([`super::restart`]): at once, then with a 0.5 s pause once a process has
+//! died 5 times within 10 s; it gives up (and stops the stack) only after 30 restarts of one
+//! process within a minute.
 
-use super::config::StackConfig;
-use super::domain::Domain;
+use super::restart::{Deaths, RestartPolicy, Verdict};
+pub use crate::process::health::is_alive;
+use crate::stack::config::StackConfig;
+use crate::stack::domain::Domain;
+use crate::stack::state_dir::{ProcessState, SupervisorState};
 use ipc_schema::Process;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -40,40 +43,6 @@ impl Registration {
 pub fn registration_path(domain: &Domain) -> PathBuf {
     PathBuf::from(format!("/tmp/aicgait-iox2/{}.stack.json", domain.name()))
 }
-
-/// The supervisor's view, rewritten in the state directory (`supervisor.json`) on every change.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
-pub struct SupervisorState {
-    /// Every process.
-    pub processes: Vec<ProcessState>,
-    /// Processes held stopped by a freeze drill.
-    #[serde(default)]
-    pub frozen: Vec<super::drill::Frozen>,
-    /// The last freeze request refused: its nonce and why.
-    #[serde(default)]
-    pub freeze_refused: Option<(u64, String)>,
-    /// Freezes that ended (the last 16): when each began and ended.
-    #[serde(default)]
-    pub thawed: Vec<super::drill::Frozen>,
-}
-
-/// One process as the supervisor sees it.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
-pub struct ProcessState {
-    /// Its name.
-    pub name: String,
-    /// The pid of its current (or last) instance.
-    pub pid: u32,
-    /// Whether that instance runs.
-    pub alive: bool,
-    /// Restarts so far.
-    pub restarts: u32,
-    /// How the last instance ended, e.g. "signal 9" or "exit 1".
-    pub last_exit: Option<String>,
-}
-
-/// The supervisor's file in the state directory.
-pub const STATE_FILE: &str = "supervisor.json";
 
 /// Why `gaitctl up` cannot run the stack.
 #[derive(Debug, thiserror::Error)]
@@ -129,29 +98,9 @@ pub enum UpError {
 struct Slot {
     process: Process,
     child: Option<Child>,
-    deaths: VecDeque<Instant>,
+    deaths: Deaths,
     restart_at: Option<Instant>,
     state: ProcessState,
-}
-
-/// The process exists and has not ended (a zombie, ended but not yet reaped by its parent,
-/// counts as ended).
-pub fn is_alive(pid: u32) -> bool {
-    // SAFETY: signal 0 only checks that the process exists; EPERM says it does, another
-    // user's (a stack that user runs).
-    if unsafe { libc::kill(pid as i32, 0) } != 0
-        && std::io::Error::last_os_error().raw_os_error() != Some(libc::EPERM)
-    {
-        return false;
-    }
-    // /proc/<pid>/stat: "pid (comm) S ..."; the state follows the last ')'.
-    std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .ok()
-        .and_then(|s| {
-            s.rsplit_once(')')
-                .map(|(_, rest)| rest.trim_start().starts_with('Z'))
-        })
-        .is_none_or(|zombie| !zombie)
 }
 
 /// Runs the stack until it is stopped. `exe` is the `gaitctl` binary.
@@ -220,11 +169,11 @@ pub fn prepare(
         path: cfg.scenario.clone().unwrap_or_default(),
         source: std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()),
     })?;
-    let book_path = crate::faults::book_path(&cfg.state_dir);
+    let book_path = cfg.state().faults();
     match &scenario {
         Some(s) => s
             .fault_book(cfg.scenario_origin)
-            .save(&cfg.state_dir)
+            .save(&book_path)
             .map_err(io(&book_path))?,
         None => {
             let _ = std::fs::remove_file(&book_path);
@@ -232,7 +181,7 @@ pub fn prepare(
     }
     // The aic's replay logs and the recorder's status belong to one run.
     let _ = std::fs::remove_dir_all(crate::process::recorder::shell::replay_dir(cfg));
-    let _ = std::fs::remove_file(cfg.state_dir.join(crate::process::recorder::STATUS_FILE));
+    let _ = std::fs::remove_file(cfg.state().recorder());
     let mut kills = scenario.map_or(Vec::new(), |s| s.kills(cfg.scenario_origin));
     kills.sort_by_key(|k| std::cmp::Reverse(k.0));
     std::fs::create_dir_all(reg_path.parent().expect("has a parent")).map_err(io(&reg_path))?;
@@ -265,105 +214,27 @@ fn supervise(
     kills: &mut Vec<(u64, Process)>,
     clock: &mut Option<super::drill::TickWatch>,
 ) -> Result<(), UpError> {
-    let mut slots: Vec<Slot> = processes_of(cfg)
-        .map(|p| Slot {
-            process: p,
-            child: None,
-            deaths: VecDeque::new(),
-            restart_at: Some(Instant::now()),
-            state: ProcessState {
-                name: p.name().into(),
-                pid: 0,
-                alive: false,
-                restarts: 0,
-                last_exit: None,
-            },
-        })
-        .collect();
-    let state_path = cfg.state_dir.join(STATE_FILE);
+    let mut slots: Vec<Slot> = processes_of(cfg).map(Slot::new).collect();
+    let policy = RestartPolicy::default();
+    let state_path = cfg.state().supervisor();
     let mut drills = Drills::default();
     let mut written = None;
     let mut outcome = Ok(());
-    'run: loop {
-        if crate::process::runner::stopping() {
-            break;
-        }
+    'run: while !crate::process::runner::stopping() {
         for slot in &mut slots {
-            if let Some(child) = &mut slot.child
-                && let Ok(Some(status)) = child.try_wait()
-            {
-                slot.child = None;
-                slot.state.alive = false;
-                slot.state.last_exit = Some(match (status.code(), status.signal()) {
-                    (Some(c), _) => format!("exit {c}"),
-                    (_, Some(s)) => format!("signal {s}"),
-                    _ => "unknown".into(),
-                });
-                let finished =
-                    slot.process == Process::Clock && status.success() && cfg.until_tick.is_some();
-                if finished {
-                    eprintln!("up: the clock reached tick {}", cfg.until_tick.unwrap_or(0));
+            match slot.reap(cfg, &policy) {
+                Reaped::Running => {}
+                Reaped::Finished => break 'run,
+                Reaped::GaveUp(e) => {
+                    outcome = Err(e);
                     break 'run;
                 }
-                let now = Instant::now();
-                slot.deaths.push_back(now);
-                while slot
-                    .deaths
-                    .front()
-                    .is_some_and(|t| now - *t > Duration::from_secs(60))
-                {
-                    slot.deaths.pop_front();
-                }
-                if slot.deaths.len() > 30 {
-                    outcome = Err(UpError::GaveUp {
-                        process: slot.process.name(),
-                        restarts: slot.deaths.len(),
-                        log: cfg.log_dir().join(format!("{}.log", slot.process.name())),
-                    });
-                    break 'run;
-                }
-                let recent = slot
-                    .deaths
-                    .iter()
-                    .filter(|t| now - **t < Duration::from_secs(10))
-                    .count();
-                let pause = if recent > 5 { 500 } else { 0 };
-                eprintln!(
-                    "up: `{}` ended ({}); restarting",
-                    slot.process.name(),
-                    slot.state.last_exit.as_deref().unwrap_or("?")
-                );
-                slot.restart_at = Some(now + Duration::from_millis(pause));
             }
-            if slot.child.is_none()
-                && let Some(at) = slot.restart_at
-                && Instant::now() >= at
-            {
-                let child = spawn(cfg, exe, slot.process)?;
-                if slot.state.pid != 0 {
-                    slot.state.restarts += 1;
-                }
-                slot.state.pid = child.id();
-                slot.state.alive = true;
-                slot.child = Some(child);
-                slot.restart_at = None;
-            }
+            slot.start_if_due(cfg, exe)?;
         }
         drills.pass(cfg, &slots);
         if let Some(watch) = clock.as_mut() {
-            let now = watch.newest();
-            while kills.last().is_some_and(|k| now.is_some_and(|t| t >= k.0)) {
-                let (k, p) = kills.pop().expect("checked");
-                if let Some(pid) = slots
-                    .iter()
-                    .find(|s| s.process == p)
-                    .and_then(|s| s.child.as_ref().map(Child::id))
-                {
-                    eprintln!("up: the scenario kills `{}` at tick {k}", p.name());
-                    // SAFETY: signalling our own child (a drill; it is restarted).
-                    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-                }
-            }
+            scenario_kills(watch, kills, &slots);
         }
         let state = drills.state(state_of(&slots));
         if written.as_ref() != Some(&state) {
@@ -377,6 +248,110 @@ fn supervise(
     stop_all(&mut slots);
     write_state(&state_path, &drills.state(state_of(&slots)));
     outcome
+}
+
+/// What became of a slot's process since the last look.
+enum Reaped {
+    /// It runs, or it died and is due for a restart.
+    Running,
+    /// The clock reached `until_tick`: the stack is done.
+    Finished,
+    /// It keeps dying.
+    GaveUp(UpError),
+}
+
+impl Slot {
+    fn new(p: Process) -> Slot {
+        Slot {
+            process: p,
+            child: None,
+            deaths: Deaths::default(),
+            restart_at: Some(Instant::now()),
+            state: ProcessState {
+                name: p.name().into(),
+                pid: 0,
+                alive: false,
+                restarts: 0,
+                last_exit: None,
+            },
+        }
+    }
+
+    /// Notes its process's death, if it died, and when to restart it under `policy`.
+    fn reap(&mut self, cfg: &StackConfig, policy: &RestartPolicy) -> Reaped {
+        let Some(status) = self
+            .child
+            .as_mut()
+            .and_then(|c| c.try_wait().ok().flatten())
+        else {
+            return Reaped::Running;
+        };
+        self.child = None;
+        self.state.alive = false;
+        self.state.last_exit = Some(match (status.code(), status.signal()) {
+            (Some(c), _) => format!("exit {c}"),
+            (_, Some(s)) => format!("signal {s}"),
+            _ => "unknown".into(),
+        });
+        if self.process == Process::Clock && status.success() && cfg.until_tick.is_some() {
+            eprintln!("up: the clock reached tick {}", cfg.until_tick.unwrap_or(0));
+            return Reaped::Finished;
+        }
+        let now = Instant::now();
+        match policy.on_death(&mut self.deaths, now) {
+            Verdict::GiveUp(restarts) => Reaped::GaveUp(UpError::GaveUp {
+                process: self.process.name(),
+                restarts,
+                log: cfg.log_dir().join(format!("{}.log", self.process.name())),
+            }),
+            Verdict::RestartAfter(pause) => {
+                eprintln!(
+                    "up: `{}` ended ({}); restarting",
+                    self.process.name(),
+                    self.state.last_exit.as_deref().unwrap_or("?")
+                );
+                self.restart_at = Some(now + pause);
+                Reaped::Running
+            }
+        }
+    }
+
+    /// Starts its process if it is due.
+    fn start_if_due(&mut self, cfg: &StackConfig, exe: &Path) -> Result<(), UpError> {
+        if self.child.is_some() || self.restart_at.is_none_or(|at| Instant::now() < at) {
+            return Ok(());
+        }
+        let child = spawn(cfg, exe, self.process)?;
+        if self.state.pid != 0 {
+            self.state.restarts += 1;
+        }
+        self.state.pid = child.id();
+        self.state.alive = true;
+        self.child = Some(child);
+        self.restart_at = None;
+        Ok(())
+    }
+}
+
+/// The scenario's kills whose tick the clock has reached: SIGKILL to their process.
+fn scenario_kills(
+    watch: &mut super::drill::TickWatch,
+    kills: &mut Vec<(u64, Process)>,
+    slots: &[Slot],
+) {
+    let now = watch.newest();
+    while kills.last().is_some_and(|k| now.is_some_and(|t| t >= k.0)) {
+        let (k, p) = kills.pop().expect("checked");
+        if let Some(pid) = slots
+            .iter()
+            .find(|s| s.process == p)
+            .and_then(|s| s.child.as_ref().map(Child::id))
+        {
+            eprintln!("up: the scenario kills `{}` at tick {k}", p.name());
+            // SAFETY: signalling our own child (a drill; it is restarted).
+            unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+        }
+    }
 }
 
 /// After the supervisor stopped every process: what the domain leaves is removed.
@@ -410,18 +385,18 @@ fn state_of(slots: &[Slot]) -> SupervisorState {
 /// whatever happens to the tool that asked.
 #[derive(Default)]
 struct Drills {
-    frozen: Vec<(super::drill::Frozen, Instant)>,
+    frozen: Vec<(crate::stack::state_dir::Frozen, Instant)>,
     refused: Option<(u64, String)>,
-    thawed: VecDeque<super::drill::Frozen>,
+    thawed: VecDeque<crate::stack::state_dir::Frozen>,
 }
 
 impl Drills {
     /// Takes a new request, continues what is due.
     fn pass(&mut self, cfg: &StackConfig, slots: &[Slot]) {
-        let path = super::drill::freeze_request_path(&cfg.state_dir);
+        let path = cfg.state().freeze_request();
         if let Ok(text) = std::fs::read(&path) {
             let _ = std::fs::remove_file(&path);
-            match serde_json::from_slice::<super::drill::FreezeRequest>(&text) {
+            match serde_json::from_slice::<crate::stack::state_dir::FreezeRequest>(&text) {
                 Ok(r) => self.freeze(cfg, slots, &r),
                 Err(e) => eprintln!("up: {}: {e}", path.display()),
             }
@@ -435,7 +410,12 @@ impl Drills {
         }
     }
 
-    fn freeze(&mut self, cfg: &StackConfig, slots: &[Slot], r: &super::drill::FreezeRequest) {
+    fn freeze(
+        &mut self,
+        cfg: &StackConfig,
+        slots: &[Slot],
+        r: &crate::stack::state_dir::FreezeRequest,
+    ) {
         let refuse = |why: String| Some((r.nonce, why));
         let Some(process) = Process::from_name(&r.process) else {
             self.refused = refuse(format!("unknown process `{}`", r.process));
@@ -466,11 +446,11 @@ impl Drills {
         }
         // SAFETY: stopping our own child; `thaw` continues it.
         unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
-        let now = super::drill::unix_ms();
+        let now = crate::stack::bus::unix_ms();
         let until = Duration::from_secs_f64(r.seconds);
         eprintln!("up: `{}` frozen for {:.1} s", process.name(), r.seconds);
         self.frozen.push((
-            super::drill::Frozen {
+            crate::stack::state_dir::Frozen {
                 process: process.name().into(),
                 pid,
                 from_unix_ms: now,
@@ -481,10 +461,10 @@ impl Drills {
         ));
     }
 
-    fn thaw(&mut self, mut f: super::drill::Frozen) {
+    fn thaw(&mut self, mut f: crate::stack::state_dir::Frozen) {
         // SAFETY: continuing our own child (or a pid that has ended: harmless).
         unsafe { libc::kill(f.pid as i32, libc::SIGCONT) };
-        f.until_unix_ms = super::drill::unix_ms();
+        f.until_unix_ms = crate::stack::bus::unix_ms();
         eprintln!("up: `{}` continued", f.process);
         if self.thawed.len() >= 16 {
             self.thawed.pop_front();
@@ -547,16 +527,16 @@ fn spawn(cfg: &StackConfig, exe: &Path, p: Process) -> Result<Child, UpError> {
     // where the user may raise priority (root, or CAP_SYS_NICE; elsewhere they stay at 0).
     // In lockstep there is no deadline to protect, and a loop that runs flat out at −5 would
     // starve the supervisor and the operator's tools.
-    let realtime = cfg.clock == super::config::ClockMode::Realtime;
+    let realtime = cfg.clock == crate::stack::config::ClockMode::Realtime;
     let nice = match (p, realtime, cfg.sched) {
         (Process::Learner | Process::Recorder, _, _) => 10,
-        (_, true, super::config::Sched::Nice) => -5,
+        (_, true, crate::stack::config::Sched::Nice) => -5,
         _ => 0,
     };
     // Real time, opt-in and only for a realtime clock (the drop-ins' equivalent).
     let fifo = realtime.then(|| cfg.sched.fifo_priority(p)).flatten();
     let cpus = cpu_split(
-        cfg.sched == super::config::Sched::Fifo && realtime,
+        cfg.sched == crate::stack::config::Sched::Fifo && realtime,
         fifo.is_some(),
     );
     let mut cmd = Command::new(exe);

@@ -3,11 +3,11 @@
 //! on the bus against the logged one; a counterfactual re-run under another preset or ablation
 //! writes a new recording of what that controller would have commanded on the same inputs.
 
-use super::channels;
-use super::reader::{self, Item, ReadError};
-use super::writer::{RecordError, RunInfo, RunWriter};
 use crate::process::aic::AicTask;
 use crate::process::aic::replay_log::{self, Input, LogError, Start};
+use crate::record::channels;
+use crate::record::reader::{self, Item, ReadError};
+use crate::record::writer::{RecordError, RunInfo, RunWriter};
 use gait::{Ablation, Controller, Preset};
 use ipc_schema::frames::MotorCommand;
 use ipc_schema::supervision::AicStatus;

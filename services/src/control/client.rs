@@ -2,17 +2,16 @@
 //! status. What must outlive a restart (e-stop, the operator's goal and drive) is written into
 //! the state directory first, then the processes are told at once through `aicgait/control`.
 
-use super::bus::{Bus, BusError, Inbox, Outbox};
-use super::config::StackConfig;
-use super::domain::Domain;
-use super::supervisor::{
-    ProcessState, Registration, STATE_FILE, SupervisorState, is_alive, registration_path,
-};
+use super::supervisor::{Registration, is_alive, registration_path};
+use crate::stack::bus::{Bus, BusError, Inbox, Outbox};
+use crate::stack::config::StackConfig;
+use crate::stack::domain::Domain;
+use crate::stack::state_dir::{Operator, ProcessState, StateDir, SupervisorState};
 use gait::reference::Drive;
 use ipc_schema::Process;
 use ipc_schema::frames::HalState;
-use ipc_schema::supervision::{AicStatus, Control, ControlKind, Heartbeat, LearnerStatus, NO_PEER};
-use serde::{Deserialize, Serialize};
+use ipc_schema::supervision::{AicStatus, Control, ControlKind, Heartbeat, LearnerStatus};
+
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -67,7 +66,10 @@ pub enum ClientError {
     Refused(String),
     /// The stack's configuration.
     #[error(transparent)]
-    Config(#[from] super::config::ConfigError),
+    Config(#[from] crate::stack::config::ConfigError),
+    /// The stack's robot file does not load.
+    #[error(transparent)]
+    Robot(#[from] hal::robot::RobotError),
 }
 
 /// Tells the HAL and the aic at once (they read `aicgait/control` every tick).
@@ -83,40 +85,6 @@ fn send_control(
         publish_ns: 0,
     })?;
     Ok(())
-}
-
-/// The e-stop flag's file in a state directory.
-pub fn estop_flag(state_dir: &Path) -> PathBuf {
-    state_dir.join("estop")
-}
-
-/// The operator's goal and drive (`operator.json`), read by the aic when it starts.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
-pub struct Operator {
-    /// The goal, odometry frame, m.
-    pub goal: Option<(f64, f64)>,
-    /// The reference by hand.
-    pub drive: Option<Drive>,
-}
-
-impl Operator {
-    fn path(state_dir: &Path) -> PathBuf {
-        state_dir.join("operator.json")
-    }
-
-    /// What the operator last set (nothing, if the file is missing or damaged).
-    pub fn load(state_dir: &Path) -> Operator {
-        std::fs::read(Self::path(state_dir))
-            .ok()
-            .and_then(|t| serde_json::from_slice(&t).ok())
-            .unwrap_or_default()
-    }
-
-    fn save(&self, state_dir: &Path) -> Result<(), ClientError> {
-        let path = Self::path(state_dir);
-        crate::atomic::write(&path, &serde_json::to_vec_pretty(self).expect("serialises"))
-            .map_err(|source| ClientError::Io { path, source })
-    }
 }
 
 /// Stops the processes that still run in `domain` without a supervisor (from iceoryx2's node
@@ -216,10 +184,18 @@ impl Stack {
         if self.registration.supervisor_pid.is_none() {
             return self.managed_state();
         }
-        std::fs::read(self.state_dir().join(STATE_FILE))
-            .ok()
-            .and_then(|t| serde_json::from_slice(&t).ok())
-            .unwrap_or_default()
+        self.state().read_supervisor().unwrap_or_default()
+    }
+
+    /// Its state directory's files.
+    pub fn state(&self) -> StateDir {
+        StateDir::at(self.state_dir())
+    }
+
+    fn write_operator(&self, op: &Operator) -> Result<(), ClientError> {
+        let path = self.state().operator();
+        crate::atomic::write(&path, &serde_json::to_vec_pretty(op).expect("serialises"))
+            .map_err(|source| ClientError::Io { path, source })
     }
 
     fn managed_state(&self) -> SupervisorState {
@@ -274,7 +250,7 @@ impl Stack {
     /// E-stop: the flag first (a HAL that restarts stays stopped), then the HAL at once; waits
     /// until the HAL reports it.
     pub fn estop(&self) -> Result<(), ClientError> {
-        let path = estop_flag(self.state_dir());
+        let path = self.state().estop();
         crate::atomic::write(&path, b"estop\n")
             .map_err(|source| ClientError::Io { path, source })?;
         self.until_hal(ControlKind::EStop, |s| s == HalState::EStop as u32)
@@ -282,7 +258,7 @@ impl Stack {
 
     /// Leaves e-stop through the soft start.
     pub fn resume(&self) -> Result<(), ClientError> {
-        let _ = std::fs::remove_file(estop_flag(self.state_dir()));
+        let _ = std::fs::remove_file(self.state().estop());
         self.until_hal(ControlKind::Resume, |s| s != HalState::EStop as u32)
     }
 
@@ -312,18 +288,18 @@ impl Stack {
 
     /// A new goal: kept on disk, then told to the aic.
     pub fn set_goal(&self, goal: (f64, f64)) -> Result<(), ClientError> {
-        let mut op = Operator::load(self.state_dir());
+        let mut op = self.state().read_operator();
         op.goal = Some(goal);
         op.drive = None;
-        op.save(self.state_dir())?;
+        self.write_operator(&op)?;
         self.control(ControlKind::Goal, [goal.0, goal.1, 0.0])
     }
 
     /// A reference by hand: kept on disk, then told to the aic.
     pub fn drive(&self, d: Drive) -> Result<(), ClientError> {
-        let mut op = Operator::load(self.state_dir());
+        let mut op = self.state().read_operator();
         op.drive = Some(d);
-        op.save(self.state_dir())?;
+        self.write_operator(&op)?;
         self.control(ControlKind::Drive, [d.head, d.side, d.yaw])
     }
 
@@ -384,11 +360,10 @@ impl Stack {
                     .find(|h| Process::from_index(h.process).map(Process::name) == Some(&p.name))
                     .copied();
                 ProcessStatus {
-                    name: p.name.clone(),
-                    pid: p.pid,
-                    alive: p.alive && is_alive(p.pid),
-                    restarts: p.restarts,
-                    last_exit: p.last_exit.clone(),
+                    state: ProcessState {
+                        alive: p.alive && is_alive(p.pid),
+                        ..p.clone()
+                    },
                     heartbeat: hb,
                 }
             })
@@ -397,23 +372,16 @@ impl Stack {
             domain: self.domain.name().into(),
             processes,
             aic: aic_status,
-            estop_flag: estop_flag(self.state_dir()).exists(),
+            estop_flag: self.state().estop().exists(),
         })
     }
 }
 
-/// One process as `gaitctl status` shows it.
+/// One process as `gaitctl status` shows it: the supervisor's view (its liveness checked
+/// again) and its last heartbeat.
 pub struct ProcessStatus {
-    /// Its name.
-    pub name: String,
-    /// Its pid.
-    pub pid: u32,
-    /// Whether it runs.
-    pub alive: bool,
-    /// Restarts so far.
-    pub restarts: u32,
-    /// How its last instance ended.
-    pub last_exit: Option<String>,
+    /// As the supervisor sees it.
+    pub state: ProcessState,
     /// Its last heartbeat.
     pub heartbeat: Option<Heartbeat>,
 }
@@ -431,25 +399,27 @@ pub struct Status {
 }
 
 impl Status {
+    /// The last heartbeat of the process called `name`.
+    pub fn heartbeat_of(&self, name: &str) -> Option<Heartbeat> {
+        self.processes
+            .iter()
+            .find(|p| p.state.name == name)?
+            .heartbeat
+    }
+
     /// The clock's last tick, from its heartbeat.
     pub fn clock_tick(&self) -> Option<u64> {
-        let h = self
-            .processes
-            .iter()
-            .find(|p| p.name == "clock")?
-            .heartbeat?;
+        let h = self.heartbeat_of("clock")?;
         (h.ticks > 0).then_some(h.last_tick)
     }
 
     /// The HAL's state, from its heartbeat.
     pub fn hal_state(&self) -> Option<HalState> {
-        let h = self.processes.iter().find(|p| p.name == "hal")?.heartbeat?;
-        HalState::from_u32(h.state)
+        HalState::from_u32(self.heartbeat_of("hal")?.state)
     }
 
     /// Whom each process waits for, by name.
     pub fn waiting_for(h: &Heartbeat) -> Option<&'static str> {
-        (h.waiting_for != NO_PEER)
-            .then(|| Process::from_index(h.waiting_for).map_or("?", Process::name))
+        crate::process::health::waiting_for(h)
     }
 }

@@ -3,46 +3,15 @@
 //! goes to the supervisor, which stops and continues the process itself (so a dying tool never
 //! leaves a process stopped).
 
-use super::bus::{Bus, Inbox};
 use super::client::{ClientError, Stack};
-use super::config::{ClockMode, StackConfig};
 use crate::faults::{Fault, FaultBook};
+use crate::stack::bus::{Bus, Inbox};
+use crate::stack::config::{ClockMode, StackConfig};
+use crate::stack::state_dir::{FreezeRequest, Frozen};
 use ipc_schema::Process;
 use ipc_schema::faults::{FaultOp, FaultRequest, FaultTable, OPEN_END};
-use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+
 use std::time::{Duration, Instant};
-
-/// A request to freeze a process, as the supervisor reads it (`freeze-request.json`).
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
-pub struct FreezeRequest {
-    /// The process's name.
-    pub process: String,
-    /// How long, wall seconds.
-    pub seconds: f64,
-    /// Names the request in the supervisor's answer.
-    pub nonce: u64,
-}
-
-/// A process the supervisor holds stopped.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
-pub struct Frozen {
-    /// The process's name.
-    pub process: String,
-    /// Its pid.
-    pub pid: u32,
-    /// When it was stopped and when it will be continued, ms since the Unix epoch.
-    pub from_unix_ms: u64,
-    /// When it will be continued.
-    pub until_unix_ms: u64,
-    /// The request's nonce.
-    pub nonce: u64,
-}
-
-/// Where the supervisor finds a freeze request.
-pub fn freeze_request_path(state_dir: &Path) -> PathBuf {
-    state_dir.join("freeze-request.json")
-}
 
 /// Why a freeze cannot be done, or `None` if it can: the loop's processes cannot be frozen in
 /// lockstep (the ticks that would end the freeze would never come), the learner always can.
@@ -57,15 +26,8 @@ pub fn freeze_refusal(process: Process, clock: ClockMode) -> Option<String> {
     })
 }
 
-/// Milliseconds since the Unix epoch.
-pub fn unix_ms() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_millis() as u64)
-}
-
 fn nonce() -> u64 {
-    (u64::from(std::process::id()) << 32) ^ unix_ms() ^ 0x5bd1_e995
+    (u64::from(std::process::id()) << 32) ^ crate::stack::bus::unix_ms() ^ 0x5bd1_e995
 }
 
 impl Stack {
@@ -99,8 +61,12 @@ impl Stack {
         let cfg = StackConfig::load(self.state_dir())?;
         let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)
             .map_err(|e| ClientError::Timeout(format!("the clock does not answer, and {e}")))?;
-        let book = FaultBook::load(self.state_dir(), robot.legs.len(), robot.joint_count())
-            .map_err(|e| ClientError::Timeout(format!("the clock does not answer, and {e}")))?;
+        let book = FaultBook::load(
+            &self.state().faults(),
+            robot.legs.len(),
+            robot.joint_count(),
+        )
+        .map_err(|e| ClientError::Timeout(format!("the clock does not answer, and {e}")))?;
         Ok(*book.table())
     }
 
@@ -177,7 +143,7 @@ impl Stack {
             seconds,
             nonce: nonce(),
         };
-        let path = freeze_request_path(self.state_dir());
+        let path = self.state().freeze_request();
         crate::atomic::write(&path, &serde_json::to_vec(&request).expect("serialises"))
             .map_err(|source| ClientError::Io { path, source })?;
         let t0 = Instant::now();
@@ -228,7 +194,9 @@ pub struct TickWatch {
 
 impl TickWatch {
     /// A reader of the tick stream in `domain`.
-    pub fn open(domain: &super::domain::Domain) -> Result<Self, super::bus::BusError> {
+    pub fn open(
+        domain: &crate::stack::domain::Domain,
+    ) -> Result<Self, crate::stack::bus::BusError> {
         let bus = Bus::open_named(domain, "supervisor")?;
         let ticks = bus.inbox()?;
         Ok(TickWatch {

@@ -6,7 +6,7 @@ use std::io::{self, Write};
 /// Writes `x` in its shortest round-trip form when that has 9 or more significant digits,
 /// otherwise with 9 (trailing zeros added; the value is unchanged). Zero is written `0`. A NaN
 /// or an infinity is refused (`InvalidData`): output never turns one into a number.
-pub fn write_f64(out: &mut impl Write, x: f64) -> io::Result<()> {
+pub fn write_f64(out: &mut (impl Write + ?Sized), x: f64) -> io::Result<()> {
     if !x.is_finite() {
         return Err(io::Error::new(
             io::ErrorKind::InvalidData,

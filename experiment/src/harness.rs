@@ -9,18 +9,18 @@
 //! Frames pass the same checks as in the stack: the aic's task validates every feedback and
 //! odometry frame ([`Harness::deliver_feedback`]), the pose reader every camera sample.
 
-use crate::faults::{FaultBook, hal_faults, pose_faults, sim_faults};
-use crate::process::aic::{AicTask, OfferError};
-use crate::process::clock::Clock;
-use crate::process::hal::{HalConfig, HalTask};
-use crate::process::learner::{FitReport, LearnerTask, SampleError};
-use crate::process::pose::PoseTask;
-use crate::record::channels::Derive;
-use crate::record::{RecordError, RunWriter};
 use gait::Observed;
 use hal::robot::RobotFile;
 use ipc_schema::frames::{MotorCommand, ServoFeedback, Tick};
 use ipc_schema::supervision::AicStatus;
+use services::faults::{FaultBook, hal_faults, pose_faults, sim_faults};
+use services::process::aic::{AicTask, OfferError};
+use services::process::clock::Clock;
+use services::process::hal::{HalConfig, HalTask};
+use services::process::learner::{FitReport, LearnerTask, SampleError};
+use services::process::pose::PoseTask;
+use services::record::channels::Derive;
+use services::record::{RecordError, RunWriter};
 use sim::feet::{FeetSummary, FootTracker, LegPeriod};
 use sim::t265::T265Emulator;
 use sim::{JointState, Sim};
@@ -97,11 +97,11 @@ impl Feet {
             .collect();
         let t = sim_ns(k);
         let v = serde_json::json!({
-            "timestamp": crate::record::channels::timestamp(t),
+            "timestamp": services::record::channels::timestamp(t),
             "tick": k,
             "legs": legs,
         });
-        r.writer.json(&crate::record::channels::FEET, &v, t, t)
+        r.writer.json(&services::record::channels::FEET, &v, t, t)
     }
 }
 
@@ -128,7 +128,7 @@ pub struct Recording {
 
 /// Simulated time of tick `k`, ns.
 fn sim_ns(k: u64) -> u64 {
-    k * crate::process::clock::DT_NS
+    k * services::process::clock::DT_NS
 }
 
 impl Recording {
@@ -142,7 +142,7 @@ impl Recording {
         let t = sim_ns(k);
         self.log.clear();
         aic.input_log().drain_into(&mut self.log);
-        for r in crate::process::aic::replay_log::split(&self.log).0 {
+        for r in services::process::aic::replay_log::split(&self.log).0 {
             self.writer.replay_record("harness", self.records, r, t)?;
             self.records += 1;
         }
@@ -219,7 +219,7 @@ impl Harness {
         }
         let camera = T265Emulator::new(&sim);
         let dt = aic.controller().preset().hyper.dt;
-        let aic = aic.with_limits(crate::process::aic::SensorLimits::of(robot, dt));
+        let aic = aic.with_limits(services::process::aic::SensorLimits::of(robot, dt));
         let (sizes, ridge, period) = {
             let c = aic.controller();
             (
@@ -359,7 +359,7 @@ impl Harness {
         // The tilt the HAL judges is the servos' last answer, from before the simulator's own
         // faults act (as in the stack).
         let tilt = self.sim.body_state().tilt;
-        crate::process::sim::apply_faults(
+        services::process::sim::apply_faults(
             &mut self.sim,
             &sim_faults(table, tick.k),
             self.hal.torque_off(),
@@ -381,7 +381,7 @@ impl Harness {
     /// Plays `scenario` from the harness's first tick: its faults into the book, its goal and
     /// strategy changes into the aic's task, its e-stops into the HAL's, as the stack does.
     /// Kills need processes: refused.
-    pub fn play(&mut self, scenario: &crate::scenario::Scenario) -> Result<(), HarnessError> {
+    pub fn play(&mut self, scenario: &services::scenario::Scenario) -> Result<(), HarnessError> {
         if let Some((k, p)) = scenario.kills(0).first() {
             return Err(HarnessError::Kill(p.name(), *k));
         }

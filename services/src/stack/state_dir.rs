@@ -1,0 +1,264 @@
+//! The stack's state directory (`--state-dir`, default `/tmp/aicgait-<domain>`): every file in
+//! it is named here, once, with the type it holds. A process, the supervisor and the tools that
+//! talk to a stack all find the files through [`StateDir`].
+//!
+//! ```
+//! let dir = services::stack::state_dir::StateDir::at("/tmp/aicgait-lab");
+//! assert_eq!(dir.faults(), std::path::Path::new("/tmp/aicgait-lab/faults.json"));
+//! ```
+
+use gait::reference::Drive;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A stack's state directory: the stack's configuration, the supervisor's view, the operator's
+/// controls, the fault book, the processes' reports, the aic's checkpoint and replay logs, the
+/// learner's journal and world model, the logs.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct StateDir {
+    root: PathBuf,
+}
+
+impl StateDir {
+    /// The state directory at `root`.
+    pub fn at(root: impl Into<PathBuf>) -> StateDir {
+        StateDir { root: root.into() }
+    }
+
+    /// The directory itself.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    fn file(&self, name: &str) -> PathBuf {
+        self.root.join(name)
+    }
+
+    /// `stack.json`: the stack's configuration ([`crate::stack::config::StackConfig`]).
+    pub fn config(&self) -> PathBuf {
+        self.file("stack.json")
+    }
+
+    /// `supervisor.json`: [`SupervisorState`], rewritten on every change.
+    pub fn supervisor(&self) -> PathBuf {
+        self.file("supervisor.json")
+    }
+
+    /// `estop`: present while the stack is e-stopped (it survives any restart).
+    pub fn estop(&self) -> PathBuf {
+        self.file("estop")
+    }
+
+    /// `operator.json`: [`Operator`], the goal and drive the aic starts from.
+    pub fn operator(&self) -> PathBuf {
+        self.file("operator.json")
+    }
+
+    /// `freeze-request.json`: a [`FreezeRequest`] for the supervisor.
+    pub fn freeze_request(&self) -> PathBuf {
+        self.file("freeze-request.json")
+    }
+
+    /// `faults.json`: the clock's fault book, written on every change, so active faults
+    /// survive the restart of any process.
+    pub fn faults(&self) -> PathBuf {
+        self.file("faults.json")
+    }
+
+    /// `servos.json`: [`ServoStatus`], rewritten by the HAL each second.
+    pub fn servos(&self) -> PathBuf {
+        self.file("servos.json")
+    }
+
+    /// `recorder.json`: [`RecorderStatus`], rewritten by the recorder with each chunk.
+    pub fn recorder(&self) -> PathBuf {
+        self.file("recorder.json")
+    }
+
+    /// `record/`: where the recorder writes when no `--record` directory is given.
+    pub fn default_recording(&self) -> PathBuf {
+        self.file("record")
+    }
+
+    /// `replay/`: the aic's replay logs, one per start.
+    pub fn replay(&self) -> PathBuf {
+        self.file("replay")
+    }
+
+    /// `logs/`: each process's log.
+    pub fn logs(&self) -> PathBuf {
+        self.file("logs")
+    }
+
+    /// `checkpoint.json`: the aic's checkpoint.
+    pub fn checkpoint(&self) -> PathBuf {
+        self.file("checkpoint.json")
+    }
+
+    /// `aic-final.json`: the aic's last report, written when it stops.
+    pub fn aic_final(&self) -> PathBuf {
+        self.file("aic-final.json")
+    }
+
+    /// `world_model.json`: the learner's world model.
+    pub fn world_model(&self) -> PathBuf {
+        self.file("world_model.json")
+    }
+
+    /// `journal.jsonl`: the learner's babbling journal, here unless `--journal-dir` puts it
+    /// elsewhere.
+    pub fn journal(&self) -> PathBuf {
+        self.file(JOURNAL)
+    }
+
+    /// `clock.json`: where a restarted clock goes on from.
+    pub fn clock(&self) -> PathBuf {
+        self.file("clock.json")
+    }
+
+    /// `clock-report.json`: a realtime clock's lateness, written when it stops.
+    pub fn clock_report(&self) -> PathBuf {
+        self.file("clock-report.json")
+    }
+
+    /// What the operator last set (nothing, if the file is missing or damaged).
+    pub fn read_operator(&self) -> Operator {
+        read_json(&self.operator()).unwrap_or_default()
+    }
+
+    /// The supervisor's view, if it wrote one that reads.
+    pub fn read_supervisor(&self) -> Option<SupervisorState> {
+        read_json(&self.supervisor())
+    }
+
+    /// The recorder's account, as of its last chunk, if it wrote one that reads.
+    pub fn read_recorder(&self) -> Option<RecorderStatus> {
+        read_json(&self.recorder())
+    }
+
+    /// A robot's servos as the HAL last wrote them, if it did.
+    pub fn read_servos(&self) -> Option<ServoStatus> {
+        read_json(&self.servos())
+    }
+}
+
+/// The journal's file name, in the state directory or in `--journal-dir`.
+pub const JOURNAL: &str = "journal.jsonl";
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
+    std::fs::read(path)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+}
+
+/// The operator's goal and drive (`operator.json`), read by the aic when it starts.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct Operator {
+    /// The goal, odometry frame, m.
+    pub goal: Option<(f64, f64)>,
+    /// The reference by hand.
+    pub drive: Option<Drive>,
+}
+
+/// The supervisor's view, rewritten in the state directory (`supervisor.json`) on every change.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct SupervisorState {
+    /// Every process.
+    pub processes: Vec<ProcessState>,
+    /// Processes held stopped by a freeze drill.
+    #[serde(default)]
+    pub frozen: Vec<Frozen>,
+    /// The last freeze request refused: its nonce and why.
+    #[serde(default)]
+    pub freeze_refused: Option<(u64, String)>,
+    /// Freezes that ended (the last 16): when each began and ended.
+    #[serde(default)]
+    pub thawed: Vec<Frozen>,
+}
+
+/// One process as the supervisor sees it.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct ProcessState {
+    /// Its name.
+    pub name: String,
+    /// The pid of its current (or last) instance.
+    pub pid: u32,
+    /// Whether that instance runs.
+    pub alive: bool,
+    /// Restarts so far.
+    pub restarts: u32,
+    /// How the last instance ended, e.g. "signal 9" or "exit 1".
+    pub last_exit: Option<String>,
+}
+
+/// A request to freeze a process, as the supervisor reads it (`freeze-request.json`).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct FreezeRequest {
+    /// The process's name.
+    pub process: String,
+    /// How long, wall seconds.
+    pub seconds: f64,
+    /// Names the request in the supervisor's answer.
+    pub nonce: u64,
+}
+
+/// A process the supervisor holds stopped.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Frozen {
+    /// The process's name.
+    pub process: String,
+    /// Its pid.
+    pub pid: u32,
+    /// When it was stopped and when it will be continued, ms since the Unix epoch.
+    pub from_unix_ms: u64,
+    /// When it will be continued.
+    pub until_unix_ms: u64,
+    /// The request's nonce.
+    pub nonce: u64,
+}
+
+/// A robot's servos as the HAL last saw them (`servos.json` in the state directory, rewritten
+/// each second; `gaitctl status` shows it).
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct ServoStatus {
+    /// Reads answered and used, since the HAL started.
+    pub reads: u64,
+    /// Reads not answered in time.
+    pub timeouts: u64,
+    /// Answers rejected (checksum, id, length).
+    pub corrupted: u64,
+    /// Per joint.
+    pub joints: Vec<JointStatus>,
+}
+
+/// One joint's servo.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct JointStatus {
+    /// `L1 coxa` …
+    pub joint: String,
+    /// Ticks since its reading was taken.
+    pub age_ticks: u32,
+    /// Its error bits, in words (`none`).
+    pub errors: String,
+    /// Its torque is off by itself (an alarm shutdown).
+    pub shut_down: bool,
+    /// What the backend says is wrong, if anything.
+    pub warning: Option<String>,
+}
+
+/// What `gaitctl status` shows of the recorder (`recorder.json`).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct RecorderStatus {
+    /// The file being written.
+    pub file: String,
+    /// Messages written to it, per channel.
+    pub written: BTreeMap<String, u64>,
+    /// Frames missed in the whole run, per stream.
+    pub dropped: BTreeMap<String, u64>,
+    /// Bytes of the file so far.
+    pub bytes: u64,
+    /// The live view's address (`ws://HOST:PORT`), when it serves one.
+    #[serde(default)]
+    pub live: Option<String>,
+}

@@ -1,0 +1,16 @@
+//! The one place where a command's result is printed: as one JSON object with `--json`, or
+//! as the text a person reads.
+
+use crate::args::JsonArg;
+
+/// Prints `value` as one JSON line with `--json`, else the text `text` makes of it.
+pub fn print<T: serde::Serialize>(json: JsonArg, value: &T, text: impl FnOnce(&T) -> String) {
+    if json.json {
+        println!(
+            "{}",
+            serde_json::to_string(value).expect("a result serialises")
+        );
+    } else {
+        print!("{}", text(value));
+    }
+}
