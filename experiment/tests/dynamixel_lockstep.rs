@@ -7,9 +7,9 @@
 use experiment::harness::{Harness, SimServos};
 use gait::reference::Strategy;
 use gait::{Ablation, Controller, Start};
+use hal::dynamixel::DynamixelBus;
 use hal::dynamixel::ax::{AxModel, JointMap};
 use hal::dynamixel::schedule::BusModel;
-use hal::dynamixel::{DynamixelBus, DynamixelSettings};
 use hal::robot::RobotFile;
 use hal::servo::{JointReading, JointState, ServoCommand};
 use serialport::TTYPort;
@@ -48,7 +48,7 @@ struct EmulatedServos {
 
 impl EmulatedServos {
     fn new(robot: &RobotFile, usb_latency_us: f64) -> Self {
-        let mut s = DynamixelSettings::of(robot).unwrap();
+        let mut s = robot.dynamixel_settings().unwrap();
         s.model.usb_latency_us = usb_latency_us;
         s.reply_timeout_us = 200_000; // the host's scheduling, not the bus (sim/tests/dynamixel.rs)
         s.wall_budget = None;

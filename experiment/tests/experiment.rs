@@ -264,7 +264,7 @@ fn one_full_default_walk_learns_to_go_toward_the_goal() {
 fn the_lift_push_accounts_for_the_change_of_the_femur_span() {
     let cp_path = Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../tools/tests/fixtures/short-walk/checkpoint.json"
+        "/../tests/fixtures/short-walk/checkpoint.json"
     ));
     let (cp, models) = services::files::read_checkpoint(cp_path).unwrap();
     let nav = NavigateConfig {

@@ -1,7 +1,7 @@
 //! Opens the backends a robot file names: its servo bus and its pose source. The simulator
 //! is neither (it runs as the stack's `sim` process, or in the harness).
 
-use crate::dynamixel::{DynamixelBus, DynamixelSettings, port};
+use crate::dynamixel::{DynamixelBus, port};
 use crate::hebi::HebiBus;
 use crate::pose::realsense::T265Source;
 use crate::pose::udp::UdpPoseSource;
@@ -28,7 +28,7 @@ pub fn servo_bus(robot: &RobotFile, how: Open) -> Result<Option<OpenedBus>, Serv
     match &robot.servo_bus {
         ServoBusConfig::Sim => Ok(None),
         ServoBusConfig::Dynamixel(d) => {
-            let settings = DynamixelSettings::of(robot).expect("validated: AX servos");
+            let settings = robot.dynamixel_settings().expect("validated: AX servos");
             let mut warnings: Vec<String> = port::latency_timer_ms(&d.port)
                 .and_then(|ms| port::latency_warning(&d.port, ms))
                 .into_iter()

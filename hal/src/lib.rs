@@ -19,4 +19,5 @@ pub mod loader;
 pub mod pose;
 pub mod robot;
 pub mod servo;
+pub mod shipped;
 pub mod t265;

@@ -22,4 +22,5 @@ pub mod replay;
 pub mod resume;
 pub mod scenario;
 pub mod stack;
+#[cfg(feature = "testing")]
 pub mod testing;

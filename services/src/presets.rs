@@ -90,23 +90,22 @@ pub enum PresetError {
 
 /// A shipped preset by name, or a preset file by path (anything with a `/` or ending `.toml`).
 pub fn load(name_or_path: &str) -> Result<Preset, PresetError> {
-    if name_or_path.ends_with(".toml") || name_or_path.contains('/') {
-        let path = Path::new(name_or_path);
-        let text = std::fs::read_to_string(path).map_err(|source| PresetError::Read {
-            path: path.into(),
-            source,
-        })?;
-        return parse(path, &text);
-    }
-    match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-        Some((name, text)) => parse(Path::new(&format!("config/{name}.toml")), text),
+    let shipped = hal::shipped::Shipped {
+        dir: "config",
+        files: &BUILTIN,
+    };
+    match shipped.find(name_or_path) {
+        Some(hal::shipped::Found::File(path)) => {
+            let text = std::fs::read_to_string(&path).map_err(|source| PresetError::Read {
+                path: path.clone(),
+                source,
+            })?;
+            parse(&path, &text)
+        }
+        Some(hal::shipped::Found::Shipped { path, text }) => parse(&path, text),
         None => Err(PresetError::UnknownName {
             name: name_or_path.into(),
-            known: BUILTIN
-                .iter()
-                .map(|(n, _)| *n)
-                .collect::<Vec<_>>()
-                .join(", "),
+            known: shipped.names(),
         }),
     }
 }

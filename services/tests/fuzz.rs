@@ -369,7 +369,7 @@ fn files(cases: u32) {
         ),
         (
             "checkpoint.json",
-            std::fs::read_to_string(root.join("tools/tests/fixtures/short-walk/checkpoint.json"))
+            std::fs::read_to_string(root.join("tests/fixtures/short-walk/checkpoint.json"))
                 .unwrap(),
         ),
     ];

@@ -14,7 +14,7 @@ fn robot() -> RobotFile {
 }
 
 fn settings(usb_latency_us: f64) -> DynamixelSettings {
-    let mut s = DynamixelSettings::of(&robot()).unwrap();
+    let mut s = robot().dynamixel_settings().unwrap();
     s.model.usb_latency_us = usb_latency_us;
     // Wall time on a pseudo-terminal is the host's scheduling, not the bus: a loaded test
     // machine answers late, which a robot's 3 ms would count as silence.

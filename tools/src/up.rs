@@ -165,9 +165,7 @@ impl UpArgs {
         let Some(root) = &self.record_into else {
             return self.record.as_deref().map(record_dir).transpose();
         };
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs() as i64);
+        let now = (services::stack::bus::unix_ns() / 1_000_000_000) as i64;
         let fail =
             |e: std::io::Error| CliError::input(format!("--record-into {}: {e}", root.display()));
         let dir = services::record::retention::new_run_dir(root, now).map_err(fail)?;

@@ -45,35 +45,6 @@ pub struct DynamixelSettings {
     pub warn_voltage: [f64; 2],
 }
 
-impl DynamixelSettings {
-    /// The settings of a robot file whose servo bus is Dynamixel.
-    pub fn of(robot: &crate::robot::RobotFile) -> Option<Self> {
-        let crate::robot::backends::ServoBusConfig::Dynamixel(d) = &robot.servo_bus else {
-            return None;
-        };
-        let n = robot.joint_count();
-        Some(DynamixelSettings {
-            port: d.port.display().to_string(),
-            names: robot.joint_names(),
-            ids: d.ids.clone(),
-            maps: (0..n).map(|j| robot.joint_map(j)).collect(),
-            ax: robot.ax_model()?,
-            stall_nm: robot.servo.max_torque,
-            model: BusModel {
-                baud: d.baud,
-                usb_latency_us: d.usb_latency_ms * 1000.0,
-                return_delay_us: 0.0,
-            },
-            budget_us: d.budget_ms * 1000.0,
-            max_reads_per_tick: d.max_reads_per_tick,
-            reply_timeout_us: (d.reply_timeout_ms * 1000.0) as u64,
-            warn_temperature_c: d.warn_temperature_c,
-            wall_budget: Some(Duration::from_micros((d.budget_ms * 1000.0) as u64)),
-            warn_voltage: d.warn_voltage,
-        })
-    }
-}
-
 /// Where a status packet's parameters start.
 const PARAMS: usize = 5;
 

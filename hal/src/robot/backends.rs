@@ -1,9 +1,13 @@
 //! A robot file's backends (version 2): which servo bus and which pose source drive the
 //! robot, with their settings. Absent, both are the simulator.
 
+use super::RobotFile;
+use crate::dynamixel::DynamixelSettings;
+use crate::dynamixel::schedule::BusModel;
 use crate::servo::StopPolicy;
 use serde::Deserialize;
 use std::path::PathBuf;
+use std::time::Duration;
 
 /// The servo bus (`[servo_bus]`, keyed by `backend`).
 #[derive(Deserialize, Clone, Debug, PartialEq, Default)]
@@ -326,5 +330,34 @@ impl PoseSourceConfig {
                 Ok(())
             }
         }
+    }
+}
+
+impl RobotFile {
+    /// The Dynamixel bus's settings, if this robot's servo bus is one.
+    pub fn dynamixel_settings(&self) -> Option<DynamixelSettings> {
+        let ServoBusConfig::Dynamixel(d) = &self.servo_bus else {
+            return None;
+        };
+        let n = self.joint_count();
+        Some(DynamixelSettings {
+            port: d.port.display().to_string(),
+            names: self.joint_names(),
+            ids: d.ids.clone(),
+            maps: (0..n).map(|j| self.joint_map(j)).collect(),
+            ax: self.ax_model()?,
+            stall_nm: self.servo.max_torque,
+            model: BusModel {
+                baud: d.baud,
+                usb_latency_us: d.usb_latency_ms * 1000.0,
+                return_delay_us: 0.0,
+            },
+            budget_us: d.budget_ms * 1000.0,
+            max_reads_per_tick: d.max_reads_per_tick,
+            reply_timeout_us: (d.reply_timeout_ms * 1000.0) as u64,
+            warn_temperature_c: d.warn_temperature_c,
+            wall_budget: Some(Duration::from_micros((d.budget_ms * 1000.0) as u64)),
+            warn_voltage: d.warn_voltage,
+        })
     }
 }

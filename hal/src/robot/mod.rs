@@ -296,22 +296,24 @@ impl RobotFile {
     /// A shipped robot by name, or a robot file by path (anything with a `/` or ending
     /// `.toml`), with the text it was parsed from (provenance hashes it).
     pub fn open(name_or_path: &str) -> Result<(Self, String), RobotError> {
-        if name_or_path.ends_with(".toml") || name_or_path.contains('/') {
-            let path = Path::new(name_or_path);
-            let text = std::fs::read_to_string(path).map_err(|source| RobotError::Read {
-                path: path.into(),
-                source,
-            })?;
-            return Ok((Self::parse(path, &text)?, text));
-        }
-        match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-            Some((name, text)) => Ok((
-                Self::parse(Path::new(&format!("robots/{name}.toml")), text)?,
-                text.to_string(),
-            )),
+        let shipped = crate::shipped::Shipped {
+            dir: "robots",
+            files: &BUILTIN,
+        };
+        match shipped.find(name_or_path) {
+            Some(crate::shipped::Found::File(path)) => {
+                let text = std::fs::read_to_string(&path).map_err(|source| RobotError::Read {
+                    path: path.clone(),
+                    source,
+                })?;
+                Ok((Self::parse(&path, &text)?, text))
+            }
+            Some(crate::shipped::Found::Shipped { path, text }) => {
+                Ok((Self::parse(&path, text)?, text.to_string()))
+            }
             None => Err(RobotError::UnknownName {
                 name: name_or_path.into(),
-                known: BUILTIN.map(|(n, _)| n).join(", "),
+                known: shipped.names(),
             }),
         }
     }

@@ -21,6 +21,7 @@ const WINDOW: usize = 1000;
 
 /// A process's heartbeat: counters, the latency of its last 1000 ticks, and what it waits for.
 pub struct Health {
+    name: &'static str,
     out: Outbox<Heartbeat>,
     hb: Heartbeat,
     latencies: Box<[u64; WINDOW]>,
@@ -34,12 +35,18 @@ pub struct Health {
 }
 
 impl Health {
-    /// The heartbeat of `process`, publishing on `bus`.
-    pub fn new(bus: &Bus, process: Process) -> Result<Health, BusError> {
+    /// The heartbeat of `process` (`None`: a process of yours, called `name`), publishing on
+    /// `bus`.
+    pub fn new(
+        bus: &Bus,
+        process: Option<Process>,
+        name: &'static str,
+    ) -> Result<Health, BusError> {
         Ok(Health {
+            name,
             out: bus.outbox(&[])?,
             hb: Heartbeat {
-                process: process as u32,
+                process: process.map_or(NO_PEER, |p| p as u32),
                 pid: std::process::id(),
                 waiting_for: NO_PEER,
                 ..Heartbeat::default()
@@ -99,7 +106,7 @@ impl Health {
         let w = peer.map_or(NO_PEER, |p| p as u32);
         if w != self.hb.waiting_for {
             if let Some(p) = peer {
-                let me = Process::from_index(self.hb.process).map_or("?", Process::name);
+                let me = self.name;
                 eprintln!("{me}: waiting for `{}`, which does not answer", p.name());
             }
             self.changed = true;

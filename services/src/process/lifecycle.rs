@@ -57,10 +57,40 @@ pub enum StopReason {
     Finished,
 }
 
+/// Who a process is: one of the stack's own, or one of yours (a logger, a bridge to another
+/// system) that joins a running stack's domain under a name of its own. A process of yours
+/// publishes a heartbeat no tool lists, and nobody wakes it: it looks at its inboxes at each
+/// housekeeping ([`Event::Interval`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Identity {
+    /// One of the stack's processes.
+    Stack(Process),
+    /// A process of yours, by its node's name.
+    Own(&'static str),
+}
+
+impl Identity {
+    /// Its node's and its wake-up event's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Identity::Stack(p) => p.name(),
+            Identity::Own(name) => name,
+        }
+    }
+
+    /// The stack's process it is, if it is one.
+    pub fn process(self) -> Option<Process> {
+        match self {
+            Identity::Stack(p) => Some(p),
+            Identity::Own(_) => None,
+        }
+    }
+}
+
 /// One process of the stack, as the runner drives it.
 pub trait Lifecycle: Sized {
     /// Which process this is: its node, its wake-up event and its heartbeat.
-    const PROCESS: Process;
+    const IDENTITY: Identity;
     /// Whether it reads operators' commands (`aicgait/control`).
     const CONTROLS: bool = false;
 

@@ -25,7 +25,7 @@ pub mod sched;
 pub mod sim;
 
 pub use error::ProcessError;
-pub use lifecycle::{Event, Flow, Lifecycle, StopReason, Wait};
+pub use lifecycle::{Event, Flow, Identity, Lifecycle, StopReason, Wait};
 
 use crate::stack::config::StackConfig;
 use ipc_schema::Process;

@@ -11,7 +11,7 @@
 
 use super::error::ProcessError;
 use super::health::{Health, monotonic_ns};
-use super::lifecycle::{Event, Flow, Lifecycle, StopReason, Wait};
+use super::lifecycle::{Event, Flow, Identity, Lifecycle, StopReason, Wait};
 use super::notify::Notifier;
 use crate::stack::bus::{Bus, Inbox, Wake};
 use crate::stack::config::StackConfig;
@@ -55,10 +55,10 @@ pub struct Context {
 }
 
 impl Context {
-    /// A context for `process` in `bus`'s domain, with the stack's patience.
-    pub fn new(bus: &Bus, process: Process, patience: Duration) -> Result<Self, ProcessError> {
+    /// A context for the process `who` in `bus`'s domain, with the stack's patience.
+    pub fn new(bus: &Bus, who: Identity, patience: Duration) -> Result<Self, ProcessError> {
         Ok(Context {
-            health: Health::new(bus, process)?,
+            health: Health::new(bus, who.process(), who.name())?,
             serving: false,
             progress: 0,
             patience,
@@ -121,10 +121,12 @@ pub fn run<S: Lifecycle>(
     cfg: &StackConfig,
     new: impl FnOnce(&StackConfig, &Bus) -> Result<S, ProcessError>,
 ) -> Result<(), ProcessError> {
-    super::sched::apply(cfg, S::PROCESS);
-    let bus = Bus::open(&cfg.domain()?, S::PROCESS)?;
-    let mut cx = Context::new(&bus, S::PROCESS, Duration::from_millis(cfg.patience_ms))?;
-    let wake = bus.wake(S::PROCESS.name())?;
+    if let Some(p) = S::IDENTITY.process() {
+        super::sched::apply(cfg, p);
+    }
+    let bus = Bus::open_named(&cfg.domain()?, S::IDENTITY.name())?;
+    let mut cx = Context::new(&bus, S::IDENTITY, Duration::from_millis(cfg.patience_ms))?;
+    let wake = bus.wake(S::IDENTITY.name())?;
     let controls = S::CONTROLS.then(|| bus.inbox::<Control>()).transpose()?;
     let parent = expected_parent();
     let mut shell = new(cfg, &bus)?;
@@ -163,7 +165,7 @@ pub fn run<S: Lifecycle>(
             if passes.is_multiple_of(PARENT_CHECK_EVERY) && parent_pid() != parent {
                 eprintln!(
                     "{}: the process that started it (pid {parent}) is gone: stopping",
-                    S::PROCESS.name()
+                    S::IDENTITY.name()
                 );
                 break StopReason::Orphaned;
             }
@@ -189,7 +191,7 @@ pub fn run<S: Lifecycle>(
     notifier.stopping();
     shell.stop(&mut cx, why)?;
     cx.health.publish();
-    linger_for_the_recorder(cfg, S::PROCESS);
+    linger_for_the_recorder(cfg, S::IDENTITY.process());
     Ok(())
 }
 
@@ -235,8 +237,8 @@ fn status_line<S: Lifecycle>(shell: &S, cx: &Context) -> String {
 /// With a recorder, a process keeps its ports 2 s after its last frame: iceoryx2 drops
 /// the frames a subscriber has not yet received when their publisher goes (iceoryx2 issue #39),
 /// and the recorder, which polls, would lose a stack's last 50 ms without ever seeing a gap.
-fn linger_for_the_recorder(cfg: &StackConfig, process: Process) {
-    if cfg.record.is_some() && process != Process::Recorder {
+fn linger_for_the_recorder(cfg: &StackConfig, process: Option<Process>) {
+    if cfg.record.is_some() && process != Some(Process::Recorder) {
         let poll = crate::process::recorder::shell::POLL;
         // 40 polls: the recorder runs at nice 10 and, on a loaded machine, polls late (with 20,
         // a CI run lost a stack's last 95 odometry frames unseen).

@@ -5,12 +5,9 @@
 //! schemas of ours for the plottable signals and the faults.
 
 use crate::stack::bus::Stream;
-use ipc_schema::faults::{FaultRequest, FaultSource, FaultTable, OPEN_END};
-use ipc_schema::frames::{
-    ModelFrame, MotorCommand, Odometry, PeriodSample, ServoFeedback, Tick, TickDone,
-};
-use ipc_schema::sim_frames::{CameraSample, JointTargets, SimJoints};
-use ipc_schema::supervision::{AicStatus, Control, Heartbeat, LearnerStatus};
+use ipc_schema::faults::{FaultSource, FaultTable, OPEN_END};
+use ipc_schema::frames::Odometry;
+use ipc_schema::supervision::AicStatus;
 use serde_json::{Value, json};
 
 /// A JSON channel: its topic and its schema (JSON Schema, named by its `title`).
@@ -93,34 +90,47 @@ fn yaw(heading: f64) -> Value {
     json!({ "x": 0.0, "y": 0.0, "z": h.sin(), "w": h.cos() })
 }
 
-/// A stream whose frames also make JSON messages.
+/// A stream's frames as a recording writes them: raw, and for the odometry, the aic's status
+/// and the fault table also as JSON messages. Every stream has it (the frames are listed once,
+/// in `ipc_schema::wire`); the three that make JSON say so below.
 pub trait Derive: Stream {
     /// The JSON messages of one frame at `ns`, appended to `out`.
-    fn derive(&self, _ns: u64, _out: &mut Vec<(&'static JsonChannel, Value)>) {}
+    fn derive(&self, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>);
 }
 
-impl Derive for Odometry {
+impl<T: Stream + 'static> Derive for T {
     fn derive(&self, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>) {
-        let position = json!({ "x": self.x, "y": self.y, "z": 0.0 });
-        out.push((
-            &POSE,
-            json!({
-                "timestamp": timestamp(ns),
-                "frame_id": "odom",
-                "pose": { "position": position, "orientation": yaw(self.heading) },
-            }),
-        ));
-        out.push((
-            &TF,
-            json!({
-                "timestamp": timestamp(ns),
-                "parent_frame_id": "odom",
-                "child_frame_id": "base_link",
-                "translation": position,
-                "rotation": yaw(self.heading),
-            }),
-        ));
+        let any = self as &dyn std::any::Any;
+        if let Some(o) = any.downcast_ref::<Odometry>() {
+            odometry_json(o, ns, out);
+        } else if let Some(s) = any.downcast_ref::<AicStatus>() {
+            aic_json(s, ns, out);
+        } else if let Some(t) = any.downcast_ref::<FaultTable>() {
+            faults_json(t, ns, out);
+        }
     }
+}
+
+fn odometry_json(o: &Odometry, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>) {
+    let position = json!({ "x": o.x, "y": o.y, "z": 0.0 });
+    out.push((
+        &POSE,
+        json!({
+            "timestamp": timestamp(ns),
+            "frame_id": "odom",
+            "pose": { "position": position, "orientation": yaw(o.heading) },
+        }),
+    ));
+    out.push((
+        &TF,
+        json!({
+            "timestamp": timestamp(ns),
+            "parent_frame_id": "odom",
+            "child_frame_id": "base_link",
+            "translation": position,
+            "rotation": yaw(o.heading),
+        }),
+    ));
 }
 
 /// The name of the stage an [`AicStatus`] carries (0, 1, 2).
@@ -132,84 +142,61 @@ pub fn stage_name(stage: u32) -> &'static str {
     }
 }
 
-impl Derive for AicStatus {
-    fn derive(&self, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>) {
-        let m = (self.m as usize).min(self.reference.len());
-        out.push((
-            &SIGNALS,
-            json!({
-                "timestamp": timestamp(ns),
-                "tick": self.tick,
-                "stage": stage_name(self.stage),
-                "increment": self.increment,
-                "stage_count": self.stage_count,
-                "models": self.models,
-                "reference": &self.reference[..m],
-                "estimate": &self.estimate[..m],
-                "observation": &self.observation[..m],
-                "prediction_error": &self.prediction_error[..m],
-                "gait_norm": self.gait_norm,
-                "free_energy": self.free_energy,
-                "goal_distance": self.goal_distance,
-                "goal": { "x": self.goal[0], "y": self.goal[1] },
-            }),
-        ));
-        out.push((
-            &GOAL,
-            json!({
-                "timestamp": timestamp(ns),
-                "frame_id": "odom",
-                "pose": {
-                    "position": { "x": self.goal[0], "y": self.goal[1], "z": 0.0 },
-                    "orientation": yaw(0.0),
-                },
-            }),
-        ));
-    }
+fn aic_json(s: &AicStatus, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>) {
+    let m = (s.m as usize).min(s.reference.len());
+    out.push((
+        &SIGNALS,
+        json!({
+            "timestamp": timestamp(ns),
+            "tick": s.tick,
+            "stage": stage_name(s.stage),
+            "increment": s.increment,
+            "stage_count": s.stage_count,
+            "models": s.models,
+            "reference": &s.reference[..m],
+            "estimate": &s.estimate[..m],
+            "observation": &s.observation[..m],
+            "prediction_error": &s.prediction_error[..m],
+            "gait_norm": s.gait_norm,
+            "free_energy": s.free_energy,
+            "goal_distance": s.goal_distance,
+            "goal": { "x": s.goal[0], "y": s.goal[1] },
+        }),
+    ));
+    out.push((
+        &GOAL,
+        json!({
+            "timestamp": timestamp(ns),
+            "frame_id": "odom",
+            "pose": {
+                "position": { "x": s.goal[0], "y": s.goal[1], "z": 0.0 },
+                "orientation": yaw(0.0),
+            },
+        }),
+    ));
 }
 
-impl Derive for FaultTable {
-    fn derive(&self, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>) {
-        let faults: Vec<Value> = self
-            .entries()
-            .iter()
-            .map(|e| {
-                let fault = crate::faults::Fault::from_entry(e).ok();
-                json!({
-                    "id": e.id,
-                    "kind": fault.map_or("unknown", |f| f.kind_name()),
-                    "fault": fault,
-                    "start_tick": e.start_tick,
-                    "end_tick": (e.end_tick != OPEN_END).then_some(e.end_tick),
-                    "set_by": if e.source == FaultSource::Scenario as u32 { "scenario" } else { "cli" },
-                })
+fn faults_json(t: &FaultTable, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>) {
+    let faults: Vec<Value> = t
+        .entries()
+        .iter()
+        .map(|e| {
+            let fault = crate::faults::Fault::from_entry(e).ok();
+            json!({
+                "id": e.id,
+                "kind": fault.map_or("unknown", |f| f.kind_name()),
+                "fault": fault,
+                "start_tick": e.start_tick,
+                "end_tick": (e.end_tick != OPEN_END).then_some(e.end_tick),
+                "set_by": if e.source == FaultSource::Scenario as u32 { "scenario" } else { "cli" },
             })
-            .collect();
-        out.push((
-            &FAULTS,
-            json!({ "timestamp": timestamp(ns), "revision": self.revision, "faults": faults }),
-        ));
-    }
+        })
+        .collect();
+    out.push((
+        &FAULTS,
+        json!({ "timestamp": timestamp(ns), "revision": t.revision, "faults": faults }),
+    ));
 }
-
-macro_rules! no_json {
-    ($($t:ty),*) => { $(impl Derive for $t {})* };
-}
-no_json!(
-    Tick,
-    TickDone,
-    ServoFeedback,
-    MotorCommand,
-    PeriodSample,
-    ModelFrame,
-    JointTargets,
-    SimJoints,
-    CameraSample,
-    Heartbeat,
-    Control,
-    LearnerStatus,
-    FaultRequest
-);
 
 /// A log line of `process` as a `foxglove.Log` message: WARNING for lines that say something
 /// was refused, rejected or failed, ERROR for errors, INFO otherwise.

@@ -262,3 +262,63 @@ pub struct RecorderStatus {
     #[serde(default)]
     pub live: Option<String>,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every file the state directory names, with its name: these are a format (a stack
+    /// started by an older `gaitctl` is read by a newer one), so a rename shows here.
+    fn every_file(d: &StateDir) -> Vec<(&'static str, PathBuf)> {
+        vec![
+            ("stack.json", d.config()),
+            ("supervisor.json", d.supervisor()),
+            ("estop", d.estop()),
+            ("operator.json", d.operator()),
+            ("freeze-request.json", d.freeze_request()),
+            ("faults.json", d.faults()),
+            ("servos.json", d.servos()),
+            ("recorder.json", d.recorder()),
+            ("record", d.default_recording()),
+            ("replay", d.replay()),
+            ("logs", d.logs()),
+            ("checkpoint.json", d.checkpoint()),
+            ("aic-final.json", d.aic_final()),
+            ("world_model.json", d.world_model()),
+            ("journal.jsonl", d.journal()),
+            ("clock.json", d.clock()),
+            ("clock-report.json", d.clock_report()),
+        ]
+    }
+
+    #[test]
+    fn every_file_has_its_own_name_in_the_directory() {
+        let d = StateDir::at("/tmp/aicgait-t");
+        let files = every_file(&d);
+        for (name, path) in &files {
+            assert_eq!(path, &d.root().join(name), "{name}");
+        }
+        let mut names: Vec<_> = files.iter().map(|(n, _)| *n).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), files.len(), "two files share a name");
+    }
+
+    #[test]
+    fn a_missing_or_damaged_file_reads_as_nothing() {
+        let dir = std::env::temp_dir().join(format!("aicgait-state-dir-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let d = StateDir::at(&dir);
+        assert_eq!(d.read_operator(), Operator::default());
+        assert_eq!(d.read_supervisor(), None);
+        std::fs::write(d.recorder(), b"{ not json").unwrap();
+        assert_eq!(d.read_recorder(), None);
+        let op = Operator {
+            goal: Some((1.0, 2.0)),
+            drive: None,
+        };
+        std::fs::write(d.operator(), serde_json::to_vec(&op).unwrap()).unwrap();
+        assert_eq!(d.read_operator(), op);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -383,7 +383,7 @@ impl AicShell {
 }
 
 impl Lifecycle for AicShell {
-    const PROCESS: Process = Process::Aic;
+    const IDENTITY: crate::process::Identity = crate::process::Identity::Stack(Process::Aic);
     const CONTROLS: bool = true;
 
     fn describe(&self) -> String {

@@ -204,7 +204,7 @@ impl ClockShell {
 }
 
 impl Lifecycle for ClockShell {
-    const PROCESS: Process = Process::Clock;
+    const IDENTITY: crate::process::Identity = crate::process::Identity::Stack(Process::Clock);
 
     fn start(&mut self, _cx: &mut Context) -> Result<Flow, ProcessError> {
         // The table in force, for processes that (re)start before the next change.

@@ -611,7 +611,7 @@ impl HalShell {
 }
 
 impl Lifecycle for HalShell {
-    const PROCESS: Process = Process::Hal;
+    const IDENTITY: crate::process::Identity = crate::process::Identity::Stack(Process::Hal);
     const CONTROLS: bool = true;
 
     fn describe(&self) -> String {

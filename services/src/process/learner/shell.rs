@@ -287,7 +287,7 @@ impl LearnerShell {
 }
 
 impl Lifecycle for LearnerShell {
-    const PROCESS: Process = Process::Learner;
+    const IDENTITY: crate::process::Identity = crate::process::Identity::Stack(Process::Learner);
 
     fn start(&mut self, cx: &mut Context) -> Result<Flow, ProcessError> {
         // Its journal replayed and its ports open, it serves: a sample may be a while coming.

@@ -152,7 +152,7 @@ impl PoseShell {
 }
 
 impl Lifecycle for PoseShell {
-    const PROCESS: Process = Process::Pose;
+    const IDENTITY: crate::process::Identity = crate::process::Identity::Stack(Process::Pose);
 
     fn on(&mut self, event: Event, cx: &mut Context) -> Result<Flow, ProcessError> {
         match event {

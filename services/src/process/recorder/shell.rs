@@ -423,7 +423,7 @@ fn sorted(dir: &Path, ext: &str) -> Vec<PathBuf> {
 }
 
 impl Lifecycle for RecorderShell {
-    const PROCESS: Process = Process::Recorder;
+    const IDENTITY: crate::process::Identity = crate::process::Identity::Stack(Process::Recorder);
 
     fn on(&mut self, event: Event, cx: &mut Context) -> Result<Flow, ProcessError> {
         if let Event::Due = event {

@@ -77,7 +77,7 @@ impl SimShell {
 }
 
 impl Lifecycle for SimShell {
-    const PROCESS: Process = Process::Sim;
+    const IDENTITY: crate::process::Identity = crate::process::Identity::Stack(Process::Sim);
 
     fn start(&mut self, _cx: &mut Context) -> Result<Flow, ProcessError> {
         // The state at power-up, for the HAL's soft start (kept in the service's history).

@@ -185,7 +185,7 @@ fn restarting_the_learner_or_the_recorder_restarts_no_loop_unit() {
 #[test]
 fn dry_run_prints_what_deploy_systemd_holds_with_the_paths_substituted() {
     let printed = install(Path::new("/opt/robot"), &["--dry-run", "--realtime"]);
-    let exe = std::fs::canonicalize(env!("CARGO_BIN_EXE_gaitctl")).unwrap();
+    let exe = std::fs::canonicalize(env!("CARGO_BIN_EXE_gaitctl-under-test")).unwrap();
     let deploy = files(&root().join("deploy/systemd"));
     let sub = |t: &str| {
         t.replace("@GAITCTL@", exe.to_str().unwrap())

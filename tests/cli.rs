@@ -490,7 +490,7 @@ fn experiment_walk_and_navigate_speak_json_and_write_their_files() {
 #[test]
 fn walk_resume_learns_on_from_a_checkpoint_and_refuses_what_it_cannot_continue() {
     let dir = temp_dir("resume");
-    let cp = root().join("tools/tests/fixtures/short-walk/checkpoint.json");
+    let cp = root().join("tests/fixtures/short-walk/checkpoint.json");
     let out = dir.join("run");
     let walk = |extra: &[&str]| {
         let mut args = vec![
@@ -621,7 +621,7 @@ fn navigate_takes_the_preset_file_a_checkpoint_was_bootstrapped_with() {
 fn output_into_a_closed_pipe_ends_quietly() {
     use std::os::unix::process::ExitStatusExt;
     use std::process::{Command, Stdio};
-    let mut child = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gaitctl-under-test"))
         .args([
             "model",
             "inspect",
@@ -644,10 +644,10 @@ fn output_into_a_closed_pipe_ends_quietly() {
     assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?}", out.status);
 }
 
-/// The learned fixture (tools/tests/fixtures/short-walk) is what its command makes today.
+/// The learned fixture (tests/fixtures/short-walk) is what its command makes today.
 #[test]
 fn the_learned_fixture_is_not_stale() {
-    let fixture = root().join("tools/tests/fixtures/short-walk");
+    let fixture = root().join("tests/fixtures/short-walk");
     let command = std::fs::read_to_string(fixture.join("command.txt")).unwrap();
     let out = TempDir::new("aicgait-fixture");
     let mut args: Vec<&str> = command.split_whitespace().collect();
@@ -717,7 +717,7 @@ fn a_turn_by_hand_is_turned_back_within_60_periods() {
         "experiment",
         "navigate",
         "--checkpoint",
-        "tools/tests/fixtures/short-walk/checkpoint.json",
+        "tests/fixtures/short-walk/checkpoint.json",
         "--minutes",
         "1.5",
         "--scenario",
@@ -748,7 +748,7 @@ fn a_bad_scenario_is_refused_naming_file_line_and_field() {
             "experiment",
             "navigate",
             "--checkpoint",
-            "tools/tests/fixtures/short-walk/checkpoint.json",
+            "tests/fixtures/short-walk/checkpoint.json",
             "--minutes",
             "0.1",
             "--scenario",

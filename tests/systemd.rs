@@ -82,7 +82,7 @@ const WATCHDOG_USEC: u64 = 1_000_000;
 
 impl Units {
     fn start(&mut self, name: &'static str) {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_gaitctl"));
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_gaitctl-under-test"));
         cmd.args(["process", name, "--state-dir"])
             .arg(&self.dir)
             .stdin(Stdio::null())

@@ -534,7 +534,7 @@ fn a_silent_operator_heartbeat_holds_the_robot_until_resume() {
         probe.local_addr().unwrap().to_string()
     };
     let beat = || {
-        std::process::Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+        std::process::Command::new(env!("CARGO_BIN_EXE_gaitctl-under-test"))
             .args(["deadman", "--to", &addr, "--every", "0.05"])
             .stderr(std::process::Stdio::null())
             .spawn()

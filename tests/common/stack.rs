@@ -41,7 +41,7 @@ impl TestStack {
         ];
         args.extend_from_slice(extra);
         // The supervisor's own lines are not read: no pipe that could fill up and block it.
-        let up = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+        let up = Command::new(env!("CARGO_BIN_EXE_gaitctl-under-test"))
             .args(&args)
             .current_dir(root())
             .stdout(Stdio::null())

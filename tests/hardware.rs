@@ -160,7 +160,7 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
     let domain = format!("t-hw-{}", std::process::id());
     let ticks_before = served.with(|b| b.stats.ticks);
     let t0 = Instant::now();
-    let status = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+    let status = Command::new(env!("CARGO_BIN_EXE_gaitctl-under-test"))
         .args([
             "up",
             "--robot",

@@ -46,7 +46,7 @@ fn killing_freezing_the_learner_and_a_paralysis_do_not_disturb_the_10_ms_loop() 
     let domain = format!("t-rt-{}", std::process::id());
     let dir = TempDir::new("aicgait-stack-rt");
     let rec = TempDir::new("aicgait-stack-rt-rec");
-    let mut up = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+    let mut up = Command::new(env!("CARGO_BIN_EXE_gaitctl-under-test"))
         .args([
             "up",
             "--sim",

@@ -26,7 +26,7 @@ fn a_planned_table1_run_job_by_job_collects_to_the_table_of_one_call() {
     let run = |line: &str| {
         let status = Command::new("bash")
             .args(["-c", line])
-            .env("GAITCTL", env!("CARGO_BIN_EXE_gaitctl"))
+            .env("GAITCTL", env!("CARGO_BIN_EXE_gaitctl-under-test"))
             .status()
             .unwrap();
         assert!(status.success(), "{line}");

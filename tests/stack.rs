@@ -562,7 +562,7 @@ fn a_sigkilled_supervisor_leaves_no_stack_running_and_down_stops_what_it_cannot_
     // A process of the domain that runs without a supervisor (started by hand, say) is found
     // from its own record, not the supervisor's.
     let log = std::fs::File::create(stack.dir.join("logs/stray.log")).unwrap();
-    let mut stray = Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+    let mut stray = Command::new(env!("CARGO_BIN_EXE_gaitctl-under-test"))
         .args(["process", "learner", "--state-dir"])
         .arg(&stack.dir)
         .stderr(log)
@@ -611,7 +611,7 @@ fn a_sigkilled_supervisor_leaves_no_stack_running_and_down_stops_what_it_cannot_
 
 #[test]
 fn a_stack_deployed_from_the_learned_fixture_matches_the_harness_bit_for_bit() {
-    let cp_path = root().join("tools/tests/fixtures/short-walk/checkpoint.json");
+    let cp_path = root().join("tests/fixtures/short-walk/checkpoint.json");
     let (cp, models) = services::files::read_checkpoint(&cp_path).unwrap();
     let first = cp.state.last_tick.map_or(0, |k| k + 1);
     let ticks = 600;
@@ -644,7 +644,7 @@ fn a_stack_deployed_from_the_learned_fixture_matches_the_harness_bit_for_bit() {
 /// seeded from its world model, the same commands and models bit for bit.
 #[test]
 fn a_stack_learning_on_from_a_checkpoint_matches_the_harness_bit_for_bit() {
-    let cp_path = root().join("tools/tests/fixtures/short-walk/checkpoint.json");
+    let cp_path = root().join("tests/fixtures/short-walk/checkpoint.json");
     let (cp, _) = services::files::read_checkpoint(&cp_path).unwrap();
     let first = cp.state.last_tick.map_or(0, |k| k + 1);
     // Babbling from the next period boundary, 10 periods, then 5 of tracking and a little deploy.
@@ -707,7 +707,7 @@ fn a_stack_learning_on_from_a_checkpoint_matches_the_harness_bit_for_bit() {
 /// goal) played by the harness and by a lockstep stack: the same command stream, bit for bit.
 #[test]
 fn a_scenario_plays_the_same_in_the_harness_and_the_lockstep_stack() {
-    let cp_path = root().join("tools/tests/fixtures/short-walk/checkpoint.json");
+    let cp_path = root().join("tests/fixtures/short-walk/checkpoint.json");
     let scenario = root().join("examples/scenarios/drill.toml");
     let (cp, models) = services::files::read_checkpoint(&cp_path).unwrap();
     let first = cp.state.last_tick.map_or(0, |k| k + 1);

@@ -21,7 +21,7 @@ pub fn gaitctl(args: &[&str]) -> Output {
 
 /// `gaitctl ARGS` run from `dir`.
 pub fn gaitctl_in(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gaitctl"))
+    Command::new(env!("CARGO_BIN_EXE_gaitctl-under-test"))
         .args(args)
         .current_dir(dir)
         .output()
