@@ -67,6 +67,7 @@ pub struct Progress<'a> {
 }
 
 /// The seeds written: `seeds.json` (every run) and `seeds.md` (the table).
+#[derive(Clone, Debug)]
 pub struct Written {
     /// The table, as in `seeds.md`.
     pub markdown: String,

@@ -54,6 +54,7 @@ pub mod stage;
 pub mod world_model;
 
 #[doc(hidden)]
+#[cfg(feature = "testing")]
 pub mod testing;
 
 pub use controller::{Controller, ControllerState, Observed, RestoreError, Start, StepError};

@@ -5,7 +5,7 @@ use crate::args::{
 };
 use crate::error::CliError;
 use crate::output;
-use clap::Subcommand;
+use clap::{Args, Subcommand};
 use experiment::navigate::{NavigateConfig, NavigateReport};
 use experiment::walk::{WalkConfig, WalkReport};
 use experiment::{seeds, table1};
@@ -19,244 +19,169 @@ pub enum ExperimentCommand {
     /// re-anchored at each tracking stage (the paper's Fig. 2). Writes world_model.json and
     /// checkpoint.json into --out. With --resume CHECKPOINT --more-increments K, a deployed
     /// controller learns on site instead: K more increments around its gait.
-    Walk {
-        /// Preset (default: the walking preset, or with --resume the one the checkpoint names;
-        /// `phantomx-sim` is the literal paper).
-        #[arg(long)]
-        preset: Option<String>,
-        /// Continue this deployed checkpoint (needs --more-increments).
-        #[arg(long, value_name = "CHECKPOINT", requires = "more_increments")]
-        resume: Option<PathBuf>,
-        /// Goal in the robot's frame, m: forward,left.
-        #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
-        goal: (f64, f64),
-        #[command(flatten)]
-        run: RunArgs,
-        #[command(flatten)]
-        bootstrap: BootstrapArgs,
-        /// Where world_model.json and checkpoint.json go.
-        #[arg(long, default_value = "walk")]
-        out: PathBuf,
-        #[command(flatten)]
-        json: JsonArg,
-    },
+    Walk(WalkArgs),
     /// The paper's Table I: per trial one bootstrap, then every ablation × scenario (a leg held
     /// from minute 3 to 21) for 30 minutes toward (100 m, 100 m).
-    Table1 {
-        #[arg(long, default_value_t = 5)]
-        trials: u64,
-        /// Worker threads (the machine has 2 cores).
-        #[arg(long, default_value_t = 2)]
-        jobs: usize,
-        /// Minutes of each navigation.
-        #[arg(long, default_value_t = 30.0)]
-        minutes: f64,
-        /// Preset: a shipped name or a preset file (default: the walking preset).
-        #[arg(long)]
-        preset: Option<String>,
-        /// The rows, comma-separated (default: all five): open-single, closed-single,
-        /// open-multi, closed-multi, open-loop-literal-multi.
-        #[arg(long, value_name = "LIST")]
-        ablations: Option<String>,
-        #[command(flatten)]
-        robot: RobotArg,
-        #[command(flatten)]
-        engine: EngineArg,
-        /// Where the runs' table and checkpoints go.
-        #[arg(long, default_value = "table1")]
-        out: PathBuf,
-        /// Run nothing: write one job per run into DIR (walk.jobs, then navigate.jobs: one
-        /// shell command each, for a batch scheduler or GNU parallel) and plan.json.
-        #[arg(long, value_name = "DIR", conflicts_with_all = ["collect", "out"])]
-        plan: Option<PathBuf>,
-        /// Build the table (table1.json, .md, .svg) in a --plan DIR from whatever results its
-        /// jobs have written.
-        #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "preset", "ablations"])]
-        collect: Option<PathBuf>,
-    },
+    Table1(Table1Args),
     /// What each seed of a preset learns, and how fast and how surely it walks: per seed a
     /// bootstrap, then --minutes toward --goal, free and with --held held the whole time.
     /// Writes seeds.json (every report) and seeds.md (the table and its summary) into --out.
-    Seeds {
-        /// Preset: a shipped name or a preset file (default: the walking preset).
-        #[arg(long)]
-        preset: Option<String>,
-        /// Seeds 1 ..= trials.
-        #[arg(long, default_value_t = 10)]
-        trials: u64,
-        /// Minutes of each navigation.
-        #[arg(long, default_value_t = 10.0)]
-        minutes: f64,
-        /// Goal in the start frame, m (issue 18's speed: 50 m ahead).
-        #[arg(long, default_value = "50,0", value_parser = parse_xy, allow_hyphen_values = true)]
-        goal: (f64, f64),
-        /// The leg held through the second navigation: L1 … R3.
-        #[arg(long, default_value = "L2", value_name = "LEG")]
-        held: String,
-        /// The navigations' grounds, comma-separated (each from the same bootstraps, on flat
-        /// ground): flat, rough[:H], tiles[:H], pavement[:H], slope:DEG, steps.
-        #[arg(long, default_value = "flat", value_name = "LIST")]
-        terrains: String,
-        #[command(flatten)]
-        bootstrap: BootstrapArgs,
-        /// Worker threads (the machine has 2 cores).
-        #[arg(long, default_value_t = 2)]
-        jobs: usize,
-        #[command(flatten)]
-        robot: RobotArg,
-        #[command(flatten)]
-        engine: EngineArg,
-        /// Where seeds.json and seeds.md go.
-        #[arg(long, default_value = "seeds")]
-        out: PathBuf,
-    },
+    Seeds(SeedsArgs),
     /// Deploy a checkpoint in a fresh world (robot at the origin facing +x) and navigate.
-    Navigate {
-        #[arg(long)]
-        checkpoint: PathBuf,
-        /// The preset the checkpoint was bootstrapped with, when it is a file (default: the
-        /// shipped preset the checkpoint names).
-        #[arg(long)]
-        preset: Option<String>,
-        /// Goal in the start frame, m.
-        #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
-        goal: (f64, f64),
-        /// Minutes of navigation.
-        #[arg(long, default_value_t = 30.0)]
-        minutes: f64,
-        /// How the reference is made from the goal (turngo or anygo).
-        #[arg(long, value_enum, default_value = "turngo")]
-        strategy: StrategyArg,
-        /// Table I ablation: closed-multi, closed-single, open-multi, open-single, open-loop-literal-multi.
-        #[arg(long, default_value = "closed-multi")]
-        ablation: Ablation,
-        /// Play a scenario file (docs/FORMATS.md): faults, goal and strategy changes, e-stops,
-        /// in time from the navigation's start (see examples/scenarios/).
-        #[arg(long, value_name = "FILE.toml", conflicts_with = "paralyse")]
-        scenario: Option<PathBuf>,
-        /// Hold this leg at its standing pose between --from and --to (the HAL's hold, as
-        /// `gaitctl fault paralyse`): L1 … R3.
-        #[arg(long, value_name = "LEG")]
-        paralyse: Option<String>,
-        /// Start of the paralysis, e.g. 3m or 180s.
-        #[arg(long, default_value = "3m", value_parser = parse_duration)]
-        from: f64,
-        /// End of the paralysis.
-        #[arg(long, default_value = "21m", value_parser = parse_duration)]
-        to: f64,
-        #[command(flatten)]
-        run: RunArgs,
-        #[command(flatten)]
-        json: JsonArg,
-    },
+    Navigate(NavigateArgs),
+}
+
+/// `gaitctl experiment walk`.
+#[derive(Args)]
+pub struct WalkArgs {
+    /// Preset (default: the walking preset, or with --resume the one the checkpoint names;
+    /// `phantomx-sim` is the literal paper).
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Continue this deployed checkpoint (needs --more-increments).
+    #[arg(long, value_name = "CHECKPOINT", requires = "more_increments")]
+    pub resume: Option<PathBuf>,
+    /// Goal in the robot's frame, m: forward,left.
+    #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
+    pub goal: (f64, f64),
+    #[command(flatten)]
+    pub run: RunArgs,
+    #[command(flatten)]
+    pub bootstrap: BootstrapArgs,
+    /// Where world_model.json and checkpoint.json go.
+    #[arg(long, default_value = "walk")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+/// `gaitctl experiment table1`.
+#[derive(Args)]
+pub struct Table1Args {
+    #[arg(long, default_value_t = 5)]
+    pub trials: u64,
+    /// Worker threads (the machine has 2 cores).
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Minutes of each navigation.
+    #[arg(long, default_value_t = 30.0)]
+    pub minutes: f64,
+    /// Preset: a shipped name or a preset file (default: the walking preset).
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// The rows, comma-separated (default: all five): open-single, closed-single,
+    /// open-multi, closed-multi, open-loop-literal-multi.
+    #[arg(long, value_name = "LIST")]
+    pub ablations: Option<String>,
+    #[command(flatten)]
+    pub robot: RobotArg,
+    #[command(flatten)]
+    pub engine: EngineArg,
+    /// Where the runs' table and checkpoints go.
+    #[arg(long, default_value = "table1")]
+    pub out: PathBuf,
+    /// Run nothing: write one job per run into DIR (walk.jobs, then navigate.jobs: one
+    /// shell command each, for a batch scheduler or GNU parallel) and plan.json.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["collect", "out"])]
+    pub plan: Option<PathBuf>,
+    /// Build the table (table1.json, .md, .svg) in a --plan DIR from whatever results its
+    /// jobs have written.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "preset", "ablations"])]
+    pub collect: Option<PathBuf>,
+}
+
+/// `gaitctl experiment seeds`.
+#[derive(Args)]
+pub struct SeedsArgs {
+    /// Preset: a shipped name or a preset file (default: the walking preset).
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Seeds 1 ..= trials.
+    #[arg(long, default_value_t = 10)]
+    pub trials: u64,
+    /// Minutes of each navigation.
+    #[arg(long, default_value_t = 10.0)]
+    pub minutes: f64,
+    /// Goal in the start frame, m (issue 18's speed: 50 m ahead).
+    #[arg(long, default_value = "50,0", value_parser = parse_xy, allow_hyphen_values = true)]
+    pub goal: (f64, f64),
+    /// The leg held through the second navigation: L1 … R3.
+    #[arg(long, default_value = "L2", value_name = "LEG")]
+    pub held: String,
+    /// The navigations' grounds, comma-separated (each from the same bootstraps, on flat
+    /// ground): flat, rough[:H], tiles[:H], pavement[:H], slope:DEG, steps.
+    #[arg(long, default_value = "flat", value_name = "LIST")]
+    pub terrains: String,
+    #[command(flatten)]
+    pub bootstrap: BootstrapArgs,
+    /// Worker threads (the machine has 2 cores).
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    #[command(flatten)]
+    pub robot: RobotArg,
+    #[command(flatten)]
+    pub engine: EngineArg,
+    /// Where seeds.json and seeds.md go.
+    #[arg(long, default_value = "seeds")]
+    pub out: PathBuf,
+}
+
+/// `gaitctl experiment navigate`.
+#[derive(Args)]
+pub struct NavigateArgs {
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// The preset the checkpoint was bootstrapped with, when it is a file (default: the
+    /// shipped preset the checkpoint names).
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Goal in the start frame, m.
+    #[arg(long, default_value = "20,0", value_parser = parse_xy, allow_hyphen_values = true)]
+    pub goal: (f64, f64),
+    /// Minutes of navigation.
+    #[arg(long, default_value_t = 30.0)]
+    pub minutes: f64,
+    /// How the reference is made from the goal (turngo or anygo).
+    #[arg(long, value_enum, default_value = "turngo")]
+    pub strategy: StrategyArg,
+    /// Table I ablation: closed-multi, closed-single, open-multi, open-single, open-loop-literal-multi.
+    #[arg(long, default_value = "closed-multi")]
+    pub ablation: Ablation,
+    /// Play a scenario file (docs/FORMATS.md): faults, goal and strategy changes, e-stops,
+    /// in time from the navigation's start (see examples/scenarios/).
+    #[arg(long, value_name = "FILE.toml", conflicts_with = "paralyse")]
+    pub scenario: Option<PathBuf>,
+    /// Hold this leg at its standing pose between --from and --to (the HAL's hold, as
+    /// `gaitctl fault paralyse`): L1 … R3.
+    #[arg(long, value_name = "LEG")]
+    pub paralyse: Option<String>,
+    /// Start of the paralysis, e.g. 3m or 180s.
+    #[arg(long, default_value = "3m", value_parser = parse_duration)]
+    pub from: f64,
+    /// End of the paralysis.
+    #[arg(long, default_value = "21m", value_parser = parse_duration)]
+    pub to: f64,
+    #[command(flatten)]
+    pub run: RunArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
 }
 /// Runs a `gaitctl experiment` command.
 pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
     match cmd {
-        ExperimentCommand::Table1 {
-            trials,
-            jobs,
-            minutes,
-            preset,
-            ablations,
-            robot,
-            engine,
-            out,
-            plan,
-            collect,
-        } => {
-            let spec = table1::Spec::new(trials, minutes, preset, ablations.as_deref())?;
-            table1(
-                &spec,
-                jobs,
-                &robot,
-                &engine,
-                &out,
-                plan.as_deref(),
-                collect.as_deref(),
-            )
-        }
-        ExperimentCommand::Seeds {
-            preset,
-            trials,
-            minutes,
-            goal,
-            held,
-            terrains,
-            bootstrap,
-            jobs,
-            robot,
-            engine,
-            out,
-        } => {
-            let spec = SeedsFlags {
-                preset,
-                trials,
-                minutes,
-                goal,
-                held,
-                terrains,
-            };
-            seeds_run(spec.spec(&bootstrap)?, jobs, &robot, &engine, &out)
-        }
-        ExperimentCommand::Walk {
-            preset,
-            resume,
-            goal,
-            run,
-            bootstrap,
-            out,
-            json,
-        } => walk(
-            preset.as_deref(),
-            resume.as_deref(),
-            goal,
-            &run,
-            &bootstrap,
-            &out,
-            json,
-        ),
-        ExperimentCommand::Navigate {
-            checkpoint,
-            preset,
-            goal,
-            minutes,
-            strategy,
-            ablation,
-            scenario,
-            paralyse,
-            from,
-            to,
-            run,
-            json,
-        } => {
-            let opts = NavigateOpts {
-                goal,
-                minutes,
-                strategy,
-                ablation,
-                scenario,
-                paralyse,
-                span: (from, to),
-            };
-            navigate(&checkpoint, preset.as_deref(), opts, run, json)
-        }
+        ExperimentCommand::Table1(a) => table1(a),
+        ExperimentCommand::Seeds(a) => seeds_run(a),
+        ExperimentCommand::Walk(a) => walk(a),
+        ExperimentCommand::Navigate(a) => navigate(a),
     }
 }
 
 /// `experiment table1`: in one call, as a plan, or collected from a plan's runs.
-fn table1(
-    spec: &table1::Spec,
-    jobs: usize,
-    robot: &RobotArg,
-    engine: &EngineArg,
-    out: &Path,
-    plan: Option<&Path>,
-    collect: Option<&Path>,
-) -> Result<(), CliError> {
-    match (plan, collect) {
+fn table1(a: Table1Args) -> Result<(), CliError> {
+    let spec = table1::Spec::new(a.trials, a.minutes, a.preset, a.ablations.as_deref())?;
+    match (&a.plan, &a.collect) {
         (Some(dir), _) => {
-            let planned = table1::plan::plan(spec, &robot.robot, engine.engine()?, dir)?;
+            let planned = table1::plan::plan(&spec, &a.robot.robot, a.engine.engine()?, dir)?;
             print_plan(&planned);
         }
         (None, Some(dir)) => {
@@ -269,55 +194,40 @@ fn table1(
             }
             print_table(&c.table);
         }
-        (None, None) => table1_run(spec, jobs, robot, engine, out)?,
+        (None, None) => table1_run(&spec, a.jobs, &a.robot, &a.engine, &a.out)?,
     }
     Ok(())
 }
 
-/// `experiment navigate`'s own flags.
-struct NavigateOpts {
-    goal: (f64, f64),
-    minutes: f64,
-    strategy: StrategyArg,
-    ablation: Ablation,
-    scenario: Option<PathBuf>,
-    paralyse: Option<String>,
-    span: (f64, f64),
-}
-
 /// `experiment navigate`: the checkpoint, its preset and the scenario checked, then the run.
-fn navigate(
-    checkpoint: &Path,
-    preset: Option<&str>,
-    o: NavigateOpts,
-    run: RunArgs,
-    json: JsonArg,
-) -> Result<(), CliError> {
-    let (cp, models) = services::files::read_checkpoint(checkpoint)?;
-    let preset = crate::resume::checkpoint_preset(checkpoint, &cp, preset)?;
-    if o.strategy == StrategyArg::Manual {
+fn navigate(a: NavigateArgs) -> Result<(), CliError> {
+    let (cp, models) = services::files::read_checkpoint(&a.checkpoint)?;
+    let preset = crate::resume::checkpoint_preset(&a.checkpoint, &cp, a.preset.as_deref())?;
+    if a.strategy == StrategyArg::Manual {
         return Err(CliError::input(
             "--strategy manual drives a running stack (`gaitctl drive`); navigate takes turngo or anygo",
         ));
     }
-    if !o.minutes.is_finite() || o.minutes <= 0.0 {
+    if !a.minutes.is_finite() || a.minutes <= 0.0 {
         return Err(CliError::input(format!(
             "--minutes {}: expected a duration > 0",
-            o.minutes
+            a.minutes
         )));
     }
+    let run = a.run;
     let (robot, _) = run.robot.load()?;
     let dt = preset.hyper.dt;
-    let scenario = navigate_scenario(o.scenario.as_deref(), o.paralyse, o.span, &robot, dt)?;
+    let span = (a.from, a.to);
+    let scenario = navigate_scenario(a.scenario.as_deref(), a.paralyse, span, &robot, dt)?;
     let cfg = NavigateConfig {
         preset,
         robot,
         terrain: run.terrain.terrain(run.seed)?,
         engine: run.engine.engine()?,
-        goal: o.goal,
-        minutes: o.minutes,
-        strategy: o.strategy.strategy(),
-        ablation: o.ablation,
+        goal: a.goal,
+        minutes: a.minutes,
+        strategy: a.strategy.strategy(),
+        ablation: a.ablation,
         scenario,
         seed: run.seed,
         record: run.record.path,
@@ -326,7 +236,7 @@ fn navigate(
         eprintln!("note: {note}");
     }
     let report = experiment::navigate::navigate(&cfg, &cp, models, |_| {})?;
-    output::print(json, &report, navigate_text);
+    output::print(a.json, &report, navigate_text);
     Ok(())
 }
 
@@ -385,33 +295,25 @@ fn table1_run(
     Ok(())
 }
 
-/// `experiment seeds`' own flags.
-struct SeedsFlags {
-    preset: Option<String>,
-    trials: u64,
-    minutes: f64,
-    goal: (f64, f64),
-    held: String,
-    terrains: String,
-}
-
-impl SeedsFlags {
-    fn spec(self, bootstrap: &BootstrapArgs) -> Result<seeds::SeedsSpec, CliError> {
-        if bootstrap.more_increments.is_some() {
+impl SeedsArgs {
+    /// What the seeds run: the preset loaded and its schedule applied.
+    fn spec(&self) -> Result<seeds::SeedsSpec, CliError> {
+        if self.bootstrap.more_increments.is_some() {
             return Err(CliError::input(
                 "--more-increments continues a checkpoint (`walk --resume`); seeds bootstraps from the zero gait",
             ));
         }
         let name = self
             .preset
+            .clone()
             .unwrap_or_else(|| services::presets::WALKING.into());
         Ok(seeds::SeedsSpec {
             trials: self.trials,
-            preset: bootstrap.apply(services::presets::load(&name)?)?,
+            preset: self.bootstrap.apply(services::presets::load(&name)?)?,
             label: name,
             minutes: self.minutes,
             goal: self.goal,
-            held: self.held,
+            held: self.held.clone(),
             terrains: self
                 .terrains
                 .split(',')
@@ -421,15 +323,11 @@ impl SeedsFlags {
     }
 }
 
-fn seeds_run(
-    spec: seeds::SeedsSpec,
-    jobs: usize,
-    robot: &RobotArg,
-    engine: &EngineArg,
-    out: &Path,
-) -> Result<(), CliError> {
+/// `experiment seeds`.
+fn seeds_run(a: SeedsArgs) -> Result<(), CliError> {
+    let spec = &a.spec()?;
+    let (jobs, robot, engine, out) = (a.jobs, &a.robot, &a.engine, &a.out);
     let wall = std::time::Instant::now();
-    let spec = &spec;
     let written = seeds::run(spec, jobs, &robot.load()?.0, engine.engine()?, out, |p| {
         eprintln!(
             "seed {} on {}: {:+.1} m free, {:+.1} m with {} held, {:?}",
@@ -452,15 +350,9 @@ fn seeds_run(
 
 /// `experiment walk`: the preset (or the checkpoint it resumes), the walk with a progress bar,
 /// then the world model and checkpoint into `out`.
-fn walk(
-    preset: Option<&str>,
-    resume: Option<&Path>,
-    goal: (f64, f64),
-    run: &RunArgs,
-    bootstrap: &BootstrapArgs,
-    out: &Path,
-    json: JsonArg,
-) -> Result<(), CliError> {
+fn walk(a: WalkArgs) -> Result<(), CliError> {
+    let (run, bootstrap, out) = (&a.run, &a.bootstrap, a.out.as_path());
+    let (preset, resume) = (a.preset.as_deref(), a.resume.as_deref());
     let (robot_file, robot_text) = run.robot.load()?;
     let (preset, resume) = match resume {
         Some(path) => {
@@ -482,7 +374,7 @@ fn walk(
         robot: robot_file,
         terrain: run.terrain.terrain(run.seed)?,
         engine: run.engine.engine()?,
-        goal,
+        goal: a.goal,
         seed: run.seed,
         record: run.record.path.clone(),
         resume,
@@ -505,7 +397,7 @@ fn walk(
     bar.finish_and_clear();
     let provenance = experiment::provenance::of_walk(&cfg, &run.robot.robot, &robot_text, &harness);
     experiment::provenance::save_walk(out, &harness, provenance)?;
-    output::print(json, &report, |r| walk_text(r, out));
+    output::print(a.json, &report, |r| walk_text(r, out));
     Ok(())
 }
 

@@ -4,7 +4,7 @@ use crate::args::{DomainArg, JsonArg};
 use crate::error::CliError;
 use clap::{Args, Subcommand, ValueEnum};
 use ipc_schema::Process;
-use ipc_schema::faults::{FaultTable, OPEN_END};
+use ipc_schema::faults::OPEN_END;
 use services::control::client::Stack;
 use services::control::snapshot::{FaultView, describe};
 use services::faults::{Fault, LegMode};
@@ -352,31 +352,8 @@ pub fn view_line(f: &FaultView) -> String {
     format!("{:>4}  {what:<34} {window} (set by {})", f.id, f.set_by)
 }
 
-/// `fault list --json`.
-#[derive(serde::Serialize)]
-struct Listed {
-    tick: Option<u64>,
-    faults: Vec<FaultView>,
-    frozen: Vec<services::stack::state_dir::Frozen>,
-    thawed: Vec<services::stack::state_dir::Frozen>,
-}
-
 fn list(stack: &Stack, json: JsonArg) -> Result<(), CliError> {
-    let table: FaultTable = stack.fault_table()?;
-    let cfg = StackConfig::load(stack.state_dir())?;
-    let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
-    let now = stack.current_tick()?;
-    let sup = stack.supervisor_state();
-    let listed = Listed {
-        tick: now,
-        faults: table
-            .entries()
-            .iter()
-            .map(|e| FaultView::of(e, now, &robot))
-            .collect(),
-        frozen: sup.frozen,
-        thawed: sup.thawed,
-    };
+    let listed = stack.faults_view(stack.current_tick()?)?;
     crate::output::print(json, &listed, |l| {
         let mut s = String::new();
         if l.faults.is_empty() && l.frozen.is_empty() {

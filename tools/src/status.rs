@@ -1,6 +1,6 @@
 //! `gaitctl status` and `gaitctl learner status`: what a running stack says about itself.
 
-use crate::args::DomainArg;
+use crate::args::{DomainArg, JsonArg};
 use crate::error::CliError;
 use clap::{Args, Subcommand};
 use services::control::snapshot::{ProcessView, Snapshot};
@@ -11,9 +11,8 @@ use std::time::Duration;
 pub struct StatusArgs {
     #[command(flatten)]
     pub domain: DomainArg,
-    /// One JSON object instead of text.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub json: JsonArg,
 }
 
 /// `gaitctl learner …`.
@@ -27,8 +26,7 @@ pub enum LearnerCommand {
 pub fn status(a: StatusArgs) -> Result<(), CliError> {
     let stack = a.domain.stack()?;
     let snap = stack.snapshot(Duration::from_millis(1500))?;
-    if a.json {
-        println!("{}", serde_json::to_string(&snap).expect("serialises"));
+    if crate::output::json(a.json, &snap) {
         return Ok(());
     }
     let st = &snap;
@@ -194,8 +192,7 @@ pub fn learner_status(args: StatusArgs) -> Result<(), CliError> {
         .domain
         .stack()?
         .learner_snapshot(Duration::from_millis(1500))?;
-    if args.json {
-        println!("{}", serde_json::to_string(&l).expect("serialises"));
+    if crate::output::json(args.json, &l) {
         return Ok(());
     }
     match (l.alive, l.pid, l.restarts) {

@@ -12,7 +12,7 @@
 use super::BenchError;
 use crate::stats::percentile;
 use ipc_schema::frames::{MotorCommand, ServoFeedback};
-use services::stack::bus::Bus;
+use services::stack::bus::{Bus, Inbox, Outbox, Wake};
 use services::stack::domain::Domain;
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
@@ -74,37 +74,11 @@ pub fn ipc(
     let mut fb = ServoFeedback::default();
     let (mut shm, mut uds) = (Vec::new(), Vec::new());
     let (tx, mut rx) = (vec![7u8; FEEDBACK_BYTES], vec![0u8; COMMAND_BYTES]);
-    // Let the echo connect its ports.
-    let t0 = Instant::now();
-    'connect: while t0.elapsed() < Duration::from_secs(10) {
-        fb.tick = u64::MAX - 1;
-        out.send(&fb)?;
-        let sent = Instant::now();
-        while sent.elapsed() < Duration::from_millis(50) {
-            if back.try_recv()?.is_some() {
-                break 'connect;
-            }
-            wake.wait(Duration::from_millis(5));
-        }
-    }
+    await_echo(&out, &back, &wake)?;
     for round in 0..rounds {
         for i in 0..round_trips {
             fb.tick = (round * round_trips + i) as u64;
-            let t = Instant::now();
-            out.send(&fb)?;
-            loop {
-                if let Some(c) = back.try_recv()?
-                    && c.tick == fb.tick
-                {
-                    break;
-                }
-                if spin {
-                    std::hint::spin_loop();
-                } else {
-                    wake.wait(Duration::from_millis(100));
-                }
-            }
-            shm.push(t.elapsed().as_secs_f64() * 1e6);
+            shm.push(round_trip(&out, &back, &wake, &fb, spin)?);
         }
         for _ in 0..round_trips {
             let t = Instant::now();
@@ -129,6 +103,54 @@ pub fn ipc(
         iceoryx2_us: (pct(&mut shm, 50.0), pct(&mut shm, 99.0)),
         socket_us: (pct(&mut uds, 50.0), pct(&mut uds, 99.0)),
     })
+}
+
+/// Waits (10 s at most) until the echo has connected its ports and answers.
+fn await_echo(
+    out: &Outbox<ServoFeedback>,
+    back: &Inbox<MotorCommand>,
+    wake: &Wake,
+) -> Result<(), BenchError> {
+    let fb = ServoFeedback {
+        tick: u64::MAX - 1,
+        ..ServoFeedback::default()
+    };
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(10) {
+        out.send(&fb)?;
+        let sent = Instant::now();
+        while sent.elapsed() < Duration::from_millis(50) {
+            if back.try_recv()?.is_some() {
+                return Ok(());
+            }
+            wake.wait(Duration::from_millis(5));
+        }
+    }
+    Ok(())
+}
+
+/// One frame `fb` to the echo and its answer back through iceoryx2, µs.
+fn round_trip(
+    out: &Outbox<ServoFeedback>,
+    back: &Inbox<MotorCommand>,
+    wake: &Wake,
+    fb: &ServoFeedback,
+    spin: bool,
+) -> Result<f64, BenchError> {
+    let t = Instant::now();
+    out.send(fb)?;
+    loop {
+        if let Some(c) = back.try_recv()?
+            && c.tick == fb.tick
+        {
+            return Ok(t.elapsed().as_secs_f64() * 1e6);
+        }
+        if spin {
+            std::hint::spin_loop();
+        } else {
+            wake.wait(Duration::from_millis(100));
+        }
+    }
 }
 
 /// The other end of `ipc`: answers every frame, both ways, until the last.

@@ -217,15 +217,43 @@ pub fn stage_text(a: &AicStatus, count: bool) -> String {
     }
 }
 
+/// The clock's fault book and the supervisor's freezes at a tick (`fault list --json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct FaultsView {
+    /// The tick they are seen at.
+    pub tick: Option<u64>,
+    /// Every fault in the book.
+    pub faults: Vec<FaultView>,
+    /// Processes held stopped by a freeze drill.
+    pub frozen: Vec<Frozen>,
+    /// Freezes that ended.
+    pub thawed: Vec<Frozen>,
+}
+
 impl Stack {
+    /// The faults and freezes, seen at `now` (the clock's tick, when known).
+    pub fn faults_view(&self, now: Option<u64>) -> Result<FaultsView, ClientError> {
+        let table = self.fault_table()?;
+        let cfg = StackConfig::load(self.state_dir())?;
+        let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
+        let sup = self.supervisor_state();
+        Ok(FaultsView {
+            tick: now,
+            faults: table
+                .entries()
+                .iter()
+                .map(|e| FaultView::of(e, now, &robot))
+                .collect(),
+            frozen: sup.frozen,
+            thawed: sup.thawed,
+        })
+    }
+
     /// One look at the stack, waiting up to `wait` for its processes' heartbeats.
     pub fn snapshot(&self, wait: Duration) -> Result<Snapshot, ClientError> {
         let st = self.status(wait)?;
-        let faults = self.fault_table()?;
-        let cfg = StackConfig::load(self.state_dir())?;
-        let (robot, _) = hal::robot::RobotFile::open(&cfg.robot)?;
         let now = self.current_tick()?.or(st.clock_tick());
-        let sup = self.supervisor_state();
+        let f = self.faults_view(now)?;
         let a = st.aic;
         Ok(Snapshot {
             domain: st.domain.clone(),
@@ -239,13 +267,9 @@ impl Stack {
             command_digest: a.map(|a| format!("{:016x}", a.command_digest)),
             hal: hal_view(&st),
             processes: st.processes.iter().map(process_view).collect(),
-            faults: faults
-                .entries()
-                .iter()
-                .map(|e| FaultView::of(e, now, &robot))
-                .collect(),
-            frozen: sup.frozen,
-            thawed: sup.thawed,
+            faults: f.faults,
+            frozen: f.frozen,
+            thawed: f.thawed,
             streams: streams_view(&st),
             leaning_on_prediction: a.map(|a| Leaning {
                 pose: a.leaning & 1 != 0,
