@@ -20,16 +20,7 @@ fn short(increments: u32, babble: u32, track: u32, seed: u64) -> WalkConfig {
     preset.bootstrap.increments = increments;
     preset.bootstrap.babble_periods = babble;
     preset.bootstrap.track_periods = track;
-    WalkConfig {
-        preset,
-        robot: robot(),
-        terrain: Terrain::Flat,
-        engine: sim::Engine::Rapier,
-        goal: (20.0, 0.0),
-        seed,
-        record: None,
-        resume: None,
-    }
+    WalkConfig::bootstrap(preset, robot(), sim::Engine::Rapier, seed)
 }
 
 fn without_timing(mut r: WalkReport) -> WalkReport {

@@ -7,13 +7,7 @@ use gait::{Ablation, Controller, Start};
 use ipc_schema::frames::ServoFeedback;
 use services::process::aic::AicTask;
 
-fn short_preset() -> gait::Preset {
-    let mut p = services::presets::load(services::presets::WALKING).unwrap();
-    p.bootstrap.increments = 1;
-    p.bootstrap.babble_periods = 12;
-    p.bootstrap.track_periods = 2;
-    p
-}
+use services::testing::short_preset;
 
 #[test]
 fn the_harness_rejects_and_counts_a_nan_in_a_feedback_frame_as_the_stack_does() {

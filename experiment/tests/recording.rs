@@ -26,14 +26,8 @@ fn short_walk(record: &Path) -> WalkConfig {
     preset.bootstrap.babble_periods = 12;
     preset.bootstrap.track_periods = 6;
     WalkConfig {
-        preset,
-        robot: robot(),
-        terrain: Terrain::Flat,
-        engine: sim::Engine::Rapier,
-        goal: (20.0, 0.0),
-        seed: 3,
         record: Some(record.into()),
-        resume: None,
+        ..WalkConfig::bootstrap(preset, robot(), sim::Engine::Rapier, 3)
     }
 }
 

@@ -47,3 +47,13 @@ pub fn independent_reader(args: &[&str]) -> serde_json::Value {
     );
     serde_json::from_slice(&out.stdout).expect("the reader prints JSON")
 }
+
+/// The walking preset with a short bootstrap (one increment of 12 babbling and 2 tracking
+/// periods): the rules' tests, in the stack's crate and the harness's.
+pub fn short_preset() -> gait::Preset {
+    let mut p = crate::presets::load(crate::presets::WALKING).expect("a shipped preset");
+    p.bootstrap.increments = 1;
+    p.bootstrap.babble_periods = 12;
+    p.bootstrap.track_periods = 2;
+    p
+}

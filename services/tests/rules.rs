@@ -8,13 +8,7 @@ use services::process::aic::AicTask;
 use services::process::clock::Clock;
 use services::process::learner::LearnerTask;
 
-fn short_preset() -> gait::Preset {
-    let mut p = services::presets::load(services::presets::WALKING).unwrap();
-    p.bootstrap.increments = 1;
-    p.bootstrap.babble_periods = 12;
-    p.bootstrap.track_periods = 2;
-    p
-}
+use services::testing::short_preset;
 
 #[test]
 fn in_lockstep_the_command_is_held_until_the_model_arrives_and_then_released() {

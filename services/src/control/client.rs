@@ -417,9 +417,4 @@ impl Status {
     pub fn hal_state(&self) -> Option<HalState> {
         HalState::from_u32(self.heartbeat_of("hal")?.state)
     }
-
-    /// Whom each process waits for, by name.
-    pub fn waiting_for(h: &Heartbeat) -> Option<&'static str> {
-        crate::process::health::waiting_for(h)
-    }
 }
