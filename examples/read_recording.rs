@@ -32,12 +32,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             _ => {}
         })?;
         for s in read {
-            let state = if s.cut_short.is_some() {
-                "cut short (read to its last complete chunk)"
-            } else {
-                "complete"
-            };
-            println!("{}: {state}", s.path.display());
+            match s.problems().as_slice() {
+                [] => println!("{}: complete and intact", s.path.display()),
+                problems => problems.iter().for_each(|p| println!("{p}")),
+            }
         }
     }
     for (topic, n) in &per_channel {

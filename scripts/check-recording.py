@@ -3,8 +3,10 @@
 validator, none of our code. Prints one JSON object: per topic its schema, encodings and
 message count; the metadata; the attachments; how many JSON messages were validated against
 the repository's schema files (services/schemas/), and whether each schema in the file is the
-repository's. With --stream, reads the file with the streaming reader only (a file that lost
-its end: a SIGKILLed recorder) and says where it stopped.
+repository's. Every chunk's CRC and the data section's are validated first (the streaming
+reader with validate_crcs): a damaged file prints {"damaged": "..."} and exits 1. With --stream,
+reads the file with the streaming reader only (a file that lost its end: a SIGKILLed recorder)
+and says where it stopped; a CRC failure there is damage too (exit 1), a cut is not.
 
     pip install mcap==1.2.2 zstandard==0.26.0 jsonschema==4.26.0
     scripts/check-recording.py run-0001.mcap [--stream]
@@ -15,7 +17,8 @@ import sys
 
 import jsonschema
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
+from mcap.exceptions import McapError
+from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap.records import Channel, Message
 
 SCHEMAS = pathlib.Path(__file__).resolve().parent.parent / "services" / "schemas"
@@ -27,11 +30,19 @@ def repository_schema(name):
     return None
 
 
+def crcs(path):
+    """Reads every record with CRC validation; raises CRCValidationError on damage."""
+    with open(path, "rb") as f:
+        for _ in StreamReader(f, skip_magic=False, validate_crcs=True).records:
+            pass
+
+
 def full(path):
+    crcs(path)
     out = {"topics": {}, "metadata": {}, "attachments": [], "validated": 0, "schema_mismatch": []}
     validators = {}
     with open(path, "rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
         for schema, channel, message in reader.iter_messages():
             t = out["topics"].setdefault(channel.topic, {
@@ -64,13 +75,15 @@ def stream(path):
     channels = {}
     with open(path, "rb") as f:
         try:
-            for record in StreamReader(f, skip_magic=False).records:
+            for record in StreamReader(f, skip_magic=False, validate_crcs=True).records:
                 if isinstance(record, Channel):
                     channels[record.id] = record.topic
                 elif isinstance(record, Message):
                     out["messages"] += 1
                     topic = channels.get(record.channel_id, "?")
                     out["topics"][topic] = out["topics"].get(topic, 0) + 1
+        except CRCValidationError:
+            raise
         except Exception as e:  # the streaming reader ends where the file was cut
             out["stopped"] = f"{type(e).__name__}: {e}"
     return out
@@ -80,4 +93,9 @@ if __name__ == "__main__":
     paths = [a for a in sys.argv[1:] if not a.startswith("--")]
     if len(paths) != 1:
         sys.exit("usage: check-recording.py FILE.mcap [--stream]")
-    print(json.dumps(stream(paths[0]) if "--stream" in sys.argv else full(paths[0])))
+    try:
+        out = stream(paths[0]) if "--stream" in sys.argv else full(paths[0])
+    except (CRCValidationError, McapError) as e:
+        print(json.dumps({"damaged": str(e)}))
+        sys.exit(1)
+    print(json.dumps(out))

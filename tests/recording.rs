@@ -38,7 +38,6 @@ fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
     // Some 15 s of lockstep: the recorder's and the aic's restarts land well inside it.
     let ticks = 30_000u64;
     let until = ticks.to_string();
-    let began = Instant::now();
     let mut stack = TestStack::start(
         "rec",
         &[
@@ -73,9 +72,6 @@ fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
         recorder_status(&state).is_some_and(|s| s.file.ends_with("run-0002.mcap"))
     });
     stack.wait_finished();
-    // The frames of one chunk: what the run ticked in one FLUSH interval, on average.
-    let flush_s = services::process::recorder::shell::FLUSH as f64 * 1e-9;
-    let chunk = (ticks as f64 / began.elapsed().as_secs_f64() * flush_s).ceil() as u64;
 
     let files = reader::files_of(&rec).unwrap();
     assert!(files.len() >= 2, "{files:?}");
@@ -104,17 +100,17 @@ fn a_sigkilled_recorder_costs_its_open_chunk_and_the_run_replays_bit_for_bit() {
         dropped("/frames/tick") > 0,
         "the restart cost ticks: {status:?}"
     );
-    // Exact on a quiet machine. A SIGKILL between a chunk reaching the disk and the state
-    // saved after it leaves that chunk in the file and counts its frames as dropped too (seen
-    // in CI: 554 ticks over, at some 550 ticks a second), so up to one chunk (and a half, for
-    // the rate's swings) may count twice. None may go unaccounted: the first tick waits for the
-    // recorder's streams (before it did, a recorder that connected late missed the first 188
-    // or 351 frames of a stream, with no gap to count them by).
+    // Exactly: the recorder's count is the last message of each chunk it closes, so a SIGKILL
+    // loses a chunk and the count of its frames together (when the count was saved beside
+    // the file, a kill between the two counted a chunk twice: 554 ticks over, once in CI).
+    // None may go unaccounted either: the first tick waits for the recorder's streams (before
+    // it did, a recorder that connected late missed the first 188 or 351 frames of a stream,
+    // with no gap to count them by).
     let accounted = |topic: &str, expected: u64| {
         let n = counted[topic] + dropped(topic);
-        assert!(
-            n <= expected + chunk * 3 / 2 && n >= expected,
-            "{topic}: {n} recorded plus dropped, {expected} sent, a chunk {chunk}: {status:?}"
+        assert_eq!(
+            n, expected,
+            "{topic}: {n} recorded plus dropped, {expected} sent: {status:?}"
         );
     };
     accounted("/frames/tick", ticks);

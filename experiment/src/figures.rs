@@ -31,9 +31,9 @@ pub enum Step<'a> {
 
 /// A report drawn.
 pub struct Report {
-    /// Files of the recording that were cut short (a killed recorder), read to their last
-    /// complete chunk.
-    pub cut_short: Vec<String>,
+    /// What the figures miss: each damaged part of the recording (skipped) and each file cut
+    /// short (a killed recorder), one sentence each.
+    pub missing: Vec<String>,
     /// Figures drawn.
     pub figures: usize,
 }
@@ -66,7 +66,7 @@ pub fn draw_report(
     )?;
     write(&out.join("index.html"), index_html(run).as_bytes())?;
     Ok(Report {
-        cut_short: f.cut_short.clone(),
+        missing: f.files.iter().flat_map(|s| s.problems()).collect(),
         figures: FIGURES.len(),
     })
 }

@@ -7,6 +7,8 @@ use experiment::walk::{WalkConfig, walk};
 use hal::robot::RobotFile;
 use ipc_schema::frames::MotorCommand;
 use ipc_schema::wire::Frame;
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::{Rng, SeedableRng};
 use services::process::aic::replay_log::{self, Input, Kind};
 use services::record::reader::{self, Item};
 use services::replay::{self, ReplayError};
@@ -259,5 +261,162 @@ fn an_independent_reader_finds_every_channel_and_valid_foxglove_json() {
     assert!(
         faults.iter().any(|f| f.contains("\"kind\":\"paralyse\"")),
         "{faults:?}"
+    );
+}
+
+/// The top-level records of an MCAP file: (opcode, first byte, bytes with its header).
+fn records_of(bytes: &[u8]) -> Vec<(u8, usize, usize)> {
+    let mut out = Vec::new();
+    let mut at = 8;
+    while at + 9 <= bytes.len() - 8 {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        out.push((bytes[at], at, 9 + len));
+        at += 9 + len;
+    }
+    out
+}
+
+/// A walk of one increment (4 babbling, 2 tracking periods; 875 ticks): a 1.1 MB recording
+/// of four chunks, the same to the byte on every run.
+fn four_chunk_recording(dir: &TempDir) -> std::path::PathBuf {
+    let path = dir.join("walk.mcap");
+    let mut cfg = short_walk(&path);
+    cfg.preset.bootstrap.increments = 1;
+    cfg.preset.bootstrap.babble_periods = 4;
+    cfg.preset.bootstrap.track_periods = 2;
+    walk(&cfg, |_| {}).unwrap();
+    path
+}
+
+/// `n` offsets in `range`, drawn from `rng`.
+fn sample(rng: &mut ChaCha8Rng, range: std::ops::Range<usize>, n: usize) -> Vec<usize> {
+    let width = (range.end - range.start) as u64;
+    (0..n)
+        .map(|_| range.start + (rng.next_u64() % width) as usize)
+        .collect()
+}
+
+#[test]
+fn one_flipped_bit_anywhere_is_found_and_a_damaged_chunk_named() {
+    use services::record::check::Part;
+    let dir = TempDir::new("aicgait-rec-flip");
+    let path = four_chunk_recording(&dir);
+    let bytes = std::fs::read(&path).unwrap();
+    let chunks: Vec<(usize, usize)> = records_of(&bytes)
+        .into_iter()
+        .filter(|r| r.0 == 0x06)
+        .map(|r| (r.1, r.2))
+        .collect();
+    assert_eq!(chunks.len(), 4, "{chunks:?}");
+    let mut rng = ChaCha8Rng::seed_from_u64(27);
+    // Every byte of each chunk's header, a sample inside the chunks and anywhere, and every
+    // byte of the summary's last records, the footer and the end magic.
+    let mut positions: Vec<usize> = chunks.iter().flat_map(|&(at, _)| at..at + 64).collect();
+    for &(at, len) in &chunks {
+        positions.extend(sample(&mut rng, at..at + len, 25));
+    }
+    positions.extend(sample(&mut rng, 0..bytes.len(), 100));
+    positions.extend(bytes.len() - 200..bytes.len());
+    let copy = dir.join("flipped.mcap");
+    for &p in &positions {
+        let mut b = bytes.clone();
+        b[p] ^= 1 << (p % 8);
+        std::fs::write(&copy, &b).unwrap();
+        let Ok(files) = reader::read(&copy, |_| {}) else {
+            assert!(p < 8, "byte {p}: only the magic makes it no MCAP file");
+            continue;
+        };
+        let damage = &files[0].damage;
+        assert!(!damage.is_empty(), "byte {p}: the flip went unseen");
+        assert!(
+            files[0].cut.is_none(),
+            "byte {p}: damage is not a cut: {damage:?}"
+        );
+        if let Some(i) = chunks
+            .iter()
+            .position(|&(at, len)| (at..at + len).contains(&p))
+        {
+            assert_eq!(
+                damage[0].part,
+                Part::Chunk(i as u32),
+                "byte {p}: {}",
+                damage[0]
+            );
+            assert_eq!(damage[0].offset, chunks[i].0 as u64, "byte {p}");
+        }
+    }
+    // Verify refuses each damaged chunk, naming it, and the independent reader refuses it too.
+    for (i, &(at, len)) in chunks.iter().enumerate() {
+        let mut b = bytes.clone();
+        b[at + len / 2] ^= 0x10;
+        std::fs::write(&copy, &b).unwrap();
+        let v = replay::verify(&copy).unwrap();
+        assert!(!v.is_intact());
+        let named = format!("chunk {i} at byte {at}");
+        assert!(
+            v.problems().iter().any(|p| p.contains(&named)),
+            "{named}: {:?}",
+            v.problems()
+        );
+    }
+    let out = std::process::Command::new("python3")
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scripts/check-recording.py"
+        ))
+        .arg(&copy)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("\"damaged\""));
+}
+
+#[test]
+fn a_recording_cut_at_any_byte_is_read_to_its_last_complete_record() {
+    let dir = TempDir::new("aicgait-rec-cut");
+    let path = four_chunk_recording(&dir);
+    let bytes = std::fs::read(&path).unwrap();
+    let whole = replay::verify(&path).unwrap();
+    assert!(whole.is_intact() && whole.files[0].cut.is_none());
+    let mut rng = ChaCha8Rng::seed_from_u64(27);
+    let mut cuts: Vec<usize> = records_of(&bytes)
+        .iter()
+        .flat_map(|&(_, at, _)| [at, at + 1, at + 9, at + 10])
+        .collect();
+    cuts.extend(sample(&mut rng, 8..bytes.len(), 150));
+    cuts.extend(bytes.len() - 40..bytes.len());
+    let copy = dir.join("cut.mcap");
+    for &c in &cuts {
+        std::fs::write(&copy, &bytes[..c]).unwrap();
+        let files = reader::read(&copy, |_| {}).unwrap();
+        assert!(files[0].is_intact(), "cut at {c}: {:?}", files[0].damage);
+        let cut = files[0].cut.as_ref().expect("said to be cut");
+        assert!(cut.offset as usize <= c, "cut at {c}: {cut}");
+    }
+    // Cut in the third chunk: verify passes over the first two, and says it was cut.
+    let third = records_of(&bytes)
+        .into_iter()
+        .filter(|r| r.0 == 0x06)
+        .nth(2)
+        .unwrap();
+    std::fs::write(&copy, &bytes[..third.1 + third.2 / 2]).unwrap();
+    let v = replay::verify(&copy).unwrap();
+    assert!(v.is_intact(), "{:?}", v.problems());
+    assert!(v.files[0].cut.is_some());
+    assert!(
+        v.commands > 0 && v.commands < whole.commands,
+        "{} of {}",
+        v.commands,
+        whole.commands
+    );
+    assert!(
+        v.problems()[0].contains("cut at byte"),
+        "{:?}",
+        v.problems()
     );
 }

@@ -46,6 +46,7 @@ pub mod controller;
 pub mod cpg;
 pub mod embedding;
 pub mod model;
+pub mod num;
 pub mod preset;
 pub mod reference;
 pub mod regression;

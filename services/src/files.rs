@@ -107,7 +107,7 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ReadError
     })?;
     serde_json::from_slice(&bytes).map_err(|e| ReadError::Json {
         path: path.into(),
-        message: e.to_string(),
+        message: gait::num::humane(&e.to_string()),
     })
 }
 
@@ -269,5 +269,5 @@ pub fn controller_of(
     }
     let ablation = ablation.unwrap_or(cp.ablation);
     Controller::restore(preset, ablation, cp.seed, models, cp.state)
-        .map_err(|e| content(e.to_string()))
+        .map_err(|e| content(gait::num::humane(&e.to_string())))
 }

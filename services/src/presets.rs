@@ -114,7 +114,7 @@ pub fn load(name_or_path: &str) -> Result<Preset, PresetError> {
 pub fn parse(path: &Path, text: &str) -> Result<Preset, PresetError> {
     let preset: Preset = toml::from_str(text).map_err(|e| PresetError::Parse {
         path: path.into(),
-        message: e.to_string(),
+        message: gait::num::humane(&e.to_string()),
     })?;
     preset.validate().map_err(|source| PresetError::Invalid {
         path: path.into(),

@@ -77,6 +77,30 @@ pub struct Verified {
     /// Ticks between the first and the last with no logged command: what a SIGKILLed aic had
     /// commanded but not yet handed to its log's writer (those commands cannot be checked).
     pub unlogged: u64,
+    /// Replay records not checked: after damage, until the aic's next start.
+    pub skipped_records: u64,
+    /// Each file as read: its damage and where it was cut.
+    pub files: Vec<reader::FileSummary>,
+}
+
+impl Verified {
+    /// Whether every file was intact: what was verified is all there was (a cut file is
+    /// intact over its complete records).
+    pub fn is_intact(&self) -> bool {
+        self.files.iter().all(|f| f.is_intact())
+    }
+
+    /// What was not checked, one sentence each: damage skipped, files cut short.
+    pub fn problems(&self) -> Vec<String> {
+        let mut lines: Vec<String> = self.files.iter().flat_map(|f| f.problems()).collect();
+        if self.skipped_records > 0 {
+            lines.push(format!(
+                "{} replay records not checked: they follow damage, before the aic's next start",
+                self.skipped_records
+            ));
+        }
+        lines
+    }
 }
 
 /// A controller built from a start record, with another preset or ablation if asked.
@@ -187,32 +211,48 @@ impl Rerun {
     }
 }
 
+/// What a walk over a run's replay log found besides its records.
+#[derive(Default)]
+struct LogWalk {
+    /// Each file as read.
+    files: Vec<reader::FileSummary>,
+    /// Records not used: after damage, until the aic's next start.
+    skipped: u64,
+}
+
 /// Every replay record of the run at `path`, with its log time, decoded in order; and the
-/// commands caught on the bus, by (sender, tick).
+/// commands caught on the bus, by (sender, tick). After damage the records of the same
+/// incarnation of the aic are skipped (its inputs are no longer whole); its next start goes on.
 fn visit_log(
     path: &Path,
     mut on_input: impl FnMut(Input, u64) -> Result<(), ReplayError>,
     mut on_bus_command: impl FnMut(MotorCommand),
-) -> Result<(), ReplayError> {
+) -> Result<LogWalk, ReplayError> {
     let name = path.display().to_string();
     let mut index = 0usize;
     let mut seen: std::collections::HashSet<(String, u32)> = std::collections::HashSet::new();
     let mut failure: Option<ReplayError> = None;
+    let mut walk = LogWalk::default();
+    let mut broken = false;
     let command_topic = channels::raw_topic::<MotorCommand>();
-    reader::read(path, |item| {
+    walk.files = reader::read(path, |item| {
         if failure.is_some() {
             return;
         }
-        let Item::Message {
-            topic,
-            source,
-            sequence,
-            data,
-            log_ns,
-            ..
-        } = item
-        else {
-            return;
+        let (topic, source, sequence, data, log_ns) = match item {
+            Item::Message {
+                topic,
+                source,
+                sequence,
+                data,
+                log_ns,
+                ..
+            } => (topic, source, sequence, data, log_ns),
+            Item::Damaged(d) => {
+                broken |= d.may_hold(channels::REPLAY);
+                return;
+            }
+            _ => return,
         };
         if topic == channels::REPLAY {
             // A record a restarted recorder wrote again (its last chunk's, after a SIGKILL).
@@ -224,6 +264,11 @@ fn visit_log(
                 source,
             });
             index += 1;
+            broken &= !matches!(decoded, Ok(Input::Start(_)));
+            if broken {
+                walk.skipped += 1;
+                return;
+            }
             if let Err(e) = decoded.and_then(|input| on_input(input, log_ns)) {
                 failure = Some(e);
             }
@@ -239,7 +284,7 @@ fn visit_log(
     if index == 0 {
         return Err(ReplayError::NoLog(name));
     }
-    Ok(())
+    Ok(walk)
 }
 
 /// Re-runs the controller over the run's logged inputs and checks every logged command bit for
@@ -254,7 +299,7 @@ pub fn verify(path: &Path) -> Result<Verified, ReplayError> {
     let mut logged: HashMap<(u32, u64), MotorCommand> = HashMap::new();
     let mut bus: Vec<MotorCommand> = Vec::new();
     let mut pid = 0;
-    visit_log(
+    let walk = visit_log(
         path,
         |input, _| {
             if let Input::Start(s) = &input {
@@ -279,6 +324,8 @@ pub fn verify(path: &Path) -> Result<Verified, ReplayError> {
         |c| bus.push(c),
     )?;
     v.incarnations = rerun.incarnations;
+    v.skipped_records = walk.skipped;
+    v.files = walk.files;
     if let Some((first, last)) = v.ticks {
         let logged_ticks: std::collections::BTreeSet<u64> = logged.keys().map(|k| k.1).collect();
         v.unlogged = (last - first + 1).saturating_sub(logged_ticks.len() as u64);

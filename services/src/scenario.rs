@@ -22,6 +22,7 @@
 //! ```
 
 use crate::faults::{Fault, FaultBook, LegMode};
+use gait::num::Human;
 use gait::reference::Strategy;
 use ipc_schema::Process;
 use ipc_schema::faults::FaultSource;
@@ -227,7 +228,7 @@ impl Scenario {
     ) -> Result<Self, ScenarioError> {
         let file: File = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             path: path.into(),
-            message: e.to_string(),
+            message: gait::num::humane(&e.to_string()),
         })?;
         let mut events = Vec::with_capacity(file.event.len());
         for (i, spanned) in file.event.iter().enumerate() {
@@ -372,7 +373,10 @@ fn action_of(
         return if x.is_finite() && y.is_finite() {
             Ok(Action::Goal((x, y)))
         } else {
-            Err(("goal", format!("[{x}, {y}]: expected finite metres")))
+            Err((
+                "goal",
+                format!("[{}, {}]: expected finite metres", Human(x), Human(y)),
+            ))
         };
     }
     if let Some(s) = &e.strategy {

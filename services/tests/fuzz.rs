@@ -383,17 +383,34 @@ fn files(cases: u32) {
             let path = dir.join(name);
             std::fs::write(&path, &mutated).unwrap();
             let path_str = path.to_str().unwrap();
+            // Numbers in messages as a person writes them: 1e308, not 309 digits.
+            let humane = |message: String| {
+                let longest = message
+                    .split(|c: char| !c.is_ascii_digit())
+                    .map(str::len)
+                    .max()
+                    .unwrap_or(0);
+                (longest < 24, message)
+            };
             match *name {
-                "preset.toml" => {
-                    if let Ok(p) = services::presets::load(path_str) {
-                        prop_assert!(p.validate().is_ok(), "an accepted preset validates");
+                "preset.toml" => match services::presets::load(path_str) {
+                    Ok(p) => prop_assert!(p.validate().is_ok(), "an accepted preset validates"),
+                    Err(e) => {
+                        let (ok, m) = humane(e.to_string());
+                        prop_assert!(ok, "{}", m);
+                    }
+                },
+                "robot.toml" => {
+                    if let Err(e) = RobotFile::load(&path) {
+                        let (ok, m) = humane(e.to_string());
+                        prop_assert!(ok, "{}", m);
                     }
                 }
-                "robot.toml" => {
-                    let _ = RobotFile::load(&path);
-                }
                 "scenario.toml" => {
-                    let _ = services::scenario::Scenario::load(&path, &robot, 0.01);
+                    if let Err(e) = services::scenario::Scenario::load(&path, &robot, 0.01) {
+                        let (ok, m) = humane(e.to_string());
+                        prop_assert!(ok, "{}", m);
+                    }
                 }
                 "world_model.json" => {
                     if let Ok((_, models)) = services::files::read_world_model(&path) {

@@ -12,7 +12,9 @@ pub struct ReplayArgs {
     /// A recording: one MCAP file, or a run's directory (`gaitctl up --record DIR`).
     pub run: PathBuf,
     /// Check every logged command bit for bit (and every command caught on the bus); names
-    /// the first tick that differs and what differs; exit status 1 if one does.
+    /// the first tick that differs and what differs; exit status 1 if one does, or if the
+    /// recording is damaged (each damaged chunk named). A file cut short (a killed recorder)
+    /// passes over its complete chunks, and is said to be cut.
     #[arg(long, conflicts_with_all = ["preset", "ablation"])]
     pub verify: bool,
     /// Counterfactual: re-run under this preset (name or file) instead of the logged one.
@@ -44,8 +46,17 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
                     v.unlogged
                 );
             }
+            for line in v.problems() {
+                s += &format!("not checked: {line}\n");
+            }
             s
         });
+        if !v.is_intact() {
+            return Err(CliError::other(format!(
+                "{} is damaged: what it holds cannot all be verified",
+                a.run.display()
+            )));
+        }
         return Ok(());
     }
     if a.preset.is_none() && a.ablation.is_none() {

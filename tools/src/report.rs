@@ -63,8 +63,8 @@ pub fn run(a: ReportArgs) -> Result<(), CliError> {
         bar.inc(1);
     })?;
     bar.finish_and_clear();
-    for file in &drawn.cut_short {
-        println!("{file}: cut short (its recorder was killed), read to its last complete chunk");
+    for line in &drawn.missing {
+        println!("{line}");
     }
     println!(
         "report of {} in {}: {} figures, index.html, figures.json",

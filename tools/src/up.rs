@@ -357,8 +357,6 @@ fn record_dir(dir: &Path) -> Result<PathBuf, CliError> {
             dir.display()
         )));
     }
-    // The previous recorder's state belonged to another run.
-    let _ = std::fs::remove_file(dir.join(services::process::recorder::STATE_FILE));
     Ok(absolute(dir))
 }
 

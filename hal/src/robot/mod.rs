@@ -6,6 +6,7 @@ pub mod backends;
 use crate::dynamixel::ax::{AxModel, JointMap};
 use crate::servo::JointState;
 use backends::{PoseSourceConfig, ServoBusConfig};
+use gait::num::Human;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -331,7 +332,7 @@ impl RobotFile {
     pub fn parse(path: &Path, text: &str) -> Result<Self, RobotError> {
         let mut robot: RobotFile = toml::from_str(text).map_err(|e| RobotError::Parse {
             path: path.into(),
-            message: e.to_string(),
+            message: gait::num::humane(&e.to_string()),
         })?;
         robot
             .resolve()
@@ -403,7 +404,11 @@ impl RobotFile {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err((field.to_string(), v.to_string(), "a finite number > 0"))
+                Err((
+                    field.to_string(),
+                    Human(v).to_string(),
+                    "a finite number > 0",
+                ))
             }
         };
         positive("body.mass", self.body.mass)?;
@@ -428,7 +433,7 @@ impl RobotFile {
         if !(self.servo.kd.is_finite() && self.servo.kd >= 0.0) {
             return Err((
                 "servo.kd".into(),
-                self.servo.kd.to_string(),
+                Human(self.servo.kd).to_string(),
                 "a finite number >= 0",
             ));
         }
@@ -465,18 +470,18 @@ impl RobotFile {
             if !(lo..=hi).contains(&j.stand) {
                 return Err((
                     format!("{name}.stand"),
-                    j.stand.to_string(),
+                    Human(j.stand).to_string(),
                     "a standing angle within the limits",
                 ));
             }
             positive(&format!("{name}.scale"), j.scale)?;
             if j.sign != 1.0 && j.sign != -1.0 {
-                return Err((format!("{name}.sign"), j.sign.to_string(), "1 or -1"));
+                return Err((format!("{name}.sign"), Human(j.sign).to_string(), "1 or -1"));
             }
             if !j.offset.is_finite() {
                 return Err((
                     format!("{name}.offset"),
-                    j.offset.to_string(),
+                    Human(j.offset).to_string(),
                     "a finite angle, rad",
                 ));
             }

@@ -19,6 +19,7 @@
 //! assert_eq!(book.table().entries()[0].end_tick, 120);
 //! ```
 
+use gait::num::Human;
 use ipc_schema::faults::{FAULTS_MAX, FaultEntry, FaultKind};
 use serde::{Deserialize, Serialize};
 
@@ -161,7 +162,13 @@ impl Fault {
         let sd = |field, v: f64| {
             (v.is_finite() && (0.0..=10.0).contains(&v))
                 .then_some(())
-                .ok_or_else(|| bad(field, v.to_string(), "a standard deviation in [0, 10]"))
+                .ok_or_else(|| {
+                    bad(
+                        field,
+                        Human(v).to_string(),
+                        "a standard deviation in [0, 10]",
+                    )
+                })
         };
         let ticks = |field, t: u32| {
             (t <= MAX_LATENCY_TICKS)
@@ -184,7 +191,7 @@ impl Fault {
                 .ok_or_else(|| {
                     bad(
                         "velocity/angular",
-                        format!("{velocity:?} {angular:?}"),
+                        format!("{:?} {:?}", velocity.map(Human), angular.map(Human)),
                         "offsets within ±10",
                     )
                 }),
@@ -195,13 +202,17 @@ impl Fault {
                 Err(bad("joint", joint.to_string(), "a joint of the robot"))
             }
             Fault::TorqueLimit { nm, .. } if !(nm.is_finite() && nm >= 0.0) => {
-                Err(bad("nm", nm.to_string(), "a torque >= 0 N·m"))
+                Err(bad("nm", Human(nm).to_string(), "a torque >= 0 N·m"))
             }
             Fault::Turn { rad } if !(rad.is_finite() && rad.abs() <= std::f64::consts::PI) => {
-                Err(bad("rad", rad.to_string(), "an angle within ±180°"))
+                Err(bad("rad", Human(rad).to_string(), "an angle within ±180°"))
             }
             Fault::Push { x, y } if !(x.is_finite() && y.is_finite() && x.hypot(y) <= 2.0) => {
-                Err(bad("x/y", format!("{x}, {y}"), "a move of at most 2 m"))
+                Err(bad(
+                    "x/y",
+                    format!("{}, {}", Human(x), Human(y)),
+                    "a move of at most 2 m",
+                ))
             }
             _ => Ok(()),
         }

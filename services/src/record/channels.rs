@@ -63,8 +63,23 @@ pub const FEET: JsonChannel = JsonChannel {
     schema: "aicgait.Feet",
     schema_json: include_str!("../../schemas/aicgait/aicgait.Feet.json"),
 };
+/// A stack's recorder's state, the last message of each chunk it closes.
+pub const RECORDER_STATE: JsonChannel = JsonChannel {
+    topic: "/recorder/state",
+    schema: "aicgait.RecorderState",
+    schema_json: include_str!("../../schemas/aicgait/aicgait.RecorderState.json"),
+};
 /// Every JSON channel.
-pub const JSON_CHANNELS: [&JsonChannel; 7] = [&POSE, &GOAL, &TF, &LOG, &SIGNALS, &FAULTS, &FEET];
+pub const JSON_CHANNELS: [&JsonChannel; 8] = [
+    &POSE,
+    &GOAL,
+    &TF,
+    &LOG,
+    &SIGNALS,
+    &FAULTS,
+    &FEET,
+    &RECORDER_STATE,
+];
 
 /// The aic's replay log, one record per message.
 pub const REPLAY: &str = "/aic/replay";

@@ -77,8 +77,8 @@ pub struct Figures {
     pub weight_pair: (String, String),
     /// Fig. 6: each model of the last world model attached.
     pub weight_maps: Vec<WeightMap>,
-    /// Files that lost their end (a SIGKILLed recorder), read to their last complete chunk.
-    pub cut_short: Vec<String>,
+    /// Each file as read: what it held, what is damaged, where it was cut.
+    pub files: Vec<reader::FileSummary>,
 }
 
 /// Which leg Fig. 3 draws and which joint Fig. 6 maps (default: the right-middle leg, R2).
@@ -159,9 +159,7 @@ pub fn figures(
             }
             _ => {}
         })?;
-        for s in read.into_iter().filter(|s| s.cut_short.is_some()) {
-            f.cut_short.push(s.path.display().to_string());
-        }
+        f.files.extend(read);
     }
     f.gaits = gait_loops(&periods, &commands, first_model_tick);
     if let Some(bytes) = last_wm {

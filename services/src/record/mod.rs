@@ -4,6 +4,7 @@
 //! write through the same [`writer::RunWriter`].
 
 pub mod channels;
+pub mod check;
 pub mod figures;
 #[cfg(feature = "foxglove")]
 pub mod live;

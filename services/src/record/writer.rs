@@ -61,7 +61,7 @@ impl RunInfo {
 /// When a chunk is closed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Chunks {
-    /// When it holds this many bytes (uncompressed): the harness's files.
+    /// When its messages hold this many bytes: the harness's files.
     OfSize(u64),
     /// Only at [`RunWriter::flush`]: the recorder's, so that what it saved as written is
     /// exactly what the file holds (a SIGKILL costs the open chunk, and nothing it counted).
@@ -92,6 +92,33 @@ pub struct RunWriter {
     derived: Vec<(&'static JsonChannel, Value)>,
     modalities: usize,
     tap: Option<Tap>,
+    chunks: Chunks,
+    /// Message bytes in the open chunk.
+    chunk_bytes: u64,
+    /// The file read back at each flush, for the CRC of what the flush wrote.
+    check: File,
+    /// Where the bytes no CRC record covers yet start.
+    mark: u64,
+}
+
+/// The metadata record that follows each flush: the CRC32 of the file's bytes since the last
+/// one (a chunk, its message index, and whatever was written between), so a reader finds
+/// damage that a chunk's own CRC (of its uncompressed records) does not cover.
+pub const CRC_RECORD: &str = "aicgait.crc32";
+
+/// The pairs of a [`CRC_RECORD`] for bytes `from..to` with CRC32 `crc`; `check` is the CRC32
+/// of the three numbers as written, so a damaged record is told apart from damaged bytes.
+pub fn crc_pairs(from: u64, to: u64, crc: u32) -> BTreeMap<String, String> {
+    let numbers = format!("{from} {to} {crc}");
+    [
+        ("from", from.to_string()),
+        ("to", to.to_string()),
+        ("crc32", crc.to_string()),
+        ("check", crc32fast::hash(numbers.as_bytes()).to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
 }
 
 /// Where every JSON message also goes (the live view): channel, bytes, log time.
@@ -117,19 +144,19 @@ impl RunWriter {
                 source,
             })?;
         }
-        let file = File::create(path).map_err(|source| RecordError::Create {
+        let create = |source| RecordError::Create {
             path: path.into(),
             source,
-        })?;
+        };
+        let file = File::create(path).map_err(create)?;
+        let check = File::open(path).map_err(create)?;
         let mcap = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             // One thread: the recorder must not take the loop's core, and the bytes stay the
             // same from machine to machine.
             .compression_threads(0)
-            .chunk_size(match chunks {
-                Chunks::OfSize(n) => Some(n),
-                Chunks::OnFlush => None,
-            })
+            // Chunks are closed here, at a flush, each followed by the CRC of its bytes.
+            .chunk_size(None)
             .profile("aicgait")
             .library(format!("aicgait {}", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
@@ -147,6 +174,10 @@ impl RunWriter {
             derived: Vec::new(),
             modalities,
             tap: None,
+            chunks,
+            chunk_bytes: 0,
+            check,
+            mark: 0,
         };
         let mut meta = info.fields.clone();
         meta.insert("source".into(), info.source.clone());
@@ -256,7 +287,12 @@ impl RunWriter {
         *self.written.entry(topic.into()).or_default() += 1;
         self.mcap
             .write_to_known_channel(&header, data)
-            .map_err(self.fail())
+            .map_err(self.fail())?;
+        self.chunk_bytes += data.len() as u64;
+        match self.chunks {
+            Chunks::OfSize(n) if self.chunk_bytes >= n => self.flush(),
+            _ => Ok(()),
+        }
     }
 
     /// One frame of stream `T` received at `log_ns`: its raw bytes, and the JSON messages it
@@ -359,6 +395,8 @@ impl RunWriter {
             media_type: "application/json".into(),
             data: std::borrow::Cow::Owned(crate::files::world_model_bytes(wm)),
         };
+        // An attachment closes the open chunk: closed here, its CRC record written.
+        self.flush()?;
         self.mcap.attach(&a).map_err(self.fail())
     }
 
@@ -375,13 +413,33 @@ impl RunWriter {
     }
 
     /// Closes the current chunk and flushes it to the file: a reader (and a SIGKILL) then has
-    /// everything written so far.
+    /// everything written so far. Then the CRC of what reached the file since the last flush.
     pub fn flush(&mut self) -> Result<(), RecordError> {
-        self.mcap.flush().map_err(self.fail())
+        use std::io::{Read, Seek, SeekFrom};
+        self.mcap.flush().map_err(self.fail())?;
+        self.chunk_bytes = 0;
+        let io = |source| RecordError::Write {
+            path: self.path.clone(),
+            source: mcap::McapError::Io(source),
+        };
+        let end = self.check.seek(SeekFrom::End(0)).map_err(io)?;
+        if end == self.mark {
+            return Ok(());
+        }
+        let mut bytes = Vec::with_capacity((end - self.mark) as usize);
+        self.check.seek(SeekFrom::Start(self.mark)).map_err(io)?;
+        (&mut self.check)
+            .take(end - self.mark)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        let pairs = crc_pairs(self.mark, end, crc32fast::hash(&bytes));
+        self.mark = end;
+        self.metadata(CRC_RECORD, pairs)
     }
 
     /// Writes the drop counts, the summary and the index: the file is complete.
     pub fn finish(mut self) -> Result<PathBuf, RecordError> {
+        self.flush()?;
         let drops = self
             .dropped
             .iter()

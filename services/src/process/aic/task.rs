@@ -5,6 +5,7 @@
 use super::replay_log::{Aim, InputLog, Kind, Start};
 use gait::controller::JoinError;
 use gait::model::ShapeError;
+use gait::num::Human;
 use gait::reference::{Bounds, Pose2, Strategy, reference};
 use gait::sensors::{HEAD, PITCH, POSE_MODALITIES, ROLL, SIDE, YAW};
 use gait::{Controller, ForwardModel, Observed};
@@ -36,7 +37,7 @@ pub enum FrameError {
         now: u64,
     },
     /// A finite value no sensor of the robot can read (the robot file's `[sensors]`).
-    #[error("{field}[{index}] = {value} is outside ±{bound}")]
+    #[error("{field}[{index}] = {} is outside ±{}", Human(*value), Human(*bound))]
     Implausible {
         /// The frame's field.
         field: &'static str,

@@ -9,4 +9,4 @@ pub mod shell;
 pub mod task;
 
 pub use crate::stack::state_dir::RecorderStatus;
-pub use task::{Gaps, RecorderState, STATE_FILE};
+pub use task::{Gaps, RecorderState};

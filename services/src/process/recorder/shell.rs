@@ -1,13 +1,14 @@
 //! The recorder's shell: every stream's inbox, polled every [`POLL`]; the aic's replay logs
 //! and the processes' logs tailed; a chunk closed and the state saved every [`FLUSH`].
 
-use super::task::{RecorderState, STATE_FILE};
+use super::task::RecorderState;
 use crate::process::clock::shell::lockstep_clock;
 use crate::process::health::monotonic_ns;
 use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, StopReason, Wait};
+use crate::record::channels::RECORDER_STATE;
 use crate::record::channels::{Derive, raw_topic};
-use crate::record::reader::file_name;
+use crate::record::reader::{self, file_name};
 use crate::record::writer::Chunks;
 use crate::record::{RunInfo, RunWriter};
 use crate::stack::bus::{Bus, Inbox, Outbox, unix_ns};
@@ -57,7 +58,6 @@ pub struct RecorderShell {
     streams: Streams,
     model: Box<ModelFrame>,
     writer: Option<RunWriter>,
-    dir: PathBuf,
     state: RecorderState,
     status_path: PathBuf,
     replay_dir: PathBuf,
@@ -154,12 +154,7 @@ impl RecorderShell {
             .clone()
             .unwrap_or_else(|| StateDir::at(&cfg.state_dir).default_recording());
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-        let state_path = dir.join(STATE_FILE);
-        let state = std::fs::read(&state_path)
-            .ok()
-            .and_then(|b| serde_json::from_slice::<RecorderState>(&b).ok())
-            .unwrap_or_default()
-            .restarted();
+        let state = resumed_state(&dir)?.restarted();
         let preset = cfg.preset()?;
         let info = RunInfo::new("stack", "gaitctl up --record")
             .with("preset", &preset.name)
@@ -199,7 +194,6 @@ impl RecorderShell {
             streams,
             model: ModelFrame::boxed_zero(),
             writer: Some(writer),
-            dir,
             state,
             status_path: StateDir::at(&cfg.state_dir).recorder(),
             replay_dir: replay_dir(cfg),
@@ -211,7 +205,6 @@ impl RecorderShell {
             buf: Vec::new(),
             ready_out: bus.outbox(lockstep_clock(cfg))?,
         };
-        shell.save_state()?;
         Ok(shell)
     }
 
@@ -386,16 +379,13 @@ impl RecorderShell {
         Ok(())
     }
 
-    fn save_state(&self) -> Result<(), ProcessError> {
-        let path = self.dir.join(STATE_FILE);
-        let text = serde_json::to_vec_pretty(&self.state).expect("serialises");
-        crate::atomic::write(&path, &text).map_err(io(&path))
-    }
-
-    /// Closes the chunk, then saves where the recorder is and what it counted.
+    /// Writes where the recorder is and what it counted as the chunk's last message, then
+    /// closes the chunk: the frames and their count reach the disk together, or neither.
     fn flush(&mut self) -> Result<(), ProcessError> {
+        let state = serde_json::to_value(&self.state).expect("serialises");
+        let now = unix_ns();
+        self.writer().json(&RECORDER_STATE, &state, now, now)?;
         self.writer().flush()?;
-        self.save_state()?;
         let w = self.writer.as_ref().expect("open until stop");
         let status = RecorderStatus {
             file: w.path().display().to_string(),
@@ -407,6 +397,43 @@ impl RecorderShell {
         let text = serde_json::to_vec_pretty(&status).expect("serialises");
         crate::atomic::write(&self.status_path, &text).map_err(io(&self.status_path))
     }
+}
+
+/// Where the recorder of the run in `dir` was: the state in its last complete chunk (the
+/// newest file's, or an earlier one's if the newest has none), with the newest file's number.
+fn resumed_state(dir: &Path) -> Result<RecorderState, ProcessError> {
+    let Ok(files) = reader::files_of(dir) else {
+        return Ok(RecorderState::default());
+    };
+    let newest = files
+        .last()
+        .and_then(|p| {
+            p.file_name()?
+                .to_str()?
+                .strip_prefix("run-")?
+                .strip_suffix(".mcap")?
+                .parse()
+                .ok()
+        })
+        .unwrap_or(0);
+    for file in files.iter().rev() {
+        let last = reader::last_message(file, RECORDER_STATE.topic).map_err(|e| {
+            ProcessError::StateFile {
+                path: file.clone(),
+                source: std::io::Error::other(e.to_string()),
+            }
+        })?;
+        if let Some(state) = last.and_then(|b| serde_json::from_slice::<RecorderState>(&b).ok()) {
+            return Ok(RecorderState {
+                file: newest,
+                ..state
+            });
+        }
+    }
+    Ok(RecorderState {
+        file: newest,
+        ..RecorderState::default()
+    })
 }
 
 /// The files of `dir` ending in `.ext`, by name (the aic's replay logs are named by their

@@ -4,11 +4,9 @@
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// The recorder's state in the run's directory: survives its restarts.
-pub const STATE_FILE: &str = "recorder-state.json";
-
-/// Where the recorder is: what a restarted recorder goes on from. Saved right after each chunk
-/// reaches the disk, so it never points past what the files hold.
+/// Where the recorder is: what a restarted recorder goes on from. Written as the last message
+/// of each chunk (`/recorder/state`), so it says exactly what the file holds: a SIGKILL loses
+/// the open chunk and the state that counted it together.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct RecorderState {
     /// The number of the file being written (the next start writes the one after).
