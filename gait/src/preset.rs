@@ -282,7 +282,7 @@ fn bad(key: &'static str, expected: &'static str, found: impl fmt::Display) -> I
     InvalidParam {
         key,
         expected,
-        found: found.to_string(),
+        found: crate::num::humane(&found.to_string()),
     }
 }
 

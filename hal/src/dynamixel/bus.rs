@@ -48,8 +48,13 @@ pub struct DynamixelSettings {
 /// Where a status packet's parameters start.
 const PARAMS: usize = 5;
 
-/// Reads off the tick's path ask a silent servo this many times.
+/// Reads off the tick's path ask a silent servo this many times at least.
 pub const SETUP_ATTEMPTS: usize = 3;
+
+/// And for this long at least: a loaded robot computer (or the tests' emulator on a busy host)
+/// can stall for tens of milliseconds, where three reply timeouts are 9 ms. Once, a clean
+/// clone's `hw probe` on a machine at load 5 found "no answer" from the first two servos.
+pub const SETUP_PATIENCE: Duration = Duration::from_millis(300);
 
 /// What the backend knows of one servo between its reads.
 #[derive(Clone, Copy, Debug, Default)]
@@ -183,15 +188,19 @@ impl<P: Port> DynamixelBus<P> {
     }
 
     /// [`Self::read`] off the tick's path (start, probe, stop): a reply lost or late once (a
-    /// noisy bus, a host stalled past the reply timeout) is asked again, up to
-    /// [`SETUP_ATTEMPTS`] times, before the servo counts as silent.
+    /// noisy bus, a host stalled past the reply timeout) is asked again, at least
+    /// [`SETUP_ATTEMPTS`] times and for [`SETUP_PATIENCE`], before the servo counts as silent.
     fn read_patiently(&mut self, id: u8, addr: u8, len: u8) -> Result<Option<u8>, ServoBusError> {
-        for _ in 1..SETUP_ATTEMPTS {
+        let until = Instant::now() + SETUP_PATIENCE;
+        for attempt in 1.. {
             if let Some(error) = self.read(id, addr, len)? {
                 return Ok(Some(error));
             }
+            if attempt >= SETUP_ATTEMPTS && Instant::now() >= until {
+                return Ok(None);
+            }
         }
-        self.read(id, addr, len)
+        unreachable!("the loop returns")
     }
 
     /// One servo at start: found, its EEPROM settings as needed, torque on.
