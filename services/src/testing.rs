@@ -42,7 +42,7 @@ pub fn independent_reader(args: &[&str]) -> serde_json::Value {
         .expect("python3 runs");
     assert!(
         out.status.success(),
-        "the independent reader failed (pip install mcap==1.2.2 zstandard==0.26.0 jsonschema==4.26.0, as .ci/run does): {}",
+        "the independent reader failed (it needs the Python packages that scripts/test installs in target/test-env: run scripts/test once, then put target/test-env/bin first on PATH): {}",
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).expect("the reader prints JSON")

@@ -96,12 +96,19 @@ impl std::fmt::Display for Cut {
     }
 }
 
+/// A record's opcode and length, before its body.
+pub(super) const RECORD_HEADER: usize = 1 + 8;
+/// A footer's body: summary start, summary offset start, summary CRC.
+pub(super) const FOOTER_BODY: usize = 8 + 8 + 4;
+/// A data end record, header and CRC.
+pub(super) const DATA_END_RECORD: usize = RECORD_HEADER + 4;
+
 /// The size of a chunk record's header before its compressed bytes.
 fn chunk_header_len(compression_len: usize) -> usize {
     8 + 8 + 8 + 4 + 4 + compression_len + 8
 }
 
-fn u64_at(bytes: &[u8], at: usize) -> Option<u64> {
+pub(super) fn u64_at(bytes: &[u8], at: usize) -> Option<u64> {
     let b = bytes.get(at..at.checked_add(8)?)?;
     Some(u64::from_le_bytes(b.try_into().ok()?))
 }
@@ -132,7 +139,7 @@ pub(super) fn frame(bytes: &[u8], at: usize) -> Framed<'_> {
     let Some(len) = u64_at(bytes, at + 1) else {
         return Framed::End;
     };
-    let start = at + 9;
+    let start = at + RECORD_HEADER;
     // The chunk a killed writer had open: mcap writes its length when it closes it.
     if opcode == op::CHUNK && len == u64::MAX {
         return Framed::End;
@@ -172,7 +179,7 @@ pub const MAX_CHUNK: u64 = 64 << 20;
 /// length inside it would otherwise be believed), its sizes, and the time range its header
 /// gives against its messages'. `record` is the whole chunk record, opcode and length first.
 pub(super) fn open_chunk(record: &[u8]) -> Result<Vec<Record<'static>>, String> {
-    let Some(body) = record.get(9..) else {
+    let Some(body) = record.get(RECORD_HEADER..) else {
         return Err(format!("a chunk record of {} bytes", record.len()));
     };
     let header = match mcap::read::parse_record(op::CHUNK, body) {
@@ -236,7 +243,6 @@ fn chunk_records(mut record: &[u8]) -> mcap::McapResult<Vec<Record<'static>>> {
 pub(super) struct SummaryRecords {
     pub chunks: Vec<records::ChunkIndex>,
     pub statistics: Option<records::Statistics>,
-    pub channels: BTreeMap<u16, String>,
 }
 
 impl SummaryRecords {
@@ -245,9 +251,6 @@ impl SummaryRecords {
         match record {
             Record::ChunkIndex(c) => self.chunks.push(c),
             Record::Statistics(s) => self.statistics = Some(s),
-            Record::Channel(c) => {
-                self.channels.insert(c.id, c.topic);
-            }
             _ => {}
         }
     }
@@ -305,9 +308,9 @@ pub(super) fn footer_disagrees(
     body: &[u8],
     summary_at: usize,
 ) -> Option<String> {
-    if body.len() != 20 {
+    if body.len() != FOOTER_BODY {
         return Some(format!(
-            "a footer of {} bytes, where MCAP's has 20",
+            "a footer of {} bytes, where MCAP's has {FOOTER_BODY}",
             body.len()
         ));
     }
@@ -331,7 +334,7 @@ pub(super) fn footer_disagrees(
         summary_at
     };
     // The CRC covers the summary and the footer up to its own CRC field.
-    let computed = crc32fast::hash(&bytes[from..footer_at + 9 + 16]);
+    let computed = crc32fast::hash(&bytes[from..footer_at + RECORD_HEADER + FOOTER_BODY - 4]);
     (computed != footer.summary_crc).then(|| {
         format!(
             "its CRC is {computed:#010x}, the footer says {:#010x}",

@@ -4,7 +4,10 @@
 //! number and byte offset with what it held; a file that lost its end (a SIGKILLed recorder)
 //! is read to its last complete record, and said to be cut, not damaged.
 
-use super::check::{self, Cut, Damage, Framed, Held, Part, SummaryRecords};
+use super::check::{
+    self, Cut, DATA_END_RECORD, Damage, FOOTER_BODY, Framed, Held, Part, RECORD_HEADER,
+    SummaryRecords,
+};
 use mcap::records::{Record, op};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -38,6 +41,21 @@ pub fn file_name(number: u32) -> String {
     format!("run-{number:04}.mcap")
 }
 
+/// The number of a run's file, from its name: [`file_name`]'s inverse.
+///
+/// ```
+/// use services::record::reader::{file_name, file_number};
+/// assert_eq!(file_number(file_name(12).as_ref()), Some(12));
+/// assert_eq!(file_number("walk.mcap".as_ref()), None);
+/// ```
+pub fn file_number(path: &Path) -> Option<u32> {
+    let name = path.file_name()?.to_str()?;
+    name.strip_prefix("run-")?
+        .strip_suffix(".mcap")?
+        .parse()
+        .ok()
+}
+
 /// The files of a run, in order: `path` itself if it is a file.
 pub fn files_of(path: &Path) -> Result<Vec<PathBuf>, ReadError> {
     let io = |source| ReadError::Io {
@@ -51,11 +69,7 @@ pub fn files_of(path: &Path) -> Result<Vec<PathBuf>, ReadError> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(path)
         .map_err(io)?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("run-") && n.ends_with(".mcap"))
-        })
+        .filter(|p| file_number(p).is_some())
         .collect();
     files.sort();
     if files.is_empty() {
@@ -175,12 +189,12 @@ pub fn last_message(path: &Path, topic: &str) -> Result<Option<Vec<u8>>, ReadErr
     let len = file.metadata().map_err(io)?.len();
     let mut chunks = Vec::new();
     let mut at = mcap::MAGIC.len() as u64;
-    let mut header = [0u8; 9];
-    while at + 9 <= len {
+    let mut header = [0u8; RECORD_HEADER];
+    while at + RECORD_HEADER as u64 <= len {
         file.seek(SeekFrom::Start(at)).map_err(io)?;
         file.read_exact(&mut header).map_err(io)?;
         // A chunk being written has a placeholder length until it is closed.
-        let size = u64::from_le_bytes(header[1..].try_into().expect("8 bytes")).checked_add(9);
+        let size = check::u64_at(&header, 1).and_then(|l| l.checked_add(RECORD_HEADER as u64));
         let Some(size) = size.filter(|s| at.checked_add(*s).is_some_and(|end| end <= len)) else {
             break;
         };
@@ -246,7 +260,6 @@ fn read_file(path: &Path, visit: &mut impl FnMut(Item<'_>)) -> Result<FileSummar
         summary_records: SummaryRecords::default(),
         pending: None,
         hint: summary_hint(&bytes),
-        at: 0,
     };
     scan.run(magic_len, visit);
     Ok(scan.summary)
@@ -266,7 +279,9 @@ struct SummaryHint {
 
 fn summary_hint(bytes: &[u8]) -> SummaryHint {
     let mut hint = SummaryHint::default();
-    let footer_at = bytes.len().saturating_sub(8 + 29);
+    let footer_at = bytes
+        .len()
+        .saturating_sub(mcap::MAGIC.len() + RECORD_HEADER + FOOTER_BODY);
     let Framed::Record(op::FOOTER, body, _) = check::frame(bytes, footer_at) else {
         return hint;
     };
@@ -274,7 +289,7 @@ fn summary_hint(bytes: &[u8]) -> SummaryHint {
         return hint;
     };
     let start = footer.summary_start as usize;
-    hint.resync.push(start.saturating_sub(13));
+    hint.resync.push(start.saturating_sub(DATA_END_RECORD));
     let mut at = start;
     while at < footer_at {
         let Framed::Record(opcode, body, next) = check::frame(bytes, at) else {
@@ -299,6 +314,15 @@ fn summary_hint(bytes: &[u8]) -> SummaryHint {
     hint
 }
 
+/// A channel by id: as defined in the data read so far, or in the summary.
+fn channel<'c>(
+    read: &'c HashMap<u16, (String, String)>,
+    hint: &'c SummaryHint,
+    id: u16,
+) -> Option<&'c (String, String)> {
+    read.get(&id).or_else(|| hint.channels.get(&id))
+}
+
 /// One file's walk, record by record.
 struct Scan<'b> {
     bytes: &'b [u8],
@@ -311,8 +335,6 @@ struct Scan<'b> {
     /// A damaged chunk, collecting what its message index says it held.
     pending: Option<Damage>,
     hint: SummaryHint,
-    /// The record being taken.
-    at: usize,
 }
 
 impl<'b> Scan<'b> {
@@ -431,12 +453,11 @@ impl<'b> Scan<'b> {
         next: usize,
         visit: &mut impl FnMut(Item<'_>),
     ) -> Result<bool, String> {
-        self.at = at;
         if opcode == op::FOOTER {
             self.footer(at, body, next, visit);
             return Ok(false);
         }
-        if let Some(_summary_at) = self.in_summary {
+        if self.in_summary.is_some() {
             let record = mcap::read::parse_record(opcode, body).map_err(|e| e.to_string())?;
             self.summary_records.take(record);
             return Ok(true);
@@ -446,7 +467,7 @@ impl<'b> Scan<'b> {
             op::DATA_END => self.data_end(at, body, visit)?,
             _ => {
                 let record = mcap::read::parse_record(opcode, body).map_err(|e| e.to_string())?;
-                self.take(record, visit);
+                self.take(record, at, visit);
             }
         }
         Ok(true)
@@ -459,7 +480,7 @@ impl<'b> Scan<'b> {
             Ok(records) => {
                 self.summary.chunks += 1;
                 for r in records {
-                    self.take(r, visit);
+                    self.take(r, at, visit);
                 }
             }
             Err(reason) => {
@@ -474,8 +495,8 @@ impl<'b> Scan<'b> {
         }
     }
 
-    /// One record of the data section, shown to the visitor.
-    fn take(&mut self, record: Record<'_>, visit: &mut impl FnMut(Item<'_>)) {
+    /// One record of the data section (at `at`, or in the chunk at `at`), shown to the visitor.
+    fn take(&mut self, record: Record<'_>, at: usize, visit: &mut impl FnMut(Item<'_>)) {
         match record {
             Record::Channel(c) => {
                 let source = c.metadata.get("source").cloned().unwrap_or_default();
@@ -483,11 +504,7 @@ impl<'b> Scan<'b> {
             }
             Record::Message { header, data } => {
                 *self.held.messages.entry(header.channel_id).or_default() += 1;
-                let id = header.channel_id;
-                let Some((topic, source)) = self
-                    .channels
-                    .get(&id)
-                    .or_else(|| self.hint.channels.get(&id))
+                let Some((topic, source)) = channel(&self.channels, &self.hint, header.channel_id)
                 else {
                     return;
                 };
@@ -501,17 +518,13 @@ impl<'b> Scan<'b> {
                     data: &data,
                 });
             }
+            // What a damaged chunk held, from the message index after it.
             Record::MessageIndex(index) => {
                 if let Some(d) = &mut self.pending {
                     let id = index.channel_id;
-                    let topic = self
-                        .channels
-                        .get(&id)
-                        .or_else(|| self.hint.channels.get(&id))
+                    let topic = channel(&self.channels, &self.hint, id)
                         .map_or_else(|| format!("channel {id}"), |c| c.0.clone());
                     *d.lost.entry(topic).or_default() += index.records.len() as u64;
-                    *self.held.messages.entry(index.channel_id).or_default() +=
-                        index.records.len() as u64;
                 }
             }
             Record::Attachment { header, data, .. } => visit(Item::Attachment {
@@ -520,7 +533,7 @@ impl<'b> Scan<'b> {
                 data: &data,
             }),
             Record::Metadata(m) if m.name == super::writer::CRC_RECORD => {
-                self.crc_record(&m.metadata, visit)
+                self.crc_record(&m.metadata, at, visit)
             }
             Record::Metadata(m) => visit(Item::Metadata {
                 name: &m.name,
@@ -532,8 +545,12 @@ impl<'b> Scan<'b> {
 
     /// A writer's CRC of the bytes before it: damage there that no other check found is
     /// reported as the first chunk's in those bytes (its compressed framing).
-    fn crc_record(&mut self, pairs: &BTreeMap<String, String>, visit: &mut impl FnMut(Item<'_>)) {
-        let at = self.at;
+    fn crc_record(
+        &mut self,
+        pairs: &BTreeMap<String, String>,
+        at: usize,
+        visit: &mut impl FnMut(Item<'_>),
+    ) {
         match check::crc_record_disagrees(self.bytes, pairs) {
             Ok(None) => {}
             Err(reason) => self.damaged(Part::Record(op::METADATA), at, reason, visit),
@@ -571,7 +588,7 @@ impl<'b> Scan<'b> {
         else {
             unreachable!("parsed as a data end")
         };
-        self.in_summary = Some(at + 9 + body.len());
+        self.in_summary = Some(at + RECORD_HEADER + body.len());
         let computed = crc32fast::hash(&self.bytes[..at]);
         if end.data_section_crc != 0
             && computed != end.data_section_crc
@@ -604,7 +621,10 @@ impl<'b> Scan<'b> {
         }
         let rest = &self.bytes[next..];
         // A footer of the wrong length is damaged (it swallowed the magic), not cut.
-        if body.len() == 20 && rest.len() < mcap::MAGIC.len() && mcap::MAGIC.starts_with(rest) {
+        if body.len() == FOOTER_BODY
+            && rest.len() < mcap::MAGIC.len()
+            && mcap::MAGIC.starts_with(rest)
+        {
             // Cut while writing its last 8 bytes: everything was checked.
             self.summary.cut = Some(Cut {
                 offset: next as u64,

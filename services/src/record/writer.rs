@@ -63,8 +63,8 @@ impl RunInfo {
 pub enum Chunks {
     /// When its messages hold this many bytes: the harness's files.
     OfSize(u64),
-    /// Only at [`RunWriter::flush`]: the recorder's, so that what it saved as written is
-    /// exactly what the file holds (a SIGKILL costs the open chunk, and nothing it counted).
+    /// Only at [`RunWriter::flush`]: the recorder's, whose count of what it wrote is the
+    /// chunk's last message (a SIGKILL costs the open chunk and the count of it together).
     OnFlush,
 }
 
