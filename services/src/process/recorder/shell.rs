@@ -293,6 +293,8 @@ impl RecorderShell {
             return Ok(());
         }
         if let Some(wm) = self.models.world_model(models) {
+            // An attachment closes the open chunk: its last message must be the count.
+            self.write_state()?;
             self.writer().world_model(&wm, now)?;
             self.models.attached = models;
         }
@@ -379,12 +381,19 @@ impl RecorderShell {
         Ok(())
     }
 
-    /// Writes where the recorder is and what it counted as the chunk's last message, then
-    /// closes the chunk: the frames and their count reach the disk together, or neither.
-    fn flush(&mut self) -> Result<(), ProcessError> {
+    /// Where the recorder is and what it counted, as a message: the last of every chunk it
+    /// closes (at a flush, and before an attachment, which closes one too).
+    fn write_state(&mut self) -> Result<(), ProcessError> {
         let state = serde_json::to_value(&self.state).expect("serialises");
         let now = unix_ns();
         self.writer().json(&RECORDER_STATE, &state, now, now)?;
+        Ok(())
+    }
+
+    /// Writes where the recorder is and what it counted as the chunk's last message, then
+    /// closes the chunk: the frames and their count reach the disk together, or neither.
+    fn flush(&mut self) -> Result<(), ProcessError> {
+        self.write_state()?;
         self.writer().flush()?;
         let w = self.writer.as_ref().expect("open until stop");
         let status = RecorderStatus {
@@ -407,14 +416,7 @@ fn resumed_state(dir: &Path) -> Result<RecorderState, ProcessError> {
     };
     let newest = files
         .last()
-        .and_then(|p| {
-            p.file_name()?
-                .to_str()?
-                .strip_prefix("run-")?
-                .strip_suffix(".mcap")?
-                .parse()
-                .ok()
-        })
+        .and_then(|p| reader::file_number(p))
         .unwrap_or(0);
     for file in files.iter().rev() {
         let last = reader::last_message(file, RECORDER_STATE.topic).map_err(|e| {
