@@ -205,9 +205,10 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
     let servos: services::process::hal::ServoStatus =
         serde_json::from_slice(&std::fs::read(state.join("servos.json")).unwrap()).unwrap();
     assert_eq!(servos.joints.len(), 18);
-    // A host stall can make one read time out and its late answer be refused as corrupted
-    // (CI saw 1 and 1 in 1590 reads): the HAL counts and drops them. A bus that loses frames
-    // on its own would show far more.
+    // A host stall can make a read time out and its late answer be refused as corrupted (CI
+    // saw 1 and 1 in 1 590 reads, then 11 and 11 in 1 497 with the emulator below the loop's
+    // priority; with it above, and late answers taken, 0 in 6 loaded runs: docs/RESULTS.md).
+    // The HAL counts and drops them. A bus that loses frames on its own would show far more.
     assert!(
         servos.reads > 500 && (servos.timeouts + servos.corrupted) * 100 <= servos.reads,
         "{servos:?}"

@@ -283,6 +283,19 @@ impl AxBus {
     }
 }
 
+/// Servos are microcontrollers of their own: no process of the host delays their answers. The
+/// emulator's thread runs above the loop's processes (nice −5 where permitted, see
+/// `services::control::supervisor`) where it may, else at the nice it has: a starved emulator
+/// answers late, and the late answer reads as a lost reply and a corrupted one (CI saw 11 and
+/// 11 in 1 497 reads, docs/RESULTS.md, "Real backends").
+fn hardware_priority() {
+    // SAFETY: setpriority on this thread (a Linux thread is a task of its own to it).
+    unsafe {
+        let tid = libc::gettid() as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, -10);
+    }
+}
+
 /// The emulator serving one end of a pseudo-terminal until dropped.
 pub struct Served {
     /// The bus, shared with the test (and the simulator's driver).
@@ -298,6 +311,7 @@ impl Served {
         let stop = Arc::new(AtomicBool::new(false));
         let (b, s) = (bus.clone(), stop.clone());
         let thread = std::thread::spawn(move || {
+            hardware_priority();
             serialport::SerialPort::set_timeout(&mut port, Duration::from_millis(5)).ok();
             let (mut pending, mut out, mut buf) = (Vec::new(), Vec::new(), [0u8; 512]);
             while !s.load(Ordering::Relaxed) {

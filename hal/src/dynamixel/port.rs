@@ -10,7 +10,8 @@ use std::time::{Duration, Instant};
 pub trait Port: Send {
     /// Writes every byte.
     fn write_all(&mut self, bytes: &[u8]) -> io::Result<()>;
-    /// Reads until `buf` is full or `deadline` passes; the bytes read.
+    /// Reads until `buf` is full or `deadline` passes, taking what has arrived by then even
+    /// when called late; the bytes read.
     fn read_until(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize>;
     /// Drops bytes that arrived late for an earlier transaction.
     fn discard_input(&mut self) -> io::Result<()>;
@@ -25,10 +26,9 @@ impl Port for serialport::TTYPort {
     fn read_until(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize> {
         let mut got = 0;
         while got < buf.len() {
+            // Past the deadline, what has already arrived is still taken: a host that stalled
+            // this process after the request must not count the answer waiting for it as lost.
             let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                break;
-            }
             serialport::SerialPort::set_timeout(self, left).map_err(io::Error::from)?;
             match self.read(&mut buf[got..]) {
                 Ok(0) => break,
