@@ -24,6 +24,8 @@ mod report;
 mod resume;
 #[cfg(feature = "sim")]
 mod simcmd;
+#[cfg(feature = "sim")]
+mod soak;
 mod status;
 mod up;
 
@@ -79,6 +81,12 @@ enum Command {
     },
     /// Start and supervise the multi-process stack in its own iceoryx2 domain (Ctrl-C stops it).
     Up(Box<up::UpArgs>),
+    /// M minutes of chaos on a realtime simulated stack (every process killed in turn, the
+    /// learner and the recorder frozen, every fault kind), then what must hold: no sample lost
+    /// or journaled twice, every tick recorded or counted, no tick running without a command
+    /// past the safe hold, replay verified, nothing left running, memory flat. Exit 1 if not.
+    #[cfg(feature = "sim")]
+    Soak(Box<soak::SoakArgs>),
     /// Bring up a real robot: probe its servos and pose source, jog a joint, stand, relax.
     Hw {
         #[command(subcommand)]
@@ -138,7 +146,7 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     services::process::quiet_iceoryx2();
-    if !matches!(cli.command, Command::Up(_) | Command::Process(_)) {
+    if !matches!(cli.command, Command::Up(_) | Command::Process(_)) && !is_soak(&cli.command) {
         // Output into a closed pipe ends the command quietly, as Unix tools do (Rust ignores
         // SIGPIPE, so `println!` would panic). The supervisor and the processes keep ignoring it:
         // their output is diagnostics, and a closed terminal must not stop a walking robot.
@@ -154,6 +162,16 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// A soak supervises a stack in this process: it ignores SIGPIPE as `up` does.
+fn is_soak(command: &Command) -> bool {
+    #[cfg(feature = "sim")]
+    if matches!(command, Command::Soak(_)) {
+        return true;
+    }
+    let _ = command;
+    false
+}
+
 fn run(command: Command) -> Result<(), CliError> {
     match command {
         Command::Offline(a) => offline::run(a),
@@ -165,6 +183,8 @@ fn run(command: Command) -> Result<(), CliError> {
         #[cfg(feature = "sim")]
         Command::Bench { command } => bench::run(command),
         Command::Up(a) => up::up(*a),
+        #[cfg(feature = "sim")]
+        Command::Soak(a) => soak::run(*a),
         Command::Down(a) => up::down(a),
         Command::Domain { command } => domain::run(command),
         Command::InstallUnits(a) => install::run(a),

@@ -250,7 +250,7 @@ impl UpArgs {
 
     /// The stack's configuration; a bad preset, robot or checkpoint is refused here, not in
     /// six logs.
-    fn config(&self) -> Result<StackConfig, CliError> {
+    pub(crate) fn config(&self) -> Result<StackConfig, CliError> {
         let d = self.domain.domain()?;
         let resume = self.resume()?;
         let preset = match &resume {

@@ -7,5 +7,6 @@ pub mod client;
 pub mod drill;
 pub mod restart;
 pub mod snapshot;
+pub mod soak;
 pub mod supervisor;
 pub mod units;
