@@ -17,6 +17,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::{Rng, SeedableRng};
+
 /// The shipped PhantomX file with the emulator's port and a loopback pose source.
 fn robot_file(dir: &TempDir, port: &str, udp: &str) -> String {
     let (_, text) = hal::robot::RobotFile::open("phantomx-ax18").unwrap();
@@ -155,12 +158,16 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
     ok(&["hw", "relax", "--robot", &file]);
     served.wait_until(|b| b.servos.iter().all(|s| !s.torque_on()));
 
-    // The stack on the emulated robot, realtime, 3 s.
+    // The stack on the emulated robot, realtime, 10 s, with an operator's dead-man switch.
     let state = dir.join("state");
     let domain = format!("t-hw-{}", std::process::id());
+    let deadman = {
+        let probe = UdpSocket::bind("127.0.0.1:0").unwrap();
+        probe.local_addr().unwrap().to_string()
+    };
     let ticks_before = served.with(|b| b.stats.ticks);
     let t0 = Instant::now();
-    let status = Command::new(env!("CARGO_BIN_EXE_gaitctl-under-test"))
+    let mut up = Command::new(env!("CARGO_BIN_EXE_gaitctl-under-test"))
         .args([
             "up",
             "--robot",
@@ -168,16 +175,22 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
             "--domain",
             &domain,
             "--until-tick",
-            "300",
+            "1000",
+            "--deadman",
+            "60",
+            "--deadman-bind",
+            &deadman,
             "--state-dir",
         ])
         .arg(&state)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
-        .status()
+        .spawn()
         .unwrap();
     let log =
         |p: &str| std::fs::read_to_string(state.join(format!("logs/{p}.log"))).unwrap_or_default();
+    bad_input_over_the_wire(&state, &domain, &udp, &deadman, &log);
+    let status = up.wait().unwrap();
     assert!(
         status.success(),
         "up failed after {:?}: hal {} pose {}",
@@ -201,6 +214,12 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
     let stack: serde_json::Value =
         serde_json::from_slice(&std::fs::read(state.join("stack.json")).unwrap()).unwrap();
     assert_eq!(stack["hardware"], true);
+    // Nothing the fuzz sent crashed a process.
+    let sup: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(state.join("supervisor.json")).unwrap()).unwrap();
+    for p in sup["processes"].as_array().unwrap() {
+        assert_eq!(p["restarts"], 0, "{sup:#}");
+    }
     // The HAL's account of the servos (what `gaitctl status` shows).
     let servos: services::process::hal::ServoStatus =
         serde_json::from_slice(&std::fs::read(state.join("servos.json")).unwrap()).unwrap();
@@ -219,5 +238,187 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
             .iter()
             .all(|j| j.age_ticks <= 4 && j.errors == "none"),
         "{servos:?}"
+    );
+}
+
+/// Datagrams the fuzz sent, by the reason each must be refused for.
+#[derive(Debug, Default, PartialEq)]
+struct Sent {
+    malformed: u64,
+    stale: u64,
+    replayed: u64,
+}
+
+/// A good pose datagram of sequence `sequence`, sent `age` ago.
+fn pose_datagram(sequence: u64, age: Duration) -> Datagram {
+    Datagram {
+        sequence,
+        source_ns: services::stack::bus::unix_ns() - age.as_nanos() as u64,
+        confidence: 3,
+        position: [0.0, 0.0, 0.1],
+        orientation: [0.0, 0.0, 0.0, 1.0],
+        velocity: [0.0; 3],
+        angular_velocity: [0.0; 3],
+    }
+}
+
+/// Random bytes, `least` to `least + spread - 1` of them.
+fn noise(rng: &mut ChaCha8Rng, least: usize, spread: u32) -> Vec<u8> {
+    let mut b = vec![0u8; least + (rng.next_u32() % spread) as usize];
+    rng.fill_bytes(&mut b);
+    b
+}
+
+/// Random, truncated, oversized, non-finite, stale and replayed datagrams to the pose source
+/// (beside the tracker's good stream, whose sequence is far past the replayed ones).
+fn fuzz_pose(to: &str, rng: &mut ChaCha8Rng) -> Sent {
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut sent = Sent::default();
+    let good = pose_datagram(u64::MAX / 2, Duration::ZERO).encode();
+    for i in 0..240u64 {
+        let bytes = match i % 6 {
+            // Random bytes, of any length but a datagram's.
+            0 => {
+                let b = noise(rng, 0, 300);
+                if b.len() == good.len() {
+                    b[1..].to_vec()
+                } else {
+                    b
+                }
+            }
+            1 => good[..(rng.next_u32() as usize % good.len())].to_vec(),
+            2 => [&good[..], &noise(rng, 1, 2500)].concat(),
+            3 => {
+                let mut b = good;
+                b[24 + 8 * (rng.next_u32() as usize % 13)..][..8]
+                    .copy_from_slice(&f64::NAN.to_le_bytes());
+                b.to_vec()
+            }
+            4 => {
+                sent.stale += 1;
+                pose_datagram(u64::MAX / 2 + i, Duration::from_secs(10))
+                    .encode()
+                    .to_vec()
+            }
+            _ => {
+                sent.replayed += 1;
+                pose_datagram(1 + i % 10, Duration::ZERO).encode().to_vec()
+            }
+        };
+        sent.malformed += u64::from(i % 6 < 4);
+        tx.send_to(&bytes, to).unwrap();
+        if i % 20 == 19 {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    sent
+}
+
+/// The same kinds to the dead-man switch, then good heartbeats: `(sent, heartbeats taken)`.
+fn fuzz_deadman(to: &str, rng: &mut ChaCha8Rng) -> (Sent, u64) {
+    use services::process::hal::deadman::Heartbeat;
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut sent = Sent::default();
+    let good = Heartbeat { sequence: 5 }.encode();
+    for i in 0..90u64 {
+        let bytes = match i % 3 {
+            0 => noise(rng, 17, 200),
+            1 => good[..(rng.next_u32() as usize % good.len())].to_vec(),
+            _ => [&good[..], &noise(rng, 1, 2000)].concat(),
+        };
+        sent.malformed += 1;
+        tx.send_to(&bytes, to).unwrap();
+    }
+    // Sequence 5 taken, then sent again and an older one: replays.
+    for sequence in [5, 5, 3] {
+        tx.send_to(&Heartbeat { sequence }.encode(), to).unwrap();
+    }
+    sent.replayed = 2;
+    for sequence in 6..=8 {
+        tx.send_to(&Heartbeat { sequence }.encode(), to).unwrap();
+    }
+    (sent, 4)
+}
+
+/// Waits (up to 20 s) until `read` gives a value `done` accepts; the last one read.
+fn wait_for<T: std::fmt::Debug>(
+    what: &str,
+    read: impl Fn() -> Option<T>,
+    done: impl Fn(&T) -> bool,
+) -> T {
+    let t0 = Instant::now();
+    loop {
+        if let Some(v) = read().filter(|v| done(v)) {
+            return v;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "{what}: {:?}",
+            read()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Bad input over the wire from another process (this one) while the stack runs: each
+/// datagram refused and counted by its reason, the good stream taken again afterwards, the
+/// counts in `status --json` and in `status`'s words.
+fn bad_input_over_the_wire(
+    state: &std::path::Path,
+    domain: &str,
+    pose: &str,
+    deadman: &str,
+    log: &dyn Fn(&str) -> String,
+) {
+    let dir = services::stack::state_dir::StateDir::at(state);
+    let before = wait_for(
+        "the pose reader taking the tracker's stream",
+        || dir.read_pose(),
+        |p| p.counts.accepted > 0,
+    );
+    // (Datagrams queued before the reader's first tick are stale when it reads them: counted.)
+    let b = before.counts;
+    let mut rng = ChaCha8Rng::seed_from_u64(27);
+    let sent = fuzz_pose(pose, &mut rng);
+    let (to_deadman, heartbeats) = fuzz_deadman(deadman, &mut rng);
+    let c = wait_for(
+        "every refusal counted",
+        || dir.read_pose(),
+        |p| p.counts.rejected() >= b.rejected() + 240,
+    )
+    .counts;
+    let got = Sent {
+        malformed: c.malformed - b.malformed,
+        stale: c.stale - b.stale,
+        replayed: c.duplicated + c.out_of_order - b.duplicated - b.out_of_order,
+    };
+    assert_eq!(got, sent, "{c:?}, before {b:?}: {}", log("pose"));
+    assert_eq!(c.low_confidence, b.low_confidence, "{c:?}");
+    // The good stream is taken again.
+    wait_for(
+        "the tracker's stream taken after the fuzz",
+        || dir.read_pose(),
+        |p| p.counts.accepted > c.accepted + 50,
+    );
+    let d = wait_for(
+        "the dead-man's counts",
+        || dir.read_deadman(),
+        |d| d.heartbeats >= heartbeats && d.malformed + d.replayed >= 92,
+    );
+    assert_eq!(
+        (d.heartbeats, d.malformed, d.replayed),
+        (heartbeats, to_deadman.malformed, to_deadman.replayed),
+        "{}",
+        log("hal")
+    );
+    let o = gaitctl(&["status", "--json", "--domain", domain]);
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(s["streams"]["camera_refused"]["stale"], c.stale, "{s:#}");
+    assert_eq!(s["deadman"]["replayed"], 2, "{s:#}");
+    let text =
+        String::from_utf8_lossy(&gaitctl(&["status", "--domain", domain]).stdout).into_owned();
+    assert!(
+        text.contains(&format!("malformed {}, stale {}", c.malformed, c.stale)),
+        "{text}"
     );
 }

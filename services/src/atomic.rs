@@ -85,3 +85,21 @@ fn sync_dir(path: &Path) -> io::Result<()> {
     };
     File::open(dir)?.sync_all()
 }
+
+/// A thread that writes each file content it is handed to `path`, atomically (see [`write`]):
+/// a status file's fsync never stalls a process's loop. It ends when the sender is dropped;
+/// `who` names the process in its complaints.
+pub fn writer_thread(
+    path: std::path::PathBuf,
+    who: &'static str,
+) -> std::sync::mpsc::Sender<Vec<u8>> {
+    let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
+    std::thread::spawn(move || {
+        for bytes in rx {
+            if let Err(e) = write(&path, &bytes) {
+                eprintln!("{who}: cannot write {}: {e}", path.display());
+            }
+        }
+    });
+    tx
+}

@@ -60,6 +60,12 @@ pub fn status(a: StatusArgs) -> Result<(), CliError> {
     if let Some(sv) = &st.servos {
         println!("{}", servo_line(sv));
     }
+    if let Some(d) = &st.deadman {
+        println!(
+            "dead-man: {} heartbeats taken; refused {} malformed, {} replayed",
+            d.heartbeats, d.malformed, d.replayed
+        );
+    }
     if !st.faults.is_empty() || !st.frozen.is_empty() {
         println!("faults:");
         for f in &st.faults {
@@ -115,8 +121,12 @@ fn print_streams(st: &Snapshot, a: &ipc_schema::supervision::AicStatus) {
         2 => "  (feedback stale: leaning on the prediction)".into(),
         _ => "  (odometry and feedback missing: leaning on the prediction)".into(),
     };
+    let why = match &st.streams.camera_refused {
+        Some(c) if c.rejected() > 0 => format!(" ({})", c.reasons()),
+        _ => String::new(),
+    };
     println!(
-        "streams: camera rejected {}; feedback rejected {}, stale {}; odometry rejected {}, stale {}; estimate resets {}{leaning}",
+        "streams: camera rejected {}{why}; feedback rejected {}, stale {}; odometry rejected {}, stale {}; estimate resets {}{leaning}",
         st.streams
             .camera
             .rejected

@@ -50,7 +50,7 @@ impl PoseReading {
 }
 
 /// Readings a source refused, by reason, over its life.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct PoseCounters {
     /// Taken.
     pub accepted: u64,
@@ -70,6 +70,46 @@ impl PoseCounters {
     /// All refused.
     pub fn rejected(&self) -> u64 {
         self.malformed + self.stale + self.duplicated + self.out_of_order + self.low_confidence
+    }
+
+    /// Each count of both (a source's and its reader's own).
+    pub fn plus(&self, o: &PoseCounters) -> PoseCounters {
+        PoseCounters {
+            accepted: self.accepted + o.accepted,
+            malformed: self.malformed + o.malformed,
+            stale: self.stale + o.stale,
+            duplicated: self.duplicated + o.duplicated,
+            out_of_order: self.out_of_order + o.out_of_order,
+            low_confidence: self.low_confidence + o.low_confidence,
+        }
+    }
+
+    /// The refusals by reason, as a person reads them: `"low confidence 250, malformed 6"`
+    /// (`"none"` when there are none).
+    ///
+    /// ```
+    /// use hal::pose::PoseCounters;
+    /// let c = PoseCounters { malformed: 6, low_confidence: 250, ..Default::default() };
+    /// assert_eq!(c.reasons(), "malformed 6, low confidence 250");
+    /// assert_eq!(PoseCounters::default().reasons(), "none");
+    /// ```
+    pub fn reasons(&self) -> String {
+        let all = [
+            ("malformed", self.malformed),
+            ("stale", self.stale),
+            ("duplicated", self.duplicated),
+            ("out of order", self.out_of_order),
+            ("low confidence", self.low_confidence),
+        ];
+        let given: Vec<String> = all
+            .iter()
+            .filter(|(_, n)| *n > 0)
+            .map(|(why, n)| format!("{why} {n}"))
+            .collect();
+        if given.is_empty() {
+            return "none".into();
+        }
+        given.join(", ")
     }
 }
 

@@ -55,6 +55,9 @@ pub struct Snapshot {
     pub recorder: Option<RecorderStatus>,
     /// A robot's servos, as the HAL last wrote them.
     pub servos: Option<ServoStatus>,
+    /// The dead-man switch's heartbeats and refusals, as the HAL last wrote them (`up
+    /// --deadman`).
+    pub deadman: Option<crate::stack::state_dir::DeadmanStatus>,
     /// The aic's full status, for text output.
     #[serde(skip)]
     pub aic: Option<AicStatus>,
@@ -169,6 +172,9 @@ pub fn describe(fault: &Fault, robot: &hal::robot::RobotFile) -> String {
 pub struct StreamsView {
     /// The camera's samples, as the pose reader counts them.
     pub camera: Counts,
+    /// The camera's (or a robot's pose source's) readings taken and refused, by reason, as
+    /// the pose reader last wrote them (`pose.json`).
+    pub camera_refused: Option<hal::pose::PoseCounters>,
     /// The servos' feedback, as the aic counts it.
     pub feedback: Counts,
     /// The pose reader's odometry, as the aic counts it.
@@ -270,7 +276,7 @@ impl Stack {
             faults: f.faults,
             frozen: f.frozen,
             thawed: f.thawed,
-            streams: streams_view(&st),
+            streams: streams_view(&st, &self.state()),
             leaning_on_prediction: a.map(|a| Leaning {
                 pose: a.leaning & 1 != 0,
                 efforts: a.leaning & 2 != 0,
@@ -279,6 +285,7 @@ impl Stack {
             prediction_error: prediction_errors(a.as_ref()),
             recorder: self.state().read_recorder(),
             servos: self.state().read_servos(),
+            deadman: self.state().read_deadman(),
             aic: a,
         })
     }
@@ -316,9 +323,10 @@ fn process_view(p: &super::client::ProcessStatus) -> ProcessView {
     }
 }
 
-fn streams_view(st: &Status) -> StreamsView {
+fn streams_view(st: &Status, state: &crate::stack::state_dir::StateDir) -> StreamsView {
     let a = st.aic;
     StreamsView {
+        camera_refused: state.read_pose().map(|p| p.counts),
         camera: Counts {
             rejected: st.heartbeat_of("pose").map(|h| h.rejected),
             stale: None,

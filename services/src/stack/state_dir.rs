@@ -71,6 +71,18 @@ impl StateDir {
         self.file("servos.json")
     }
 
+    /// `pose.json`: [`PoseStatus`], rewritten by the pose reader when its counts change (at
+    /// most each second).
+    pub fn pose(&self) -> PathBuf {
+        self.file("pose.json")
+    }
+
+    /// `deadman.json`: [`DeadmanStatus`], rewritten by the HAL when its counts change (at
+    /// most each second), with `up --deadman`.
+    pub fn deadman(&self) -> PathBuf {
+        self.file("deadman.json")
+    }
+
     /// `recorder.json`: [`RecorderStatus`], rewritten by the recorder with each chunk.
     pub fn recorder(&self) -> PathBuf {
         self.file("recorder.json")
@@ -140,6 +152,16 @@ impl StateDir {
     /// A robot's servos as the HAL last wrote them, if it did.
     pub fn read_servos(&self) -> Option<ServoStatus> {
         read_json(&self.servos())
+    }
+
+    /// The pose reader's counts as it last wrote them, if it did.
+    pub fn read_pose(&self) -> Option<PoseStatus> {
+        read_json(&self.pose())
+    }
+
+    /// The dead-man switch's counts as the HAL last wrote them, if it did.
+    pub fn read_deadman(&self) -> Option<DeadmanStatus> {
+        read_json(&self.deadman())
     }
 }
 
@@ -247,6 +269,26 @@ pub struct JointStatus {
     pub warning: Option<String>,
 }
 
+/// The camera's (or a robot's pose source's) readings taken and refused, by reason, over the
+/// pose reader's life (`pose.json`; `gaitctl status` shows it).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct PoseStatus {
+    /// Taken and refused, by reason.
+    pub counts: hal::pose::PoseCounters,
+}
+
+/// The operator's heartbeats taken and datagrams refused, by reason, over the HAL's life
+/// (`deadman.json`).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+pub struct DeadmanStatus {
+    /// Heartbeats taken.
+    pub heartbeats: u64,
+    /// Not a heartbeat: a wrong length, magic or version.
+    pub malformed: u64,
+    /// A sequence number that does not go forward from its sender (a replayed datagram).
+    pub replayed: u64,
+}
+
 /// What `gaitctl status` shows of the recorder (`recorder.json`).
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct RecorderStatus {
@@ -279,6 +321,8 @@ mod tests {
             ("faults.json", d.faults()),
             ("servos.json", d.servos()),
             ("recorder.json", d.recorder()),
+            ("pose.json", d.pose()),
+            ("deadman.json", d.deadman()),
             ("record", d.default_recording()),
             ("replay", d.replay()),
             ("logs", d.logs()),

@@ -4,6 +4,7 @@
 //! The heartbeat is a small UDP datagram ([`Heartbeat`]) from `gaitctl deadman`, on the robot
 //! or a second machine, or from a handheld that sends the same bytes.
 
+use crate::stack::state_dir::DeadmanStatus;
 use std::net::UdpSocket;
 
 /// One operator heartbeat: `AICD`, version 1, a sequence number (16 bytes, little-endian).
@@ -99,37 +100,109 @@ impl Deadman {
     }
 }
 
+/// Senders whose last sequence number is kept (a replay is judged per sender); the oldest is
+/// forgotten past this many.
+const SENDERS: usize = 16;
+
+/// What the switch makes of each datagram: a heartbeat, or refused by reason. A sequence that
+/// does not go forward from its sender (address and port) is a replay: an old heartbeat sent
+/// again must not keep a robot going whose operator is gone. A restarted `gaitctl deadman`
+/// sends from a new port, so it is a new sender.
+///
+/// ```
+/// use services::process::hal::deadman::{Heartbeat, HeartbeatJudge};
+/// let mut j = HeartbeatJudge::default();
+/// let a = "127.0.0.1:4000".parse().unwrap();
+/// assert!(j.take(&Heartbeat { sequence: 1 }.encode(), a));
+/// assert!(!j.take(&Heartbeat { sequence: 1 }.encode(), a), "replayed");
+/// assert!(!j.take(b"AICD", a), "malformed");
+/// assert!(j.take(&Heartbeat { sequence: 1 }.encode(), "127.0.0.1:4001".parse().unwrap()));
+/// assert_eq!((j.counts.heartbeats, j.counts.malformed, j.counts.replayed), (2, 1, 1));
+/// ```
+#[derive(Clone, Debug, Default)]
+pub struct HeartbeatJudge {
+    last: std::collections::VecDeque<(std::net::SocketAddr, u64)>,
+    /// Taken and refused, by reason.
+    pub counts: DeadmanStatus,
+}
+
+impl HeartbeatJudge {
+    /// Whether the datagram `bytes` from `from` is a heartbeat (counted either way).
+    pub fn take(&mut self, bytes: &[u8], from: std::net::SocketAddr) -> bool {
+        let Some(h) = Heartbeat::decode(bytes) else {
+            self.counts.malformed += 1;
+            return false;
+        };
+        match self.last.iter_mut().find(|(a, _)| *a == from) {
+            Some((_, last)) if h.sequence <= *last => {
+                self.counts.replayed += 1;
+                return false;
+            }
+            Some((_, last)) => *last = h.sequence,
+            None => {
+                if self.last.len() == SENDERS {
+                    self.last.pop_front();
+                }
+                self.last.push_back((from, h.sequence));
+            }
+        }
+        self.counts.heartbeats += 1;
+        true
+    }
+}
+
 /// The HAL's socket and the rule.
 pub struct DeadmanSwitch {
     socket: UdpSocket,
     /// The rule.
     pub rule: Deadman,
-    /// Heartbeats taken, datagrams refused.
-    pub counts: (u64, u64),
+    /// What each datagram was.
+    pub judge: HeartbeatJudge,
+    /// `deadman.json`'s writer, and what it was last handed when.
+    status_out: std::sync::mpsc::Sender<Vec<u8>>,
+    saved: Option<(std::time::Instant, DeadmanStatus)>,
 }
 
 impl DeadmanSwitch {
-    /// Listens at `bind`, armed now.
-    pub fn bind(bind: &str, timeout_s: f64, now_ns: u64) -> std::io::Result<Self> {
+    /// Listens at `bind`, armed now; its counts go to `status` (`deadman.json`).
+    pub fn bind(
+        bind: &str,
+        timeout_s: f64,
+        now_ns: u64,
+        status: std::path::PathBuf,
+    ) -> std::io::Result<Self> {
         let socket = UdpSocket::bind(bind)?;
         socket.set_nonblocking(true)?;
         Ok(DeadmanSwitch {
             socket,
             rule: Deadman::new((timeout_s * 1e9) as u64, now_ns),
-            counts: (0, 0),
+            judge: HeartbeatJudge::default(),
+            status_out: crate::atomic::writer_thread(status, "hal"),
+            saved: None,
         })
+    }
+
+    /// Hands the counts to the file's writer if they changed, at most once a second (off the
+    /// tick: the HAL's postprocess).
+    pub fn save(&mut self) {
+        let now = std::time::Instant::now();
+        let due = self.saved.is_none_or(|(at, counts)| {
+            counts != self.judge.counts && now - at >= std::time::Duration::from_secs(1)
+        });
+        if due {
+            self.saved = Some((now, self.judge.counts));
+            let json = serde_json::to_vec_pretty(&self.judge.counts).expect("serialises");
+            let _ = self.status_out.send(json);
+        }
     }
 
     /// Takes every datagram that arrived (never blocks).
     pub fn listen(&mut self, now_ns: u64) {
+        // Longer than a heartbeat: an oversized datagram arrives cut to this, still too long.
         let mut buf = [0u8; 64];
-        while let Ok(n) = self.socket.recv(&mut buf) {
-            match Heartbeat::decode(&buf[..n]) {
-                Some(_) => {
-                    self.counts.0 += 1;
-                    self.rule.heard(now_ns);
-                }
-                None => self.counts.1 += 1,
+        while let Ok((n, from)) = self.socket.recv_from(&mut buf) {
+            if self.judge.take(&buf[..n], from) {
+                self.rule.heard(now_ns);
             }
         }
     }

@@ -112,7 +112,10 @@ impl DirectBus {
             totals: (0, 0, 0),
             saved: None,
             names: robot.joint_names(),
-            status_out: status_writer(crate::stack::state_dir::StateDir::at(state_dir).servos()),
+            status_out: crate::atomic::writer_thread(
+                crate::stack::state_dir::StateDir::at(state_dir).servos(),
+                "hal",
+            ),
         }))
     }
 
@@ -184,20 +187,6 @@ impl DirectBus {
     }
 }
 
-/// A thread that writes each `servos.json` it is handed, atomically: an fsync never stalls
-/// the HAL's loop. It ends with the HAL.
-fn status_writer(path: std::path::PathBuf) -> std::sync::mpsc::Sender<Vec<u8>> {
-    let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
-    std::thread::spawn(move || {
-        for json in rx {
-            if let Err(e) = crate::atomic::write(&path, &json) {
-                eprintln!("hal: cannot write {}: {e}", path.display());
-            }
-        }
-    });
-    tx
-}
-
 /// The `hal` process.
 pub struct HalShell {
     cfg: StackConfig,
@@ -248,12 +237,11 @@ impl HalShell {
         };
         let deadman = match &cfg.deadman {
             Some(d) => Some(
-                DeadmanSwitch::bind(&d.bind, d.seconds, monotonic_ns()).map_err(|source| {
-                    ProcessError::Deadman {
+                DeadmanSwitch::bind(&d.bind, d.seconds, monotonic_ns(), cfg.state().deadman())
+                    .map_err(|source| ProcessError::Deadman {
                         bind: d.bind.clone(),
                         source,
-                    }
-                })?,
+                    })?,
             ),
             None => None,
         };
@@ -687,6 +675,9 @@ impl Lifecycle for HalShell {
     }
 
     fn postprocess(&mut self, _cx: &mut Context) -> Result<(), ProcessError> {
+        if let Some(d) = &mut self.deadman {
+            d.save();
+        }
         if let Some(k) = self.held_at.take() {
             eprintln!("hal: no command for 3 ticks, holding the standing pose (tick {k})");
         }

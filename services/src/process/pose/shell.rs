@@ -10,7 +10,7 @@ use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, Wait};
 use crate::stack::bus::{Bus, Inbox, Outbox};
 use crate::stack::config::StackConfig;
-use hal::pose::PoseSource;
+use hal::pose::{PoseCounters, PoseSource};
 use hal::robot::RobotFile;
 use ipc_schema::Process;
 use ipc_schema::faults::FaultTable;
@@ -29,6 +29,9 @@ pub struct PoseShell {
     done_out: Outbox<TickDone>,
     /// On a robot: its pose source, read at each tick.
     source: Option<Source>,
+    /// `pose.json`'s writer, and what it was last handed when.
+    status_out: std::sync::mpsc::Sender<Vec<u8>>,
+    saved: Option<(std::time::Instant, PoseCounters)>,
 }
 
 /// A robot's pose source and the ticks it is read at.
@@ -73,7 +76,34 @@ impl PoseShell {
             odometry_out: bus.outbox(&[])?,
             done_out: bus.outbox(lockstep_clock(cfg))?,
             source,
+            status_out: crate::atomic::writer_thread(cfg.state().pose(), "pose"),
+            saved: None,
         })
+    }
+
+    /// Readings taken and refused, by reason: the reader's own (no tracking, a NaN) and a
+    /// robot's source's (malformed, stale, replayed datagrams).
+    fn counts(&self) -> PoseCounters {
+        let own = self.task.refused();
+        match &self.source {
+            Some(s) => own.plus(&s.source.counters()),
+            None => own,
+        }
+    }
+
+    /// Hands the counts to `pose.json`'s writer if they changed, at most once a second.
+    fn save(&mut self) {
+        let (now, counts) = (std::time::Instant::now(), self.counts());
+        let due = self.saved.is_none_or(|(at, last)| {
+            last != counts && now - at >= std::time::Duration::from_secs(1)
+        });
+        if due {
+            self.saved = Some((now, counts));
+            let status = crate::stack::state_dir::PoseStatus { counts };
+            let _ = self
+                .status_out
+                .send(serde_json::to_vec_pretty(&status).expect("serialises"));
+        }
     }
 
     fn done(&mut self, k: u64) -> Result<(), ProcessError> {
@@ -169,6 +199,11 @@ impl Lifecycle for PoseShell {
         } else {
             Wait::Frames
         }
+    }
+
+    fn postprocess(&mut self, _cx: &mut Context) -> Result<(), ProcessError> {
+        self.save();
+        Ok(())
     }
 
     fn refresh(&self) {

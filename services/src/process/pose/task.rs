@@ -3,7 +3,7 @@
 //! the camera's stream as it arrives ([`PoseFaults`]), so the same drill works on a robot.
 
 use crate::faults::{MAX_LATENCY_TICKS, PoseFaults, pose_noise};
-use hal::pose::{Pose, PoseReading};
+use hal::pose::{Pose, PoseCounters, PoseReading};
 use hal::t265::{BodyOdometry, CONFIDENCE_FAILED, PoseSample};
 use ipc_schema::frames::Odometry;
 use ipc_schema::sim_frames::CameraSample;
@@ -29,7 +29,7 @@ use ipc_schema::sim_frames::CameraSample;
 pub struct PoseTask {
     mount: [f64; 3],
     seed: u64,
-    rejected: u64,
+    refused: PoseCounters,
     last: Option<u64>,
     faults: PoseFaults,
     /// The odometry of the last ticks, by tick modulo its length (pose latency).
@@ -55,7 +55,7 @@ impl PoseTask {
         PoseTask {
             mount,
             seed,
-            rejected: 0,
+            refused: PoseCounters::default(),
             last: None,
             faults: PoseFaults::default(),
             recent: vec![(u64::MAX, None); MAX_LATENCY_TICKS as usize + 1],
@@ -88,7 +88,13 @@ impl PoseTask {
 
     /// Samples rejected so far.
     pub fn rejected(&self) -> u64 {
-        self.rejected
+        self.refused.rejected()
+    }
+
+    /// Samples taken and refused so far, by reason (a NaN is malformed, no tracking low
+    /// confidence).
+    pub fn refused(&self) -> PoseCounters {
+        self.refused
     }
 
     /// Whether a sample has been read yet.
@@ -181,8 +187,7 @@ impl PoseTask {
             .iter()
             .chain(&[o.x, o.y, o.heading])
             .all(|x| x.is_finite());
-        if !finite || o.confidence == CONFIDENCE_FAILED {
-            self.rejected += 1;
+        if !self.judged(finite, o.confidence) {
             return None;
         }
         Some(odometry(tick, o))
@@ -207,11 +212,24 @@ impl PoseTask {
             .chain(&sample.velocity)
             .chain(&sample.angular_velocity)
             .all(|x| x.is_finite());
-        if !finite || sample.tracker_confidence == CONFIDENCE_FAILED {
-            self.rejected += 1;
+        if !self.judged(finite, sample.tracker_confidence) {
             return None;
         }
         Some(odometry(tick, &hal::t265::to_body(sample, self.mount)))
+    }
+
+    /// Whether a reading is taken, counted by reason.
+    fn judged(&mut self, finite: bool, confidence: u8) -> bool {
+        let c = &mut self.refused;
+        match (finite, confidence == CONFIDENCE_FAILED) {
+            (false, _) => c.malformed += 1,
+            (true, true) => c.low_confidence += 1,
+            (true, false) => {
+                c.accepted += 1;
+                return true;
+            }
+        }
+        false
     }
 }
 
