@@ -146,7 +146,7 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     services::process::quiet_iceoryx2();
-    if !matches!(cli.command, Command::Up(_) | Command::Process(_)) && !is_soak(&cli.command) {
+    if !matches!(cli.command, Command::Up(_) | Command::Process(_)) {
         // Output into a closed pipe ends the command quietly, as Unix tools do (Rust ignores
         // SIGPIPE, so `println!` would panic). The supervisor and the processes keep ignoring it:
         // their output is diagnostics, and a closed terminal must not stop a walking robot.
@@ -160,16 +160,6 @@ pub fn main() -> ExitCode {
             ExitCode::from(e.status)
         }
     }
-}
-
-/// A soak supervises a stack in this process: it ignores SIGPIPE as `up` does.
-fn is_soak(command: &Command) -> bool {
-    #[cfg(feature = "sim")]
-    if matches!(command, Command::Soak(_)) {
-        return true;
-    }
-    let _ = command;
-    false
 }
 
 fn run(command: Command) -> Result<(), CliError> {

@@ -139,6 +139,26 @@ fn fault_kind(n: usize, pick: f64, legs: usize, joints: usize) -> Fault {
     }
 }
 
+/// A bootstrap that ends at about 40 % of a soak of `ticks` ticks, leaving the rest to
+/// navigate: 2 increments, four fifths of each babbling.
+///
+/// ```
+/// let preset = services::presets::load(services::presets::WALKING).unwrap();
+/// let s = services::control::soak::bootstrap(&preset, 60 * 60 * 100);
+/// let periods = s.babble_periods.unwrap() + s.track_periods.unwrap();
+/// let ticks = 2 * periods * preset.period_ticks();
+/// assert!((0.35..=0.4).contains(&(f64::from(ticks) / 360_000.0)), "{ticks}");
+/// ```
+pub fn bootstrap(preset: &gait::Preset, ticks: u64) -> crate::presets::Schedule {
+    let periods = (0.4 * ticks as f64 / 2.0 / f64::from(preset.period_ticks())) as u32;
+    crate::presets::Schedule {
+        increments: Some(2),
+        babble_periods: Some((periods * 4 / 5).max(4)),
+        track_periods: Some((periods / 5).max(1)),
+        ..Default::default()
+    }
+}
+
 /// Why a soak cannot be run, or did not finish.
 #[derive(Debug, thiserror::Error)]
 pub enum SoakError {
@@ -152,6 +172,19 @@ pub enum SoakError {
         "a soak records its run: give it --record DIR (or let it pick one in the state directory)"
     )]
     NotRecording,
+    /// The state directory holds an earlier run's journal.
+    #[error(
+        "--state-dir {0}: holds a journal of an earlier run, and a soak counts its own samples: give a new directory"
+    )]
+    UsedStateDir(PathBuf),
+    /// The state directory cannot be made.
+    #[error("cannot create the state directory {path}: {source}")]
+    StateDir {
+        /// The directory.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
     /// A soak needs an end.
     #[error("a soak needs an end tick (--minutes)")]
     Endless,
@@ -189,6 +222,37 @@ pub struct Played {
     pub what: String,
     /// Why the stack refused it, if it did.
     pub refused: Option<String>,
+}
+
+impl std::fmt::Display for Played {
+    /// `tick   1938: kill clock`, and why it was refused if it was.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "tick {:>6}: {}", self.played, self.what)?;
+        match &self.refused {
+            Some(why) => write!(f, ": refused: {why}"),
+            None => Ok(()),
+        }
+    }
+}
+
+/// A soak's state directory: `given`, which must hold no journal of an earlier run (the soak
+/// counts its own samples), or a new one under /tmp named by the domain and the time.
+pub fn state_dir(given: Option<&Path>, domain: &str) -> Result<PathBuf, SoakError> {
+    let dir = match given {
+        Some(dir) => dir.to_path_buf(),
+        None => PathBuf::from(format!(
+            "/tmp/aicgait-soak-{domain}-{}",
+            crate::stack::bus::unix_ms() / 1000
+        )),
+    };
+    if dir.join(crate::stack::state_dir::JOURNAL).exists() {
+        return Err(SoakError::UsedStateDir(dir));
+    }
+    std::fs::create_dir_all(&dir).map_err(|source| SoakError::StateDir {
+        path: dir.clone(),
+        source,
+    })?;
+    Ok(dir)
 }
 
 /// One process's resident memory over the run.
@@ -305,6 +369,53 @@ impl SoakReport {
             }
         }
         out
+    }
+}
+
+impl std::fmt::Display for SoakReport {
+    /// The report as a person reads it, a line per invariant.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let refused = self.events.iter().filter(|e| e.refused.is_some()).count();
+        let (r, events) = (self, self.events.len());
+        writeln!(
+            f,
+            "soak: {} ticks, {events} events played ({refused} refused)",
+            r.ticks
+        )?;
+        writeln!(
+            f,
+            "samples: {} journaled ({} recorded), {} lost, {} duplicated; {} models learned",
+            r.samples_journaled, r.samples_recorded, r.samples_lost, r.samples_duplicated, r.models
+        )?;
+        writeln!(
+            f,
+            "ticks: {} recorded, {} counted as dropped, {} unaccounted",
+            r.ticks_recorded, r.ticks_dropped, r.frames_unaccounted
+        )?;
+        writeln!(
+            f,
+            "longest run without a command: {} ticks (the HAL holds after {})",
+            r.max_ticks_without_command, r.safe_hold_bound
+        )?;
+        let replay = match r.replay_verified {
+            true => "passes".to_string(),
+            false => r.replay_problems.join("; "),
+        };
+        writeln!(f, "replay --verify: {replay}")?;
+        writeln!(
+            f,
+            "left after down: {} processes, {} shared-memory files",
+            r.leaked_processes.len(),
+            r.leaked_shm.len()
+        )?;
+        for (p, m) in &r.rss {
+            writeln!(
+                f,
+                "memory: {p:<8} {:>7} kB → {:>7} kB ({:+.1} %)",
+                m.early_kb, m.late_kb, m.growth_pct
+            )?;
+        }
+        Ok(())
     }
 }
 
