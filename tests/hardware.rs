@@ -158,7 +158,7 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
     ok(&["hw", "relax", "--robot", &file]);
     served.wait_until(|b| b.servos.iter().all(|s| !s.torque_on()));
 
-    // The stack on the emulated robot, realtime, 10 s, with an operator's dead-man switch.
+    // The stack on the emulated robot, realtime, 15 s, with an operator's dead-man switch.
     let state = dir.join("state");
     let domain = format!("t-hw-{}", std::process::id());
     let deadman = {
@@ -175,7 +175,7 @@ fn hw_commands_and_a_stack_drive_an_emulated_phantomx() {
             "--domain",
             &domain,
             "--until-tick",
-            "1000",
+            "1500",
             "--deadman",
             "60",
             "--deadman-bind",
