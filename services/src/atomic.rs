@@ -103,3 +103,34 @@ pub fn writer_thread(
     });
     tx
 }
+
+/// A status file a process rewrites off its loop (`pose.json`, `deadman.json`): a value is
+/// handed to its [`writer_thread`] when it differs from the last one written, at most once a
+/// second, so an offer at every tick costs a comparison and a clock read.
+pub struct StatusFile<T> {
+    out: std::sync::mpsc::Sender<Vec<u8>>,
+    saved: Option<(std::time::Instant, T)>,
+}
+
+impl<T: serde::Serialize + PartialEq + Clone> StatusFile<T> {
+    /// The file at `path`, written by a thread of its own; `who` names the process.
+    pub fn new(path: std::path::PathBuf, who: &'static str) -> Self {
+        StatusFile {
+            out: writer_thread(path, who),
+            saved: None,
+        }
+    }
+
+    /// Writes `value` if it is the first, or changed and the last write is a second old.
+    pub fn offer(&mut self, value: &T) {
+        let now = std::time::Instant::now();
+        let due = self.saved.as_ref().is_none_or(|(at, last)| {
+            last != value && now - *at >= std::time::Duration::from_secs(1)
+        });
+        if due {
+            let json = serde_json::to_vec_pretty(value).expect("a status serialises");
+            let _ = self.out.send(json);
+            self.saved = Some((now, value.clone()));
+        }
+    }
+}

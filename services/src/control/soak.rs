@@ -262,10 +262,15 @@ pub struct Memory {
     pub early_kb: u64,
     /// The median of its last quarter, kB.
     pub late_kb: u64,
-    /// `late / early − 1`, percent.
-    pub growth_pct: f64,
     /// Samples taken.
     pub samples: usize,
+}
+
+impl Memory {
+    /// `late / early − 1`, percent.
+    pub fn growth_pct(&self) -> f64 {
+        (self.late_kb as f64 / self.early_kb as f64 - 1.0) * 100.0
+    }
 }
 
 /// A soak's outcome: what was played and every invariant, with the JSON keys of `--json`.
@@ -307,7 +312,7 @@ pub struct SoakReport {
     pub leaked_shm: Vec<PathBuf>,
     /// Per process, its resident memory early and late in the run.
     pub rss: BTreeMap<String, Memory>,
-    /// Per process, `rss[p].growth_pct`.
+    /// Per process, [`Memory::growth_pct`] of its `rss`, percent.
     pub rss_growth_pct: BTreeMap<String, f64>,
 }
 
@@ -412,7 +417,9 @@ impl std::fmt::Display for SoakReport {
             writeln!(
                 f,
                 "memory: {p:<8} {:>7} kB → {:>7} kB ({:+.1} %)",
-                m.early_kb, m.late_kb, m.growth_pct
+                m.early_kb,
+                m.late_kb,
+                m.growth_pct()
             )?;
         }
         Ok(())
@@ -482,7 +489,7 @@ pub fn run(
     report.rss_growth_pct = report
         .rss
         .iter()
-        .map(|(p, m)| (p.clone(), m.growth_pct))
+        .map(|(p, m)| (p.clone(), m.growth_pct()))
         .collect();
     Ok(report)
 }
@@ -587,7 +594,6 @@ impl MemorySamples {
                     Memory {
                         early_kb: early,
                         late_kb: late,
-                        growth_pct: (late as f64 / early as f64 - 1.0) * 100.0,
                         samples: s.len(),
                     },
                 ))

@@ -119,11 +119,21 @@ const SENDERS: usize = 16;
 /// assert!(j.take(&Heartbeat { sequence: 1 }.encode(), "127.0.0.1:4001".parse().unwrap()));
 /// assert_eq!((j.counts.heartbeats, j.counts.malformed, j.counts.replayed), (2, 1, 1));
 /// ```
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct HeartbeatJudge {
     last: std::collections::VecDeque<(std::net::SocketAddr, u64)>,
     /// Taken and refused, by reason.
     pub counts: DeadmanStatus,
+}
+
+impl Default for HeartbeatJudge {
+    fn default() -> Self {
+        // Room for every sender kept: a new one costs the tick no allocation.
+        HeartbeatJudge {
+            last: std::collections::VecDeque::with_capacity(SENDERS),
+            counts: DeadmanStatus::default(),
+        }
+    }
 }
 
 impl HeartbeatJudge {
@@ -158,9 +168,8 @@ pub struct DeadmanSwitch {
     pub rule: Deadman,
     /// What each datagram was.
     pub judge: HeartbeatJudge,
-    /// `deadman.json`'s writer, and what it was last handed when.
-    status_out: std::sync::mpsc::Sender<Vec<u8>>,
-    saved: Option<(std::time::Instant, DeadmanStatus)>,
+    /// `deadman.json`.
+    status: crate::atomic::StatusFile<DeadmanStatus>,
 }
 
 impl DeadmanSwitch {
@@ -177,23 +186,14 @@ impl DeadmanSwitch {
             socket,
             rule: Deadman::new((timeout_s * 1e9) as u64, now_ns),
             judge: HeartbeatJudge::default(),
-            status_out: crate::atomic::writer_thread(status, "hal"),
-            saved: None,
+            status: crate::atomic::StatusFile::new(status, "hal"),
         })
     }
 
     /// Hands the counts to the file's writer if they changed, at most once a second (off the
     /// tick: the HAL's postprocess).
     pub fn save(&mut self) {
-        let now = std::time::Instant::now();
-        let due = self.saved.is_none_or(|(at, counts)| {
-            counts != self.judge.counts && now - at >= std::time::Duration::from_secs(1)
-        });
-        if due {
-            self.saved = Some((now, self.judge.counts));
-            let json = serde_json::to_vec_pretty(&self.judge.counts).expect("serialises");
-            let _ = self.status_out.send(json);
-        }
+        self.status.offer(&self.judge.counts);
     }
 
     /// Takes every datagram that arrived (never blocks).

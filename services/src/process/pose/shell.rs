@@ -3,6 +3,7 @@
 //! `tick_done` out.
 
 use super::task::{CameraVerdict, PoseTask};
+use crate::atomic::StatusFile;
 use crate::faults::pose_faults;
 use crate::process::clock::shell::{lockstep_clock, newest_tick};
 use crate::process::health::monotonic_ns;
@@ -10,6 +11,7 @@ use crate::process::runner::Context;
 use crate::process::{Event, Flow, Lifecycle, ProcessError, Wait};
 use crate::stack::bus::{Bus, Inbox, Outbox};
 use crate::stack::config::StackConfig;
+use crate::stack::state_dir::PoseStatus;
 use hal::pose::{PoseCounters, PoseSource};
 use hal::robot::RobotFile;
 use ipc_schema::Process;
@@ -29,9 +31,8 @@ pub struct PoseShell {
     done_out: Outbox<TickDone>,
     /// On a robot: its pose source, read at each tick.
     source: Option<Source>,
-    /// `pose.json`'s writer, and what it was last handed when.
-    status_out: std::sync::mpsc::Sender<Vec<u8>>,
-    saved: Option<(std::time::Instant, PoseCounters)>,
+    /// `pose.json`.
+    status: StatusFile<PoseStatus>,
 }
 
 /// A robot's pose source and the ticks it is read at.
@@ -76,8 +77,7 @@ impl PoseShell {
             odometry_out: bus.outbox(&[])?,
             done_out: bus.outbox(lockstep_clock(cfg))?,
             source,
-            status_out: crate::atomic::writer_thread(cfg.state().pose(), "pose"),
-            saved: None,
+            status: StatusFile::new(cfg.state().pose(), "pose"),
         })
     }
 
@@ -88,21 +88,6 @@ impl PoseShell {
         match &self.source {
             Some(s) => own.plus(&s.source.counters()),
             None => own,
-        }
-    }
-
-    /// Hands the counts to `pose.json`'s writer if they changed, at most once a second.
-    fn save(&mut self) {
-        let (now, counts) = (std::time::Instant::now(), self.counts());
-        let due = self.saved.is_none_or(|(at, last)| {
-            last != counts && now - at >= std::time::Duration::from_secs(1)
-        });
-        if due {
-            self.saved = Some((now, counts));
-            let status = crate::stack::state_dir::PoseStatus { counts };
-            let _ = self
-                .status_out
-                .send(serde_json::to_vec_pretty(&status).expect("serialises"));
         }
     }
 
@@ -202,7 +187,8 @@ impl Lifecycle for PoseShell {
     }
 
     fn postprocess(&mut self, _cx: &mut Context) -> Result<(), ProcessError> {
-        self.save();
+        let counts = self.counts();
+        self.status.offer(&PoseStatus { counts });
         Ok(())
     }
 
