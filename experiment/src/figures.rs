@@ -363,8 +363,13 @@ where
         .flat_map(|m| m.cells.iter().flatten())
         .fold(0.0f64, |a, v| a.max(v.abs()))
         .max(1e-12);
+    let faint = if f.weight_maps.iter().any(|m| !m.supported.is_empty()) {
+        "; faint: under 2 posterior std"
+    } else {
+        ""
+    };
     let title = format!(
-        "{} against {} (red +, blue −; full colour at ±{scale:.3})",
+        "{} against {} (red +, blue −; full colour at ±{scale:.3}{faint})",
         f.weight_pair.0, f.weight_pair.1
     );
     let root = root.titled(&title, ("sans-serif", 22))?;
@@ -391,9 +396,18 @@ where
             .x_desc("motor phase")
             .y_desc("sensor phase")
             .draw()?;
+        // A weight the data does not support (under 2 posterior std) at a third of its colour.
+        let supported = |row: usize, d: usize| {
+            map.supported
+                .get(row)
+                .and_then(|r| r.get(d))
+                .copied()
+                .unwrap_or(true)
+        };
         chart.draw_series(map.cells.iter().enumerate().flat_map(|(row, cells)| {
             cells.iter().enumerate().map(move |(d, v)| {
-                Rectangle::new([(d, row), (d + 1, row + 1)], diverging(*v, scale).filled())
+                let v = if supported(row, d) { *v } else { *v / 3.0 };
+                Rectangle::new([(d, row), (d + 1, row + 1)], diverging(v, scale).filled())
             })
         }))?;
     }

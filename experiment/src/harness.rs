@@ -220,12 +220,13 @@ impl Harness {
         let camera = T265Emulator::new(&sim);
         let dt = aic.controller().preset().hyper.dt;
         let aic = aic.with_limits(services::process::aic::SensorLimits::of(robot, dt));
-        let (sizes, ridge, period) = {
+        let (sizes, method, period) = {
             let c = aic.controller();
+            let p = c.preset();
             (
                 c.sizes(),
-                c.preset().bootstrap.ridge,
-                c.preset().period_ticks(),
+                p.bayes.method(p.bootstrap.ridge),
+                p.period_ticks(),
             )
         };
         let mut h = Harness {
@@ -236,7 +237,7 @@ impl Harness {
             hal,
             pose: PoseTask::new(robot.t265.mount, camera_seed),
             aic,
-            learner: LearnerTask::new(sizes, ridge),
+            learner: LearnerTask::new(sizes, method),
             faults: FaultBook::default(),
             joints,
             last_command: MotorCommand::default(),

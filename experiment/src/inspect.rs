@@ -23,6 +23,25 @@ pub struct Coupling {
     pub weight: f64,
     /// The sensor's unit.
     pub unit: String,
+    /// The weight over its posterior standard deviation (a Bayesian model's): above 2 the
+    /// data supports the coupling.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub z: Option<f64>,
+}
+
+/// What the evidence chose for one modality of a Bayesian model (gait::bayes).
+#[derive(Clone, Debug, Serialize)]
+pub struct ModalityEvidence {
+    /// The sensor (modality).
+    pub sensor: String,
+    /// 1/√α: how large the prior lets a weight be, in the sensor's unit per command unit.
+    pub prior_std: f64,
+    /// 1/√β: the noise the model cannot explain, in the sensor's unit.
+    pub noise_std: f64,
+    /// γ: the couplings the data supports per output, of N·C.
+    pub effective_parameters: f64,
+    /// Weights over twice their posterior std, of the modality's C·N·C.
+    pub supported: usize,
 }
 
 /// One model of a world model.
@@ -38,6 +57,9 @@ pub struct ModelReport {
     pub weights_max_abs: f64,
     /// The strongest couplings: per pose modality, then over all efforts.
     pub couplings: Vec<Coupling>,
+    /// Per modality, what the evidence chose (empty for a ridge fit).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub evidence: Vec<ModalityEvidence>,
 }
 
 struct Names {
@@ -74,6 +96,32 @@ pub fn inspect(wm: &WorldModel, models: &[ForwardModel], top: usize) -> Vec<Mode
             base_gait_max_abs: f.base_gait().iter().fold(0.0, |a: f64, x| a.max(x.abs())),
             weights_max_abs: f.weights().iter().fold(0.0, |a: f64, x| a.max(x.abs())),
             couplings: strongest(f, &names, top),
+            evidence: evidence(f, &names),
+        })
+        .collect()
+}
+
+/// Per modality of a Bayesian model, its precisions and how many couplings the data supports.
+fn evidence(f: &ForwardModel, names: &Names) -> Vec<ModalityEvidence> {
+    let Some(p) = f.posterior() else {
+        return Vec::new();
+    };
+    let (n, m, c) = f.sizes();
+    let mut std = vec![0.0; n * c];
+    (0..m)
+        .map(|s| {
+            p.weight_std(s, &mut std);
+            let supported = (0..c)
+                .flat_map(|sc| (0..n * c).map(move |k| (sc, k)))
+                .filter(|&(sc, k)| f.weights()[(s * c + sc, k)].abs() > 2.0 * std[k])
+                .count();
+            ModalityEvidence {
+                sensor: names.sensors[s].clone(),
+                prior_std: 1.0 / p.alpha()[s].sqrt(),
+                noise_std: 1.0 / p.beta()[s].sqrt(),
+                effective_parameters: p.effective_parameters(s),
+                supported,
+            }
         })
         .collect()
 }
@@ -86,6 +134,7 @@ fn strongest(f: &ForwardModel, names: &Names, top: usize) -> Vec<Coupling> {
         .chain(std::iter::once((POSE_MODALITIES..m).collect()))
         .collect();
     let mut out = Vec::new();
+    let mut std = vec![0.0; n * c];
     for group in groups.iter().filter(|g| !g.is_empty()) {
         let mut all: Vec<(usize, usize, usize, usize, f64)> = Vec::new();
         for &s in group {
@@ -99,7 +148,12 @@ fn strongest(f: &ForwardModel, names: &Names, top: usize) -> Vec<Coupling> {
         }
         all.sort_by(|a, b| b.4.abs().total_cmp(&a.4.abs()));
         for &(s, sc, mo, md, w) in all.iter().take(top) {
+            let z = f.posterior().map(|p| {
+                p.weight_std(s, &mut std);
+                w / std[mo * c + md]
+            });
             out.push(Coupling {
+                z,
                 sensor: names.sensors[s].clone(),
                 sensor_phase: sc,
                 motor: names.joints[mo].clone(),

@@ -2,7 +2,7 @@
 //! docs/DESIGN.md §5).
 
 use crate::diagnosis::{Course, CourseLog, GaitShape, LiftPush, distance, heading_error};
-use crate::error::ExperimentError;
+use crate::error::{ExperimentError, InputError};
 use crate::harness::Harness;
 use crate::recording::{run_info, start_recording, truth};
 use gait::reference::{Pose2, Strategy};
@@ -25,6 +25,8 @@ pub struct NavigateConfig {
     pub terrain: Terrain,
     /// The physics engine.
     pub engine: Engine,
+    /// What the robot senses (`--sensing`).
+    pub sensing: sim::sensing::Sensing,
     /// In the frame of the robot's start: at the origin, facing +x.
     pub goal: (f64, f64),
     /// Duration, minutes.
@@ -103,7 +105,8 @@ pub fn navigate(
         models,
         checkpoint.state.clone(),
     )?;
-    let sim = Sim::with_engine(&cfg.robot, cfg.terrain, cfg.engine)?;
+    let mut sim = Sim::with_engine(&cfg.robot, cfg.terrain, cfg.engine)?;
+    sim.set_sensing(cfg.sensing, cfg.seed);
     let aic = AicTask::new(ctl, cfg.strategy, (0.0, 0.0));
     let mut h = Harness::new(&cfg.robot, sim, aic, first_tick, cfg.seed);
     let w0 = truth(&h.sim);
@@ -218,4 +221,37 @@ fn turns_of(scenario: &Scenario, first_tick: u64) -> Vec<TurnRecovery> {
             distance_60_periods_later_m: f64::NAN,
         })
         .collect()
+}
+
+/// A navigation's scenario: a file (no kills: the harness runs no processes), leg `paralyse`
+/// held over `span` seconds, or none.
+pub fn scenario(
+    file: Option<&std::path::Path>,
+    paralyse: Option<String>,
+    span: (f64, f64),
+    robot: &RobotFile,
+    dt: f64,
+) -> Result<Scenario, InputError> {
+    match (file, paralyse) {
+        (Some(path), _) => {
+            let s = Scenario::load(path, robot, dt)?;
+            match s.kills(0).first() {
+                Some((k, p)) => Err(InputError::File {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "kills `{}` at tick {k}: the harness runs no processes (play it on a stack: `gaitctl up --scenario`)",
+                        p.name()
+                    ),
+                }),
+                None => Ok(s),
+            }
+        }
+        (None, Some(l)) => Ok(Scenario::paralysis(
+            robot.leg_index(&l)?,
+            span.0,
+            span.1,
+            dt,
+        )),
+        (None, None) => Ok(Scenario::default()),
+    }
 }

@@ -21,7 +21,7 @@ pub fn of_walk(cfg: &WalkConfig, robot: &str, robot_text: &str, h: &Harness) -> 
         sensor_units: (0..m)
             .map(|i| gait::sensors::sensor_unit(i).to_string())
             .collect(),
-        ridge: Some(cfg.preset.bootstrap.ridge),
+        ridge: cfg.preset.bayes.ridge(cfg.preset.bootstrap.ridge),
         engine: Some(cfg.engine.name().to_string()),
         seed: Some(cfg.seed),
         samples_per_model: h.learner.samples_per_model(),

@@ -30,6 +30,8 @@ pub struct SeedsSpec {
     pub held: String,
     /// The grounds of the navigations, each from the same bootstraps (on flat ground).
     pub terrains: Vec<String>,
+    /// What the robot senses, in the bootstraps and the navigations.
+    pub sensing: sim::sensing::Sensing,
 }
 
 /// One seed: its bootstrap and, per ground, its two navigations.
@@ -125,7 +127,10 @@ fn one_seed(
     progress: &(impl Fn(Progress) + Sync),
 ) -> Result<Seed, ExperimentError> {
     let preset = &spec.preset;
-    let cfg = WalkConfig::bootstrap(preset.clone(), robot.clone(), engine, seed);
+    let cfg = WalkConfig {
+        sensing: spec.sensing,
+        ..WalkConfig::bootstrap(preset.clone(), robot.clone(), engine, seed)
+    };
     let (report, h) = walk(&cfg, |_| {})?;
     let c = h.aic.controller();
     let cp = services::files::checkpoint_of(c, None);
@@ -135,6 +140,7 @@ fn one_seed(
         robot: robot.clone(),
         terrain,
         engine,
+        sensing: spec.sensing,
         goal: spec.goal,
         minutes: spec.minutes,
         strategy: Strategy::Turngo,

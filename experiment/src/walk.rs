@@ -12,6 +12,7 @@ use hal::robot::RobotFile;
 use serde::Serialize;
 use services::process::aic::AicTask;
 use services::process::learner::FitReport;
+use sim::sensing::Sensing;
 use sim::{Engine, Sim, Terrain};
 use std::time::Instant;
 
@@ -26,6 +27,8 @@ pub struct WalkConfig {
     pub terrain: Terrain,
     /// The physics engine.
     pub engine: Engine,
+    /// What the robot senses (`--sensing`).
+    pub sensing: Sensing,
     /// In the robot's frame (x forward, y left), re-anchored at each tracking stage's start.
     pub goal: (f64, f64),
     /// Seeds the babbling, the camera's noise and rough ground.
@@ -46,6 +49,7 @@ impl WalkConfig {
             robot,
             terrain: Terrain::Flat,
             engine,
+            sensing: Sensing::Ideal,
             goal: (20.0, 0.0),
             seed,
             record: None,
@@ -182,7 +186,8 @@ pub fn walk(
 /// The harness a walk starts from (the zero gait, or the checkpoint it resumes), recording if
 /// asked, and its first tick.
 fn start(cfg: &WalkConfig) -> Result<(Harness, u64), ExperimentError> {
-    let sim = Sim::with_engine(&cfg.robot, cfg.terrain, cfg.engine)?;
+    let mut sim = Sim::with_engine(&cfg.robot, cfg.terrain, cfg.engine)?;
+    sim.set_sensing(cfg.sensing, cfg.seed);
     let (ctl, first_tick) = match &cfg.resume {
         Some(r) => r.controller(&cfg.preset)?,
         None => {

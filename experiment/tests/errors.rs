@@ -100,6 +100,7 @@ fn the_seeds_refuse_a_leg_the_robot_does_not_have_before_anything_runs() {
     let dir = TempDir::new("aicgait-exp-seeds");
     let out = dir.join("seeds");
     let spec = experiment::seeds::SeedsSpec {
+        sensing: Default::default(),
         trials: 1,
         preset: services::presets::load(services::presets::WALKING).unwrap(),
         label: "default".into(),

@@ -164,6 +164,7 @@ fn navigate_holds_the_paralysed_leg_at_the_hal_exactly_inside_its_window() {
         robot: cfg.robot.clone(),
         terrain: Terrain::Flat,
         engine: sim::Engine::Rapier,
+        sensing: Default::default(),
         goal: (5.0, 0.0),
         minutes: 0.15, // 9 s
         strategy: gait::reference::Strategy::Turngo,
@@ -225,6 +226,7 @@ fn one_full_default_walk_learns_to_go_toward_the_goal() {
         robot: robot(),
         terrain: Terrain::Flat,
         engine: sim::Engine::Rapier,
+        sensing: Default::default(),
         goal: (20.0, 0.0),
         seed: 1,
         record: None,
@@ -263,6 +265,7 @@ fn the_lift_push_accounts_for_the_change_of_the_femur_span() {
         robot: robot(),
         terrain: Terrain::rough(2),
         engine: sim::Engine::Rapier,
+        sensing: Default::default(),
         goal: (20.0, 0.0),
         minutes: 2.0,
         strategy: gait::reference::Strategy::Turngo,
@@ -333,5 +336,71 @@ fn the_speed_preset_asks_for_more_speed_and_keeps_each_gait_within_its_trust_rad
     assert!(
         unbounded > r && widest > 0.99 * r,
         "the walking preset's gait went {unbounded} from its base; the speed preset's reached its bound ({widest})"
+    );
+}
+
+/// Issue 28's options on a short bootstrap: the evidence preset's models carry their posteriors (into
+/// the world-model file), each option changes what the robot does once a model with a posterior
+/// exists and nothing before it, and `--sensing robot` changes what it senses from the start.
+#[test]
+fn every_bayesian_option_acts_through_the_posterior_on_a_short_bootstrap() {
+    use gait::preset::{Babbling, GaitStep, Precision, Weighting};
+    let run = |edit: &dyn Fn(&mut WalkConfig)| {
+        let mut cfg = short(2, 40, 40, 4);
+        let schedule = cfg.preset.bootstrap.clone();
+        cfg.preset = services::presets::load("phantomx-sim-evidence").unwrap();
+        cfg.preset.bootstrap = schedule;
+        edit(&mut cfg);
+        let (report, h) = walk(&cfg, |_| {}).unwrap();
+        let c = h.aic.controller();
+        assert!(
+            c.models().iter().all(|m| m.posterior().is_some()),
+            "evidence fits"
+        );
+        let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
+        assert!(
+            wm.models.iter().all(|r| r.posterior.is_some()),
+            "the file keeps them"
+        );
+        (report, c.gait().to_vec())
+    };
+    let (base, base_gait) = run(&|_| {});
+    let fields = |r: &WalkReport| {
+        r.increments
+            .iter()
+            .map(|i| i.distance_toward_goal_m)
+            .collect::<Vec<_>>()
+    };
+    let options: [(&str, &dyn Fn(&mut WalkConfig)); 5] = [
+        ("eq6", &|c| c.preset.bayes.eq6 = Precision::Predictive),
+        ("eq7 expected", &|c| c.preset.bayes.eq7 = GaitStep::Expected),
+        ("eq7 precision", &|c| {
+            c.preset.bayes.eq7 = GaitStep::Precision
+        }),
+        ("ensemble", &|c| {
+            c.preset.bayes.ensemble = Weighting::Precision
+        }),
+        ("babbling", &|c| {
+            c.preset.bayes.babbling = Babbling::Information
+        }),
+    ];
+    for (name, edit) in options {
+        let (r, gait) = run(edit);
+        // Increment 1 babbles before any model exists, so its fit is the same; what follows is not.
+        assert_eq!(
+            r.increments[0].heading_r2, base.increments[0].heading_r2,
+            "{name}"
+        );
+        assert_ne!(gait, base_gait, "{name} changes the gait");
+        assert_ne!(
+            fields(&r),
+            fields(&base),
+            "{name} changes where the robot went"
+        );
+    }
+    let (robot, _) = run(&|c| c.sensing = sim::sensing::Sensing::Robot);
+    assert_ne!(
+        robot.increments[0].heading_r2, base.increments[0].heading_r2,
+        "robot sensing"
     );
 }

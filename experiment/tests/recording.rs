@@ -181,6 +181,7 @@ fn an_independent_reader_finds_every_channel_and_valid_foxglove_json() {
         robot: robot(),
         terrain: Terrain::Flat,
         engine: sim::Engine::Rapier,
+        sensing: Default::default(),
         goal: (5.0, 0.0),
         minutes: 0.1,
         strategy: gait::reference::Strategy::Turngo,

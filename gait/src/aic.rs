@@ -1,8 +1,9 @@
 //! Active Inference Control for one model (Algorithm 1, Lines 12–13): the state estimate of
 //! eq. (6) and the gait update of eq. (7).
 
+use crate::bayes::Posterior;
 use crate::model::ForwardModel;
-use crate::preset::Variant;
+use crate::preset::{GaitStep, Precision, Variant};
 use serde::{Deserialize, Serialize};
 
 /// What one model of the ensemble carries while the robot walks: its estimate x*ᵢ (M·C) and its
@@ -46,6 +47,8 @@ pub struct AicParams {
     pub trust_radius: Option<f64>,
     /// s_ref[m], one per modality.
     pub s_ref: Vec<f64>,
+    /// What the models' posteriors are used for (issue 28).
+    pub bayes: crate::preset::Bayes,
 }
 
 impl AicParams {
@@ -71,6 +74,10 @@ pub struct Scratch {
     prediction: Vec<f64>,
     error: Vec<f64>,
     step: Vec<f64>,
+    /// An input in a posterior's eigenbasis (N·C).
+    pub(crate) z: Vec<f64>,
+    /// Per modality: eq. (6)'s prediction precision (the first M of M·C entries).
+    precision: Vec<f64>,
 }
 
 impl Scratch {
@@ -81,6 +88,8 @@ impl Scratch {
             prediction: vec![0.0; mc],
             error: vec![0.0; mc],
             step: vec![0.0; nc],
+            z: vec![0.0; nc],
+            precision: vec![0.0; mc], // M used; M·C is what it knows
         }
     }
 
@@ -105,6 +114,24 @@ pub fn estimate(
 ) {
     model.predict(ubar, &mut s.dx, &mut s.prediction);
     let (iy, iu, ix) = (1.0 / p.sigma_y, 1.0 / p.sigma_u, 1.0 / p.sigma_x);
+    if let (Precision::Predictive, Some(post)) = (p.bayes.eq6, model.posterior()) {
+        // s.dx holds ū − u' from the prediction.
+        post.project(&s.dx, &mut s.z);
+        for (m, q) in s.precision.iter_mut().enumerate().take(model.m) {
+            *q = iu * post.noise_variance(m) / post.predictive_variance(m, &s.z);
+        }
+        let c = model.c;
+        for (i, x) in state.x_star.iter_mut().enumerate() {
+            let iy = if absent & (1 << (i / c)) != 0 {
+                0.0
+            } else {
+                iy
+            };
+            let (yv, f, b) = (y[i], s.prediction[i], model.bias()[i]);
+            *x += p.kappa_x * ((yv - *x) * iy + (f - *x) * s.precision[i / c] - (*x - b) * ix);
+        }
+        return;
+    }
     if absent != 0 {
         let c = model.c;
         for (i, x) in state.x_star.iter_mut().enumerate() {
@@ -165,8 +192,63 @@ pub fn control(
     s: &mut Scratch,
 ) {
     reference_error(p, &state.x_star, y_ref, model.c, &mut s.error);
+    if let (GaitStep::Precision, Some(post)) = (p.bayes.eq7, model.posterior()) {
+        weigh_by_precision(post, model, &state.u, s);
+    }
     model.transpose_times(&s.error, &mut s.step);
+    if let (GaitStep::Expected, Some(post)) = (p.bayes.eq7, model.posterior()) {
+        expected_error_pull(p, post, model, &state.u, s);
+    }
     for ((u, &g), &base) in state.u.iter_mut().zip(&s.step).zip(model.base_gait()) {
         *u = p.bound(*u + p.kappa_u * g, base);
+    }
+}
+
+/// Eq. (7)'s precision-weighted error: each modality's row of `s.error` times the model's
+/// predictive precision at the gait u relative to the data's, v_m(x̄)/v_m(u) ≤ 1.
+pub fn weigh_by_precision(post: &Posterior, model: &ForwardModel, u: &[f64], s: &mut Scratch) {
+    for ((d, &u), &b) in s.dx.iter_mut().zip(u).zip(model.base_gait()) {
+        *d = u - b;
+    }
+    post.project(&s.dx, &mut s.z);
+    for (m, row) in s.error.chunks_exact_mut(model.c).enumerate() {
+        let w = post.noise_variance(m) / post.predictive_variance(m, &s.z);
+        for e in row {
+            *e *= w;
+        }
+    }
+}
+
+/// Eq. (7)'s expected-error term: the variance of the predicted reference quantities at the
+/// gait u, Σ_m g_m x̃ᵀ S_m x̃ / 2, has the gradient Q diag(h) Qᵀ x̃ with
+/// h_i = Σ_m g_m / (α_m + β_m λ_i), g_m = 1/s_ref[m] (C/s_ref[m] for the per-segment `paper`
+/// error, whose C segments each carry the variance). Subtracted from the step in `s.step`:
+/// the step pulls back toward the data along the directions the model is unsure of.
+pub fn expected_error_pull(
+    p: &AicParams,
+    post: &Posterior,
+    model: &ForwardModel,
+    u: &[f64],
+    s: &mut Scratch,
+) {
+    for ((d, &u), &b) in s.dx.iter_mut().zip(u).zip(model.base_gait()) {
+        *d = u - b;
+    }
+    post.project(&s.dx, &mut s.z);
+    let per_segment = match p.variant {
+        Variant::Paper => model.c as f64,
+        Variant::Meanref => 1.0,
+    };
+    for (i, z) in s.z.iter_mut().enumerate() {
+        let h: f64 = (0..model.m)
+            .filter(|&m| p.s_ref[m].is_finite())
+            .map(|m| per_segment / p.s_ref[m] * post.variance_along(m, i))
+            .sum();
+        *z *= h;
+    }
+    // s.dx is free again: Q (h ⊙ z) into it, then off the step.
+    post.unproject(&s.z, &mut s.dx);
+    for (g, pull) in s.step.iter_mut().zip(&s.dx) {
+        *g -= pull;
     }
 }

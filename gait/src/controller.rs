@@ -11,7 +11,7 @@ use crate::babble::{Babbler, RngState};
 use crate::cpg::{Cpg, Phase};
 use crate::embedding::{de_embed, embed, embed_present};
 use crate::model::ForwardModel;
-use crate::preset::{Ablation, Ensemble, Preset};
+use crate::preset::{Ablation, Babbling, Ensemble, Preset, Weighting};
 use crate::stage::Stage;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -263,6 +263,12 @@ pub struct Controller {
     prediction_error: Vec<f64>,
     /// The newest model's free energy at the last update.
     free_energy: f64,
+    /// Line 15's weight of each model (precision weighting), room for B.
+    ensemble_weights: Vec<f64>,
+    /// Room for shaping the babbling noise, and for a gait in a posterior's eigenbasis (N·C).
+    noise_shape: Vec<f64>,
+    /// Room for a gait less a model's base gait (N·C).
+    offset: Vec<f64>,
 }
 
 impl Controller {
@@ -283,6 +289,7 @@ impl Controller {
             variant: preset.variant,
             clip_gait: preset.clip_gait,
             trust_radius: preset.trust_radius,
+            bayes: preset.bayes,
             // An infinite s_ref makes a modality's error, and so its pull on the gait, zero.
             s_ref: (0..m)
                 .map(|k| match preset.control_modalities {
@@ -339,6 +346,9 @@ impl Controller {
             resets: 0,
             prediction_error: vec![0.0; m],
             free_energy: 0.0,
+            ensemble_weights: vec![0.0; preset.bootstrap.increments as usize],
+            noise_shape: vec![0.0; nc],
+            offset: vec![0.0; nc],
         };
         if let Start::Deploy(models) = start {
             ctl.stage = Stage::Deploy;
@@ -608,7 +618,7 @@ impl Controller {
                     self.eps_tick = None;
                     complete = true;
                 } else {
-                    self.babbler.draw(b.babble_sigma, &mut self.eps);
+                    self.draw_noise();
                     self.eps_tick = Some(k);
                 }
             }
@@ -625,7 +635,7 @@ impl Controller {
                         };
                         self.base_gait.copy_from_slice(&self.u);
                         self.babbler = Babbler::new(self.seed, next);
-                        self.babbler.draw(b.babble_sigma, &mut self.eps);
+                        self.draw_noise();
                         self.eps_tick = Some(k);
                     } else {
                         self.stage = Stage::Deploy;
@@ -635,6 +645,35 @@ impl Controller {
             Stage::Deploy => {}
         }
         (sample, complete)
+    }
+
+    /// This period's babbling noise: N(0, σ_b² I), or with `bayes.babbling = information`
+    /// (once a model with a posterior exists) the same draws as coordinates in the last model's
+    /// eigenbasis, each scaled by how unsure the model is along it for the task, with the same
+    /// σ_b² per entry on average.
+    fn draw_noise(&mut self) {
+        let sigma = self.preset.bootstrap.babble_sigma;
+        self.babbler.draw(sigma, &mut self.eps);
+        let post = match (self.params.bayes.babbling, self.models.last()) {
+            (Babbling::Information, Some(model)) => match model.posterior() {
+                Some(p) => p,
+                None => return,
+            },
+            _ => return,
+        };
+        let scale = &mut self.noise_shape;
+        for (i, h) in scale.iter_mut().enumerate() {
+            *h = (0..self.m)
+                .filter(|&m| self.params.s_ref[m].is_finite())
+                .map(|m| post.variance_along(m, i) / self.params.s_ref[m])
+                .sum();
+        }
+        normalise_noise_shape(scale);
+        for (e, h) in self.eps.iter_mut().zip(scale.iter()) {
+            *e *= h.sqrt();
+        }
+        post.unproject(&self.eps, scale);
+        self.eps.copy_from_slice(scale);
     }
 
     /// Model hand-over, AIC updates (eqs. 6, 7, Line 15) and de-embedding (Line 17).
@@ -824,6 +863,7 @@ impl Controller {
     /// The oldest model whose gait enters Line 15's average.
     fn first_active(&self) -> usize {
         let window = match self.ablation.ensemble {
+            Ensemble::Multi if self.params.bayes.ensemble == Weighting::Precision => usize::MAX,
             Ensemble::Multi => self
                 .preset
                 .ensemble_window
@@ -833,17 +873,51 @@ impl Controller {
         self.models.len().saturating_sub(window)
     }
 
-    /// Line 15: u = (1/B) Σᵢ uᵢ over the active models.
+    /// Line 15: u = (1/B) Σᵢ uᵢ over the active models, or with `bayes.ensemble = precision`
+    /// u = Σᵢ πᵢ uᵢ / Σᵢ πᵢ over every model, πᵢ model i's predictive precision for the task at
+    /// the gait being run.
     fn average_gaits(&mut self) {
         let first = self.first_active();
+        if self.states.len() <= first {
+            return;
+        }
+        let weighted =
+            self.params.bayes.ensemble == Weighting::Precision && self.task_precisions(first);
         let active = &self.states[first..];
-        if active.is_empty() {
+        if weighted {
+            let w = &self.ensemble_weights[first..self.models.len()];
+            let total: f64 = w.iter().sum();
+            for (j, u) in self.u.iter_mut().enumerate() {
+                *u = active.iter().zip(w).map(|(s, w)| w * s.u[j]).sum::<f64>() / total;
+            }
             return;
         }
         let inv = 1.0 / active.len() as f64;
         for (j, u) in self.u.iter_mut().enumerate() {
             *u = active.iter().map(|s| s.u[j]).sum::<f64>() * inv;
         }
+    }
+
+    /// πᵢ = 1 / Σ_m v̄ᵢ,m / s_ref[m] into `ensemble_weights` for the models from `first`, with
+    /// v̄ᵢ,m model i's predictive variance of modality m at the gait being run (eq. 7's task: the
+    /// modalities with a finite s_ref). False if a model has no posterior.
+    fn task_precisions(&mut self, first: usize) -> bool {
+        let z = &mut self.noise_shape;
+        for (i, model) in self.models.iter().enumerate().skip(first) {
+            let Some(post) = model.posterior() else {
+                return false;
+            };
+            for ((d, &u), &b) in self.offset.iter_mut().zip(&self.u).zip(model.base_gait()) {
+                *d = u - b;
+            }
+            post.project(&self.offset, z);
+            let tau: f64 = (0..self.m)
+                .filter(|&m| self.params.s_ref[m].is_finite())
+                .map(|m| post.predictive_variance(m, z) / self.params.s_ref[m])
+                .sum();
+            self.ensemble_weights[i] = 1.0 / tau;
+        }
+        true
     }
 
     /// The (ū, y) recorded at the last tick whose [`Observed::sample`] was true.
@@ -919,5 +993,33 @@ impl Controller {
     /// The last command v (N).
     pub fn command(&self) -> &[f64] {
         &self.v
+    }
+}
+
+/// Per-direction variances h → variance scales s_i = min(k·h_i, 4) with mean 1 (k found by
+/// bisection): the noise goes where the model is unsure, no direction gets more than 4× its
+/// share, and the total stays the σ_b² budget.
+fn normalise_noise_shape(h: &mut [f64]) {
+    let mean_at =
+        |k: f64, h: &[f64]| h.iter().map(|v| (k * v).min(4.0)).sum::<f64>() / h.len() as f64;
+    let mean = h.iter().sum::<f64>() / h.len() as f64;
+    if !(mean.is_finite() && mean > 0.0) {
+        h.fill(1.0);
+        return;
+    }
+    let (mut lo, mut hi) = (0.0, 1.0 / mean);
+    while mean_at(hi, h) < 1.0 && hi < 1e300 {
+        hi *= 2.0;
+    }
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if mean_at(mid, h) < 1.0 {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    for v in h.iter_mut() {
+        *v = (hi * *v).min(4.0);
     }
 }

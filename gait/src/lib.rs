@@ -42,6 +42,7 @@
 
 pub mod aic;
 pub mod babble;
+pub mod bayes;
 pub mod controller;
 pub mod cpg;
 pub mod embedding;

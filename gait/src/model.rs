@@ -16,6 +16,8 @@ pub struct ForwardModel {
     /// The same weights row-major (the transpose, column-major), built once: eq. (7)'s
     /// product wᵀe then streams contiguous memory exactly as eq. (1)'s product does.
     weights_t: Vec<f64>,
+    /// What it knows about its weights, when fitted by the evidence (crate::bayes).
+    pub(crate) posterior: Option<Box<crate::bayes::Posterior>>,
 }
 
 /// The largest magnitude a model's number may have: fitted models hold numbers below 1.
@@ -102,7 +104,28 @@ impl ForwardModel {
             bias,
             weights,
             weights_t,
+            posterior: None,
         })
+    }
+
+    /// The same model, carrying its posterior (its sizes checked against the model's).
+    pub fn with_posterior(mut self, p: crate::bayes::Posterior) -> Result<Self, ShapeError> {
+        if p.inputs() != self.n * self.c || p.alpha().len() != self.m {
+            return Err(ShapeError(format!(
+                "posterior over {} inputs and {} modalities, the model has N·C = {} and M = {}",
+                p.inputs(),
+                p.alpha().len(),
+                self.n * self.c,
+                self.m
+            )));
+        }
+        self.posterior = Some(Box::new(p));
+        Ok(self)
+    }
+
+    /// Its posterior, when fitted by the evidence.
+    pub fn posterior(&self) -> Option<&crate::bayes::Posterior> {
+        self.posterior.as_deref()
     }
 
     /// (N, M, C).

@@ -96,6 +96,114 @@ pub enum ControlModalities {
     Pose,
 }
 
+/// How the models are fitted (`bayes.regression`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Regression {
+    /// Ridge with `bootstrap.ridge`, no posterior (the paper).
+    #[default]
+    Ridge,
+    /// Bayesian: α, β per modality by the evidence; each model knows its own uncertainty.
+    Evidence,
+}
+
+/// The prediction's precision in eq. (6) (`bayes.eq6`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Precision {
+    /// 1/σ_u everywhere (the paper).
+    #[default]
+    Fixed,
+    /// 1/σ_u where the model was fitted, less where its predictive variance grows: per
+    /// modality 1/σ_u · v_m(x̄)/v_m(ū).
+    Predictive,
+}
+
+/// What eq. (7) descends (`bayes.eq7`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum GaitStep {
+    /// The reference error at the mean prediction (the paper).
+    #[default]
+    Mean,
+    /// The expected reference error under the predictive distribution: leaving the region the
+    /// model knows costs what it does not know.
+    Expected,
+    /// The reference error weighted by the model's predictive precision at the gait, relative
+    /// to its precision where it was fitted (per modality v_m(x̄)/v_m(u)): the step shrinks as
+    /// the gait leaves the data, in units of what the data spanned.
+    Precision,
+}
+
+/// How Line 15 combines the models' gaits (`bayes.ensemble`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Weighting {
+    /// Equal weights inside `ensemble_window` (the paper, with the window).
+    #[default]
+    Equal,
+    /// Every model, weighted by its predictive precision for the task at the gait being run.
+    Precision,
+}
+
+/// The babbling noise's shape (`bayes.babbling`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Babbling {
+    /// N(0, σ_b² I) (the paper).
+    #[default]
+    Gaussian,
+    /// From the second increment: more along the directions the last model is least sure of,
+    /// the same σ_b² per entry on average.
+    Information,
+}
+
+/// Issue 28's options, each named and measured alone and together (docs/DESIGN.md §3,
+/// "Models that know what they do not know"). Absent: all off, as the paper.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Bayes {
+    /// ridge | evidence.
+    pub regression: Regression,
+    /// fixed | predictive.
+    pub eq6: Precision,
+    /// mean | expected.
+    pub eq7: GaitStep,
+    /// equal | precision.
+    pub ensemble: Weighting,
+    /// gaussian | information.
+    pub babbling: Babbling,
+}
+
+impl Bayes {
+    /// All off: the paper.
+    pub fn is_off(&self) -> bool {
+        *self == Bayes::default()
+    }
+
+    /// Whether an option uses the models' posteriors.
+    pub fn uses_posterior(&self) -> bool {
+        Bayes {
+            regression: Regression::Ridge,
+            ..*self
+        } != Bayes::default()
+    }
+
+    /// The ridge λ a world model's provenance names: none for an evidence fit, whose λ is α/β
+    /// per modality (its posterior says).
+    pub fn ridge(&self, ridge: f64) -> Option<f64> {
+        (self.regression == Regression::Ridge).then_some(ridge)
+    }
+
+    /// The fit the learner runs for a preset whose ridge is `ridge`.
+    pub fn method(&self, ridge: f64) -> crate::regression::Method {
+        match self.regression {
+            Regression::Ridge => crate::regression::Method::Ridge(ridge),
+            Regression::Evidence => crate::regression::Method::Evidence,
+        }
+    }
+}
+
 /// A preset: the paper's hyperparameters H, the algorithm variant and the bootstrap schedule.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -122,6 +230,9 @@ pub struct Preset {
     /// unbounded, as the paper). Applied before `clip_gait`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trust_radius: Option<f64>,
+    /// What the models' own uncertainty is used for (absent: nothing, as the paper).
+    #[serde(default, skip_serializing_if = "Bayes::is_off")]
+    pub bayes: Bayes,
     /// Sizes.
     pub sizes: Sizes,
     /// The hyperparameters.
@@ -245,6 +356,13 @@ impl Preset {
             && !(r.is_finite() && r > 0.0)
         {
             return Err(bad("trust_radius", "a finite number > 0", r));
+        }
+        if self.bayes.uses_posterior() && self.bayes.regression != Regression::Evidence {
+            return Err(bad(
+                "bayes.regression",
+                "\"evidence\" (bayes.eq6, eq7, ensemble and babbling use the models' posteriors)",
+                "\"ridge\"",
+            ));
         }
         if self.ensemble_window == Some(0) {
             return Err(bad("ensemble_window", "at least 1 model", 0));

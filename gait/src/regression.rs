@@ -109,13 +109,41 @@ impl fmt::Display for FitError {
 
 impl std::error::Error for FitError {}
 
-/// Fits f with base gait u' to the samples. `sizes` is (N, M, C).
-pub fn fit(
+/// How a model is fitted (`bayes.regression` in a preset).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Method {
+    /// Ridge with this λ, no posterior (the paper's fit).
+    Ridge(f64),
+    /// Bayesian: α, β per modality by the evidence; the model carries its posterior.
+    Evidence,
+}
+
+/// Fits f by `method` (see [`fit`], [`fit_evidence`]).
+pub fn fit_with(
     sizes: (usize, usize, usize),
     base_gait: &[f64],
     data: &Dataset,
-    ridge: f64,
+    method: Method,
 ) -> Result<ForwardModel, FitError> {
+    match method {
+        Method::Ridge(ridge) => fit(sizes, base_gait, data, ridge),
+        Method::Evidence => fit_evidence(sizes, base_gait, data),
+    }
+}
+
+/// The centred problem: inputs ū − u' and outputs, their means and centred matrices.
+struct Centred {
+    x_mean: DVector<f64>,
+    y_mean: DVector<f64>,
+    xc: DMatrix<f64>,
+    yc: DMatrix<f64>,
+}
+
+fn centre(
+    sizes: (usize, usize, usize),
+    base_gait: &[f64],
+    data: &Dataset,
+) -> Result<Centred, FitError> {
     let (n, m, c) = sizes;
     let (nc, mc) = (n * c, m * c);
     assert_eq!(
@@ -128,9 +156,6 @@ pub fn fit(
             expected: nc,
             found: base_gait.len(),
         });
-    }
-    if !(ridge >= 0.0 && ridge.is_finite()) {
-        return Err(FitError::NegativeRidge(ridge));
     }
     let s = data.len();
     if s == 0 {
@@ -149,6 +174,89 @@ pub fn fit(
     let y_mean = DVector::from_fn(mc, |k, _| y.column(k).sum() / s as f64);
     let xc = DMatrix::from_fn(s, nc, |j, k| x[(j, k)] - x_mean[k]);
     let yc = DMatrix::from_fn(s, mc, |j, k| y[(j, k)] - y_mean[k]);
+    Ok(Centred {
+        x_mean,
+        y_mean,
+        xc,
+        yc,
+    })
+}
+
+/// Fits a Bayesian f (crate::bayes): per modality, α and β at the evidence's maximum, the mean
+/// weights the ridge solution for λ = α/β, and the posterior carried by the model.
+pub fn fit_evidence(
+    sizes: (usize, usize, usize),
+    base_gait: &[f64],
+    data: &Dataset,
+) -> Result<ForwardModel, FitError> {
+    let (n, m, c) = sizes;
+    let (nc, mc) = (n * c, m * c);
+    let k = centre(sizes, base_gait, data)?;
+    if data.len() < 2 {
+        return Err(FitError::NoSamples);
+    }
+    let (q, eigvals) = crate::bayes::eigen(k.xc.tr_mul(&k.xc));
+    let r_all = q.tr_mul(&k.xc.tr_mul(&k.yc)); // N·C × M·C: Qᵀ Xcᵀ t per output
+    let mut weights = DMatrix::zeros(mc, nc);
+    let (mut alpha, mut beta) = (Vec::with_capacity(m), Vec::with_capacity(m));
+    for modality in 0..m {
+        let outputs = modality * c..(modality + 1) * c;
+        let r: Vec<Vec<f64>> = outputs
+            .clone()
+            .map(|j| r_all.column(j).iter().copied().collect())
+            .collect();
+        let tt: Vec<f64> = outputs
+            .clone()
+            .map(|j| k.yc.column(j).norm_squared())
+            .collect();
+        let e = crate::bayes::maximise_evidence(&r, &tt, &eigvals, data.len());
+        for (j, rj) in outputs.zip(&r) {
+            let mean: Vec<f64> = rj
+                .iter()
+                .zip(&eigvals)
+                .map(|(ri, l)| e.beta * ri / (e.alpha + e.beta * l))
+                .collect();
+            let w = &q * DVector::from_vec(mean);
+            weights.row_mut(j).copy_from(&w.transpose());
+        }
+        alpha.push(e.alpha);
+        beta.push(e.beta);
+    }
+    let bias = &k.y_mean - &weights * &k.x_mean;
+    if !weights.iter().chain(bias.iter()).all(|v| v.is_finite()) {
+        return Err(FitError::Singular);
+    }
+    let posterior = crate::bayes::Posterior::new(
+        k.x_mean.as_slice().to_vec(),
+        q,
+        eigvals,
+        alpha,
+        beta,
+        data.len(),
+    )
+    .map_err(|_| FitError::Singular)?;
+    ForwardModel::new(sizes, base_gait.to_vec(), bias.as_slice().to_vec(), weights)
+        .and_then(|f| f.with_posterior(posterior))
+        .map_err(|_| FitError::Singular)
+}
+
+/// Fits f with base gait u' to the samples. `sizes` is (N, M, C).
+pub fn fit(
+    sizes: (usize, usize, usize),
+    base_gait: &[f64],
+    data: &Dataset,
+    ridge: f64,
+) -> Result<ForwardModel, FitError> {
+    let nc = sizes.0 * sizes.2;
+    if !(ridge >= 0.0 && ridge.is_finite()) {
+        return Err(FitError::NegativeRidge(ridge));
+    }
+    let Centred {
+        x_mean,
+        y_mean,
+        xc,
+        yc,
+    } = centre(sizes, base_gait, data)?;
     let mut gram = xc.tr_mul(&xc);
     for k in 0..nc {
         gram[(k, k)] += ridge;
@@ -183,7 +291,7 @@ pub fn cross_validated_r2(
     sizes: (usize, usize, usize),
     base_gait: &[f64],
     data: &Dataset,
-    ridge: f64,
+    method: Method,
     folds: usize,
 ) -> Result<Vec<f64>, FitError> {
     let m = sizes.1;
@@ -198,7 +306,7 @@ pub fn cross_validated_r2(
             let (u, y) = data.sample(j);
             train.push(u, y);
         }
-        let model = fit(sizes, base_gait, &train, ridge)?;
+        let model = fit_with(sizes, base_gait, &train, method)?;
         // One prediction per held-out sample serves every modality.
         let c = model.c;
         let (mut dx, mut out) = (vec![0.0; data.nc], vec![0.0; data.mc]);

@@ -13,6 +13,7 @@ pub fn small_preset() -> Preset {
         control_modalities: Default::default(),
         ensemble_window: None,
         trust_radius: None,
+        bayes: Default::default(),
         sizes: Sizes { n: 2, m: 6 },
         hyper: Hyper {
             c: 4,

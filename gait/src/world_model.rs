@@ -6,6 +6,7 @@
 //! {...}, "checksum": "crc32:…"}`, weights row m·C + c, column n·C + d. Fields a reader does not
 //! know are ignored.
 
+use crate::bayes::Posterior;
 use crate::controller::ControllerState;
 use crate::model::ForwardModel;
 use nalgebra::DMatrix;
@@ -50,6 +51,69 @@ pub struct ModelRecord {
     pub bias: Vec<Vec<f64>>,
     /// W, M·C rows of N·C.
     pub weights: Vec<Vec<f64>>,
+    /// What the model knows about its weights, when fitted by the evidence (absent: a ridge
+    /// fit, which knows nothing of it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub posterior: Option<PosteriorRecord>,
+}
+
+/// A model's posterior (gait::bayes::Posterior), as rows.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct PosteriorRecord {
+    /// x̄, N·C.
+    pub x_mean: Vec<f64>,
+    /// Q, N·C rows of N·C: row k, column i is entry k of eigenvector i.
+    pub eigvecs: Vec<Vec<f64>>,
+    /// λ, N·C.
+    pub eigvals: Vec<f64>,
+    /// α per modality, M.
+    pub alpha: Vec<f64>,
+    /// β per modality, M.
+    pub beta: Vec<f64>,
+    /// Samples it was fitted on.
+    pub samples: usize,
+}
+
+impl PosteriorRecord {
+    fn of(p: &Posterior) -> Self {
+        let q = p.eigvecs();
+        PosteriorRecord {
+            x_mean: p.x_mean().to_vec(),
+            eigvecs: (0..q.nrows())
+                .map(|r| q.row(r).iter().copied().collect())
+                .collect(),
+            eigvals: p.eigvals().to_vec(),
+            alpha: p.alpha().to_vec(),
+            beta: p.beta().to_vec(),
+            samples: p.samples(),
+        }
+    }
+
+    fn numbers(&self) -> impl Iterator<Item = f64> + '_ {
+        self.x_mean
+            .iter()
+            .chain(self.eigvecs.iter().flatten())
+            .chain(&self.eigvals)
+            .chain(&self.alpha)
+            .chain(&self.beta)
+            .copied()
+    }
+
+    fn to_posterior(&self, nc: usize, m: usize, field: &str) -> Result<Posterior, String> {
+        let q = flatten(&self.eigvecs, nc, nc, &format!("{field}.eigvecs"))?;
+        let vector = |v: &[f64], len: usize, name: &str| {
+            flatten(&[v.to_vec()], 1, len, &format!("{field}.{name}"))
+        };
+        Posterior::new(
+            vector(&self.x_mean, nc, "x_mean")?,
+            DMatrix::from_row_slice(nc, nc, &q),
+            vector(&self.eigvals, nc, "eigvals")?,
+            vector(&self.alpha, m, "alpha")?,
+            vector(&self.beta, m, "beta")?,
+            self.samples,
+        )
+        .map_err(|e| format!("`{field}`: {e}"))
+    }
 }
 
 /// Where a world model came from. Every field is optional for a reader.
@@ -117,6 +181,7 @@ impl WorldModel {
                 weights: (0..m * c)
                     .map(|r| f.weights().row(r).iter().copied().collect())
                     .collect(),
+                posterior: f.posterior().map(PosteriorRecord::of),
             })
             .collect();
         WorldModel {
@@ -139,6 +204,7 @@ impl WorldModel {
                 .chain(&r.bias)
                 .chain(&r.weights)
                 .flat_map(|row| row.iter().copied())
+                .chain(r.posterior.iter().flat_map(PosteriorRecord::numbers))
         })
     }
 
@@ -166,8 +232,18 @@ impl WorldModel {
                 let bias = flatten(&r.bias, m, c, &format!("models[{i}].bias"))?;
                 let w = flatten(&r.weights, m * c, n * c, &format!("models[{i}].weights"))?;
                 let weights = DMatrix::from_row_slice(m * c, n * c, &w);
-                ForwardModel::new((n, m, c), base_gait, bias, weights)
-                    .map_err(|e| format!("models[{i}]: {e}"))
+                let model = ForwardModel::new((n, m, c), base_gait, bias, weights)
+                    .map_err(|e| format!("models[{i}]: {e}"))?;
+                match &r.posterior {
+                    None => Ok(model),
+                    Some(p) => model
+                        .with_posterior(p.to_posterior(
+                            n * c,
+                            m,
+                            &format!("models[{i}].posterior"),
+                        )?)
+                        .map_err(|e| format!("models[{i}].posterior: {e}")),
+                }
             })
             .collect()
     }

@@ -97,6 +97,7 @@ fn params(variant: Variant) -> AicParams {
         variant,
         clip_gait: false,
         trust_radius: None,
+        bayes: Default::default(),
         s_ref: vec![0.03, 1.0],
     }
 }

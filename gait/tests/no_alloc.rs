@@ -2,7 +2,8 @@
 //! `observe` and `act`, through babbling, the model hand-over, tracking and deployment.
 //! (One test in this binary, so nothing else allocates on the counted thread meanwhile.)
 
-use gait::regression::{Dataset, fit};
+use gait::preset::{Babbling, Bayes, GaitStep, Precision, Regression, Variant, Weighting};
+use gait::regression::{Dataset, fit_with};
 use gait::testing::small_preset;
 use gait::testing::{CountingAlloc, counted};
 use gait::{Ablation, Controller, Start};
@@ -21,12 +22,22 @@ fn no_allocation_per_tick() {
     preset.bootstrap.increments = 3;
     preset.bootstrap.babble_periods = 4;
     preset.bootstrap.track_periods = 3;
-    for (variant, clip) in [
-        (gait::preset::Variant::Paper, false),
-        (gait::preset::Variant::Meanref, true),
+    let every = |eq7| Bayes {
+        regression: Regression::Evidence,
+        eq6: Precision::Predictive,
+        eq7,
+        ensemble: Weighting::Precision,
+        babbling: Babbling::Information,
+    };
+    for (variant, clip, bayes) in [
+        (Variant::Paper, false, Bayes::default()),
+        (Variant::Meanref, true, Bayes::default()),
+        (Variant::Meanref, true, every(GaitStep::Expected)),
+        (Variant::Paper, true, every(GaitStep::Precision)),
     ] {
         preset.variant = variant;
         preset.clip_gait = clip;
+        preset.bayes = bayes;
         let mut ctl = Controller::new(&preset, Ablation::default(), 1, Start::Bootstrap);
         let mut data = Dataset::new(18 * 6, 23 * 6);
         let (mut gamma, y_ref) = (vec![0.0; 23], vec![0.01; 23]);
@@ -42,7 +53,8 @@ fn no_allocation_per_tick() {
                 data.push(u, y); // the learner's side: allowed to allocate
             }
             if obs.babble_complete {
-                let model = fit(ctl.sizes(), ctl.base_gait(), &data, 1e-3).unwrap();
+                let method = preset.bayes.method(1e-3);
+                let model = fit_with(ctl.sizes(), ctl.base_gait(), &data, method).unwrap();
                 data = Dataset::new(18 * 6, 23 * 6);
                 ctl.offer_model(model).unwrap();
             }
@@ -57,7 +69,10 @@ fn no_allocation_per_tick() {
             "the run reached deployment"
         );
         assert_eq!(ctl.models().len(), 3);
-        assert_eq!(total, 0, "allocations on the tick path ({variant:?})");
+        assert_eq!(
+            total, 0,
+            "allocations on the tick path ({variant:?}, {bayes:?})"
+        );
     }
     // The counter works: a Vec allocates.
     let (_, n) = counted(|| std::hint::black_box(vec![1u8; 16]));

@@ -90,7 +90,7 @@ proptest! {
         let variant = if meanref { Variant::Meanref } else { Variant::Paper };
         let p = AicParams {
             sigma_y: 0.1, sigma_u: 100.0, sigma_x: 100.0, kappa_x: 0.02, kappa_u: 0.01,
-            variant, clip_gait: false, trust_radius: None, s_ref: vec![0.03, 0.5, 1.0],
+            variant, clip_gait: false, trust_radius: None, bayes: Default::default(), s_ref: vec![0.03, 0.5, 1.0],
         };
         let mut st = ModelState { x_star: x.clone(), u: vec![0.0; 8] };
         aic::control(&p, &f, &mut st, &y_ref, &mut Scratch::new(8, 12));
@@ -131,7 +131,7 @@ proptest! {
         }
         // Cross-validated, every modality in one pass: still 1, since each fold's fit recovers
         // the true model. Replace modality 1 with noise, and held-out periods expose it.
-        let cv = gait::regression::cross_validated_r2(sizes, truth.base_gait(), &data, 0.0, 5).unwrap();
+        let cv = gait::regression::cross_validated_r2(sizes, truth.base_gait(), &data, gait::regression::Method::Ridge(0.0), 5).unwrap();
         prop_assert_eq!(cv.len(), 2);
         prop_assert!(cv.iter().all(|r| (r - 1.0).abs() < 1e-6), "{cv:?}");
         let mut noisy = Dataset::new(12, 8);
@@ -141,7 +141,7 @@ proptest! {
             y[4..].copy_from_slice(&normals(&mut rng, 4, 1.0));
             noisy.push(u, &y);
         }
-        let cv = gait::regression::cross_validated_r2(sizes, truth.base_gait(), &noisy, 1e-3, 5).unwrap();
+        let cv = gait::regression::cross_validated_r2(sizes, truth.base_gait(), &noisy, gait::regression::Method::Ridge(1e-3), 5).unwrap();
         prop_assert!((cv[0] - 1.0).abs() < 1e-2 && cv[1] < 0.5, "{cv:?}");
         // A model that predicts only the bias explains none of the variance (R² ≤ 0).
         let flat = ForwardModel::new(sizes, truth.base_gait().to_vec(), truth.bias().to_vec(), DMatrix::zeros(8, 12)).unwrap();

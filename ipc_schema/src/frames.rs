@@ -205,10 +205,11 @@ impl Default for PeriodSample {
     }
 }
 
-/// One fitted model, as the learner hands it to the aic (393 KB: box it).
+/// One fitted model, as the learner hands it to the aic, with its posterior when it has one
+/// (690 KB: box it).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_ModelFrame_v3")]
+#[type_name("aicgait_ModelFrame_v4")]
 pub struct ModelFrame {
     /// The increment this model ends, from 1.
     pub increment: u32,
@@ -228,6 +229,20 @@ pub struct ModelFrame {
     pub bias: [f64; M_MAX * C_MAX],
     /// Row-major, M·C rows of N·C (row m·C + c, column n·C + d), packed at the live sizes.
     pub weights: [f64; M_MAX * C_MAX * N_MAX * C_MAX],
+    /// 1: the model carries its posterior below (fitted by the evidence); 0: a ridge fit.
+    pub has_posterior: u32,
+    /// The samples the posterior was fitted on.
+    pub posterior_samples: u32,
+    /// x̄ (N·C).
+    pub x_mean: [f64; N_MAX * C_MAX],
+    /// λ (N·C).
+    pub eigvals: [f64; N_MAX * C_MAX],
+    /// α per modality (M).
+    pub alpha: [f64; M_MAX],
+    /// β per modality (M).
+    pub beta: [f64; M_MAX],
+    /// Q row-major, N·C rows of N·C (row k, column i: entry k of eigenvector i), packed.
+    pub eigvecs: [f64; N_MAX * C_MAX * N_MAX * C_MAX],
 
     /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
     /// harness). A recording's publish time.
@@ -247,6 +262,13 @@ impl ModelFrame {
             base_gait: [0.0; N_MAX * C_MAX],
             bias: [0.0; M_MAX * C_MAX],
             weights: [0.0; M_MAX * C_MAX * N_MAX * C_MAX],
+            has_posterior: 0,
+            posterior_samples: 0,
+            x_mean: [0.0; N_MAX * C_MAX],
+            eigvals: [0.0; N_MAX * C_MAX],
+            alpha: [0.0; M_MAX],
+            beta: [0.0; M_MAX],
+            eigvecs: [0.0; N_MAX * C_MAX * N_MAX * C_MAX],
             publish_ns: 0,
         })
     }
@@ -262,7 +284,11 @@ const _: () = assert!(
 );
 const _: () = assert!(
     std::mem::size_of::<ModelFrame>()
-        == 24 + 8 * (N_MAX * C_MAX + M_MAX * C_MAX + M_MAX * C_MAX * N_MAX * C_MAX) + 8
+        == 24
+            + 8 * (N_MAX * C_MAX + M_MAX * C_MAX + M_MAX * C_MAX * N_MAX * C_MAX)
+            + 8
+            + 8 * (2 * N_MAX * C_MAX + 2 * M_MAX + N_MAX * C_MAX * N_MAX * C_MAX)
+            + 8
 );
 
 /// Sent by the HAL and the pose reader when the state that becomes γ_{k+1} is published: in

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 /// The presets shipped under `config/`, by name.
-pub const BUILTIN: [(&str, &str); 7] = [
+pub const BUILTIN: [(&str, &str); 8] = [
     (
         "phantomx-sim",
         include_str!("../../config/phantomx-sim.toml"),
@@ -31,6 +31,10 @@ pub const BUILTIN: [(&str, &str); 7] = [
     (
         "phantomx-sim-speed",
         include_str!("../../config/phantomx-sim-speed.toml"),
+    ),
+    (
+        "phantomx-sim-evidence",
+        include_str!("../../config/phantomx-sim-evidence.toml"),
     ),
     ("daisy", include_str!("../../config/daisy.toml")),
 ];

@@ -236,7 +236,7 @@ fn aic_step(cases: u32) {
 fn other_frames(cases: u32) {
     let robot = robot();
     let state = RefCell::new((
-        LearnerTask::new((18, 23, 4), 1e-3),
+        LearnerTask::new((18, 23, 4), gait::regression::Method::Ridge(1e-3)),
         ServoLink::default(),
         Readiness::default(),
         FaultBook::default(),
@@ -291,7 +291,7 @@ fn other_frames(cases: u32) {
 fn model_frames(cases: u32) {
     let preset = preset();
     let mut r = runner(cases);
-    // A model frame is 393 KB: its header and a window of its numbers are random.
+    // A model frame is 690 KB: its header and a window of its numbers are random.
     r.run(
         &(
             bytes::<[u32; 6]>(),

@@ -16,7 +16,7 @@ fn in_lockstep_the_command_is_held_until_the_model_arrives_and_then_released() {
     let ctl = Controller::new(&preset, Ablation::default(), 1, Start::Bootstrap);
     let mut aic = AicTask::new(ctl, Strategy::Turngo, (20.0, 0.0));
     let sizes = aic.controller().sizes();
-    let mut learner = LearnerTask::new(sizes, preset.bootstrap.ridge);
+    let mut learner = LearnerTask::new(sizes, preset.bayes.method(preset.bootstrap.ridge));
     let mut clock = Clock::new(0, preset.period_ticks());
     // Made-up sensors: a little of everything, varying with the tick.
     let mut feedback = ServoFeedback {

@@ -27,6 +27,7 @@ pub mod feet;
 #[cfg(feature = "mujoco")]
 mod mujoco;
 mod rapier;
+pub mod sensing;
 pub mod t265;
 pub mod terrain;
 pub mod tripod;

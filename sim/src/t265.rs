@@ -3,6 +3,7 @@
 //! odometry with the same code it runs on the robot, and applies the pose faults there, as it
 //! would to a real camera's stream.
 
+use crate::sensing::{CameraModel, Sensing};
 use crate::world::Sim;
 use glam::{DMat3, DQuat, DVec3};
 use hal::t265::{CONFIDENCE_HIGH, PoseSample};
@@ -13,6 +14,8 @@ pub struct T265Emulator {
     origin: DVec3,
     /// Body to odometry frame at start: a rotation about z.
     heading: DMat3,
+    /// With `robot` sensing: the camera's latency, noise and drift.
+    model: Option<CameraModel>,
 }
 
 impl T265Emulator {
@@ -21,7 +24,15 @@ impl T265Emulator {
         let (p, r) = camera_pose(sim);
         let fwd = r * DVec3::X;
         let heading = DMat3::from_rotation_z(fwd.y.atan2(fwd.x));
-        T265Emulator { origin: p, heading }
+        let model = match sim.sensing() {
+            (Sensing::Robot, seed) => Some(CameraModel::new(seed)),
+            (Sensing::Ideal, _) => None,
+        };
+        T265Emulator {
+            origin: p,
+            heading,
+            model,
+        }
     }
 
     /// The sample of this tick, as the camera reports it.
@@ -32,13 +43,17 @@ impl T265Emulator {
         let inv = self.heading.transpose();
         let velocity = inv * v;
         let omega = inv * w;
-        hal::t265::sample_from_odometry_frame(
+        let truth = hal::t265::sample_from_odometry_frame(
             inv * r,
             inv * (p - self.origin),
             velocity,
             omega,
             CONFIDENCE_HIGH,
-        )
+        );
+        match &mut self.model {
+            Some(m) => m.sample(truth, crate::DT),
+            None => truth,
+        }
     }
 }
 

@@ -7,6 +7,7 @@
 use crate::contacts::FootContact;
 use crate::engine::{Engine, EngineError, Physics, ServoLaw};
 use crate::rapier::RapierWorld;
+use crate::sensing::{BusReadings, Sensing};
 use crate::terrain::Terrain;
 use hal::robot::RobotFile;
 
@@ -31,6 +32,12 @@ pub struct Sim {
     /// Per joint, a torque limit below the servo's (infinity: none).
     torque_limit: Vec<f64>,
     tick: u64,
+    /// What the robot senses, and the run's seed for the camera's noise.
+    sensing: (Sensing, u64),
+    /// With `robot` sensing: the readings as the round-robin bus delivers them.
+    bus: Option<BusReadings>,
+    /// Scratch: every joint's reading this tick, and what the bus reports of them.
+    readings: (Vec<JointState>, Vec<JointState>),
 }
 
 impl Sim {
@@ -75,12 +82,55 @@ impl Sim {
             torque_off: 0,
             torque_limit: vec![f64::INFINITY; n],
             tick: 0,
+            sensing: (Sensing::Ideal, 0),
+            bus: None,
+            readings: (
+                vec![JointState::default(); n],
+                vec![JointState::default(); n],
+            ),
         };
         let stand = robot.standing_pose();
         for _ in 0..100 {
             sim.physics_step(&stand);
         }
+        sim.read_bus();
         Ok(sim)
+    }
+
+    /// From now on the robot senses as `sensing` says (crate::sensing): with `robot` its
+    /// servos report as AX-18As on a round-robin bus, and a T265 emulator made after this call
+    /// (`T265Emulator::new`) is late, noisy and drifts, from `seed`.
+    pub fn set_sensing(&mut self, sensing: Sensing, seed: u64) {
+        self.robot = sensing.robot_file(&self.robot);
+        self.sensing = (sensing, seed);
+        self.bus = (sensing == Sensing::Robot).then(|| {
+            let n = self.joint_count();
+            let now: Vec<JointState> = (0..n).map(|j| self.joint_state(j)).collect();
+            BusReadings::new(sensing.reads_per_tick(n), &now)
+        });
+        self.read_bus();
+    }
+
+    /// What the robot senses and the seed of its camera's noise.
+    pub fn sensing(&self) -> (Sensing, u64) {
+        self.sensing
+    }
+
+    /// The servos' readings of this tick, through the bus when there is one.
+    fn read_bus(&mut self) {
+        let (now, out) = &mut self.readings;
+        for (j, s) in now.iter_mut().enumerate() {
+            *s = self.robot.servo_reading(j, &self.physics.joint_state(j));
+        }
+        match &mut self.bus {
+            Some(bus) => bus.read(self.tick, now, out),
+            None => out.copy_from_slice(now),
+        }
+    }
+
+    /// How many ticks old joint j's reading is (0 without a bus).
+    pub fn reading_age(&self, j: usize) -> u64 {
+        self.bus.as_ref().map_or(0, |b| b.age(j, self.tick))
     }
 
     /// The robot it was built from.
@@ -140,6 +190,7 @@ impl Sim {
         self.physics_step(&held);
         self.held = held;
         self.tick += 1;
+        self.read_bus();
     }
 
     /// One tick with the controller's normalised command, mapped as the servo HAL maps it.
@@ -195,11 +246,10 @@ impl Sim {
         self.physics.joint_state(n)
     }
 
-    /// Every joint's state, in command order.
+    /// Every joint's state as the servo HAL reads it, in command order: each servo's report
+    /// ([`Sim::joint_state`]), or with `robot` sensing its latest reading off the bus.
     pub fn joint_states(&self, out: &mut [JointState]) {
-        for (n, s) in out.iter_mut().enumerate() {
-            *s = self.joint_state(n);
-        }
+        out.copy_from_slice(&self.readings.1);
     }
 
     /// The position targets the servos held during the last step, after fault overrides.

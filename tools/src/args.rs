@@ -139,6 +139,11 @@ pub struct EngineArg {
     /// (README.md, "A second engine: MuJoCo").
     #[arg(long, default_value = "rapier", value_parser = ["rapier", "mujoco"])]
     pub engine: String,
+    /// What the robot senses: ideal (the simulator's truth) or robot (a PhantomX's AX-18As on
+    /// a round-robin bus and a T265: docs/DESIGN.md §4)
+    #[cfg(feature = "sim")]
+    #[arg(long, default_value = "ideal")]
+    pub sensing: sim::sensing::Sensing,
 }
 
 #[cfg(feature = "sim")]

@@ -10,7 +10,6 @@ use experiment::navigate::{NavigateConfig, NavigateReport};
 use experiment::walk::{WalkConfig, WalkReport};
 use experiment::{seeds, table1};
 use gait::Ablation;
-use services::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
 #[derive(Subcommand)]
@@ -178,7 +177,8 @@ pub fn run(cmd: ExperimentCommand) -> Result<(), CliError> {
 
 /// `experiment table1`: in one call, as a plan, or collected from a plan's runs.
 fn table1(a: Table1Args) -> Result<(), CliError> {
-    let spec = table1::Spec::new(a.trials, a.minutes, a.preset, a.ablations.as_deref())?;
+    let mut spec = table1::Spec::new(a.trials, a.minutes, a.preset, a.ablations.as_deref())?;
+    spec.sensing = a.engine.sensing;
     match (&a.plan, &a.collect) {
         (Some(dir), _) => {
             let planned = table1::plan::plan(&spec, &a.robot.robot, a.engine.engine()?, dir)?;
@@ -218,12 +218,14 @@ fn navigate(a: NavigateArgs) -> Result<(), CliError> {
     let (robot, _) = run.robot.load()?;
     let dt = preset.hyper.dt;
     let span = (a.from, a.to);
-    let scenario = navigate_scenario(a.scenario.as_deref(), a.paralyse, span, &robot, dt)?;
+    let scenario =
+        experiment::navigate::scenario(a.scenario.as_deref(), a.paralyse, span, &robot, dt)?;
     let cfg = NavigateConfig {
         preset,
         robot,
         terrain: run.terrain.terrain(run.seed)?,
         engine: run.engine.engine()?,
+        sensing: run.engine.sensing,
         goal: a.goal,
         minutes: a.minutes,
         strategy: a.strategy.strategy(),
@@ -319,6 +321,7 @@ impl SeedsArgs {
                 .split(',')
                 .map(|t| t.trim().to_string())
                 .collect(),
+            sensing: self.engine.sensing,
         })
     }
 }
@@ -374,6 +377,7 @@ fn walk(a: WalkArgs) -> Result<(), CliError> {
         robot: robot_file,
         terrain: run.terrain.terrain(run.seed)?,
         engine: run.engine.engine()?,
+        sensing: run.engine.sensing,
         goal: a.goal,
         seed: run.seed,
         record: run.record.path.clone(),
@@ -437,37 +441,6 @@ fn walk_text(report: &WalkReport, out: &Path) -> String {
         report.sim_seconds / report.wall_seconds,
         out.display()
     )
-}
-
-/// The navigation's scenario: a file (no kills: the harness runs no processes), a leg held
-/// over `span` seconds, or none.
-fn navigate_scenario(
-    file: Option<&Path>,
-    paralyse: Option<String>,
-    span: (f64, f64),
-    robot: &hal::robot::RobotFile,
-    dt: f64,
-) -> Result<Scenario, CliError> {
-    match (file, paralyse) {
-        (Some(path), _) => {
-            let s = Scenario::load(path, robot, dt).map_err(CliError::input)?;
-            if let Some((k, p)) = s.kills(0).first() {
-                return Err(CliError::input(format!(
-                    "{}: kills `{}` at tick {k}: the harness runs no processes (play it on a stack: `gaitctl up --scenario`)",
-                    path.display(),
-                    p.name()
-                )));
-            }
-            Ok(s)
-        }
-        (None, Some(l)) => Ok(Scenario::paralysis(
-            robot.leg_index(&l).map_err(CliError::input)?,
-            span.0,
-            span.1,
-            dt,
-        )),
-        (None, None) => Ok(Scenario::default()),
-    }
 }
 
 fn navigate_text(report: &NavigateReport) -> String {

@@ -105,9 +105,18 @@ fn text(r: &Inspected) -> String {
             m.weights_max_abs
         );
         for cpl in &m.couplings {
+            let z = cpl
+                .z
+                .map_or(String::new(), |z| format!(" ({z:+.1} posterior std)"));
             s += &format!(
-                "  {} at phase {} <- {} at phase {}: {:+.3} {}\n",
+                "  {} at phase {} <- {} at phase {}: {:+.3} {}{z}\n",
                 cpl.sensor, cpl.sensor_phase, cpl.motor, cpl.motor_phase, cpl.weight, cpl.unit
+            );
+        }
+        for e in &m.evidence {
+            s += &format!(
+                "  evidence, {}: prior std {:.3}, noise std {:.4}, {:.1} couplings supported per output, {} weights over 2 posterior std\n",
+                e.sensor, e.prior_std, e.noise_std, e.effective_parameters, e.supported
             );
         }
     }

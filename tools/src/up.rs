@@ -292,6 +292,8 @@ impl UpArgs {
             terrain: self.terrain()?,
             #[cfg(feature = "sim")]
             engine: self.engine()?,
+            #[cfg(feature = "sim")]
+            sensing: self.engine.sensing,
             patience_ms: 2000,
             journal_dir: self.journal_dir.as_deref().map(absolute),
             scenario: self.scenario.as_deref().map(absolute),

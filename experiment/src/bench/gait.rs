@@ -68,11 +68,34 @@ fn dense(n: usize, m: usize, c: usize, salt: f64) -> ForwardModel {
     ForwardModel::new((n, m, c), base, bias, w).expect("sizes")
 }
 
+/// A dense posterior for a model of these sizes: the eigenbasis of a fixed positive definite
+/// matrix, precisions of the magnitudes fits give (the update's cost depends only on sizes).
+fn dense_posterior(n: usize, m: usize, c: usize, salt: f64) -> gait::bayes::Posterior {
+    let d = n * c;
+    let a = DMatrix::from_fn(2 * d, d, |i, j| {
+        ((i * 13 + j * 7) as f64 * 0.011 + salt).sin()
+    });
+    let (q, eigvals) = gait::bayes::eigen(a.tr_mul(&a));
+    let x_mean = (0..d).map(|j| 0.01 * (j as f64 + salt).cos()).collect();
+    gait::bayes::Posterior::new(x_mean, q, eigvals, vec![1e4; m], vec![1e5; m], 300)
+        .expect("a posterior")
+}
+
 /// `ticks` ticks (after 5 000 to warm up) of a controller of `preset`'s sizes with `models`
 /// dense models.
 pub fn gait(p: &Preset, models: usize, ticks: u64) -> GaitBench {
     let (n, m, c) = (p.sizes.n, p.sizes.m, p.hyper.c);
-    let ensemble: Vec<ForwardModel> = (0..models).map(|i| dense(n, m, c, i as f64)).collect();
+    let ensemble: Vec<ForwardModel> = (0..models)
+        .map(|i| {
+            let f = dense(n, m, c, i as f64);
+            match p.bayes.regression {
+                gait::preset::Regression::Ridge => f,
+                gait::preset::Regression::Evidence => f
+                    .with_posterior(dense_posterior(n, m, c, i as f64))
+                    .expect("sizes"),
+            }
+        })
+        .collect();
     let mut ctl = Controller::new(p, Ablation::default(), 1, Start::Deploy(ensemble));
     let mut gamma = vec![0.0; m];
     let mut y_ref = vec![0.0; m];
@@ -117,7 +140,7 @@ pub struct FitBench {
 /// periods at `p`'s sizes, `repeats` times; the samples are a fixed smooth function plus
 /// babbling-like spread, so the figure depends only on the sizes.
 pub fn fit(p: &Preset, samples: usize, repeats: usize) -> Result<FitBench, BenchError> {
-    use gait::regression::{Dataset, fit};
+    use gait::regression::{Dataset, fit_with};
     let (n, m, c) = (p.sizes.n, p.sizes.m, p.hyper.c);
     let (nc, mc) = (n * c, m * c);
     let mut data = Dataset::with_capacity(nc, mc, samples);
@@ -140,7 +163,7 @@ pub fn fit(p: &Preset, samples: usize, repeats: usize) -> Result<FitBench, Bench
     let mut times = Vec::new();
     for _ in 0..repeats {
         let t = Instant::now();
-        fit((n, m, c), &base, &data, p.bootstrap.ridge)?;
+        fit_with((n, m, c), &base, &data, p.bayes.method(p.bootstrap.ridge))?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let l = Latency::of(&mut times);

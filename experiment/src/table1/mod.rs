@@ -71,6 +71,8 @@ pub struct Spec {
     pub preset: String,
     /// The rows, a subset of [`ABLATIONS`] in its order.
     pub ablations: Vec<&'static str>,
+    /// What the robot senses, in the bootstraps and the navigations.
+    pub sensing: sim::sensing::Sensing,
 }
 
 impl Spec {
@@ -106,6 +108,7 @@ impl Spec {
             minutes,
             preset: preset.unwrap_or_else(|| services::presets::WALKING.into()),
             ablations,
+            sensing: sim::sensing::Sensing::Ideal,
         })
     }
 
@@ -178,7 +181,7 @@ pub fn run(
     let preset = spec.load_preset()?;
     create_dir(out)?;
     let scenarios = scenarios(robot, preset.hyper.dt)?;
-    let boots = bootstrap(spec.trials, jobs, &preset, robot, engine, out, &progress)?;
+    let boots = bootstrap(spec, jobs, &preset, robot, engine, out, &progress)?;
     // Every trial × ablation × scenario.
     let mut jobs_list = Vec::new();
     for (seed, ..) in &boots {
@@ -197,6 +200,7 @@ pub fn run(
             robot: robot.clone(),
             terrain: Terrain::Flat,
             engine,
+            sensing: spec.sensing,
             goal: (100.0, 100.0),
             minutes: spec.minutes,
             strategy: Strategy::Turngo,
@@ -242,7 +246,7 @@ type Bootstrap = (u64, gait::world_model::Checkpoint, Vec<gait::ForwardModel>);
 
 /// One bootstrap per trial, in parallel, each checkpoint written into `out`.
 fn bootstrap(
-    trials: u64,
+    spec: &Spec,
     jobs: usize,
     preset: &gait::Preset,
     robot: &RobotFile,
@@ -250,8 +254,11 @@ fn bootstrap(
     out: &Path,
     progress: &(impl Fn(Progress) + Sync),
 ) -> Result<Vec<Bootstrap>, StudyError> {
-    let bootstrapped = parallel_map(jobs, (1..=trials).collect(), |seed| {
-        let cfg = WalkConfig::bootstrap(preset.clone(), robot.clone(), engine, seed);
+    let bootstrapped = parallel_map(jobs, (1..=spec.trials).collect(), |seed| {
+        let cfg = WalkConfig {
+            sensing: spec.sensing,
+            ..WalkConfig::bootstrap(preset.clone(), robot.clone(), engine, seed)
+        };
         walk(&cfg, |_| {}).map(|(report, h)| {
             let c = h.aic.controller();
             let provenance = gait::world_model::Provenance {

@@ -66,9 +66,10 @@ pub fn plan(
         _ => spec.preset.clone(),
     };
     let common = format!(
-        "--preset {} --engine {} --robot {}",
+        "--preset {} --engine {} --sensing {} --robot {}",
         quote(&preset),
         engine.name(),
+        spec.sensing,
         quote(&robot_flag)
     );
     let mut walks = String::new();

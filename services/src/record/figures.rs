@@ -52,6 +52,10 @@ pub struct WeightMap {
     pub model: usize,
     /// cells[c][d]: the weight of the joint in motor phase d on the sensor in phase c.
     pub cells: Vec<Vec<f64>>,
+    /// supported[c][d]: the weight is over twice its posterior std, so the data supports the
+    /// coupling (a Bayesian model's; empty for a ridge fit).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub supported: Vec<Vec<bool>>,
 }
 
 /// Everything `gaitctl report` draws.
@@ -253,11 +257,29 @@ fn weight_maps(bytes: &[u8], choice: &FigureChoice) -> Vec<WeightMap> {
         return Vec::new();
     };
     let c = wm.c;
+    let models = wm.to_models().unwrap_or_default();
     wm.models
         .iter()
         .enumerate()
         .map(|(i, model)| WeightMap {
             model: i + 1,
+            supported: models
+                .get(i)
+                .and_then(|f| f.posterior())
+                .map(|p| {
+                    let mut std = vec![0.0; wm.n * c];
+                    p.weight_std(choice.sensor, &mut std);
+                    (0..c)
+                        .map(|row| {
+                            let w =
+                                |d: usize| models[i].weight(choice.sensor, row, choice.joint, d);
+                            (0..c)
+                                .map(|d| w(d).abs() > 2.0 * std[choice.joint * c + d])
+                                .collect()
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
             cells: (0..c)
                 .map(|row| {
                     (0..c)

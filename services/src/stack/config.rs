@@ -129,6 +129,10 @@ pub struct StackConfig {
     #[cfg(feature = "sim")]
     #[serde(default)]
     pub engine: sim::Engine,
+    /// What the simulated robot senses (`--sensing`).
+    #[cfg(feature = "sim")]
+    #[serde(default)]
+    pub sensing: sim::sensing::Sensing,
     /// Lockstep: how long a process waits for a live peer before it says so (ms).
     pub patience_ms: u64,
     /// Where the learner keeps its babbling journal (default: the state directory), e.g. a

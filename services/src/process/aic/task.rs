@@ -192,6 +192,9 @@ pub enum OfferError {
     /// The controller does not take it.
     #[error("{0}")]
     Join(#[from] JoinError),
+    /// The posterior it carries is not one.
+    #[error("{0}")]
+    Posterior(#[from] gait::bayes::PosteriorError),
 }
 
 /// The aic's sensor frames, controller and reference, as one task.
@@ -620,6 +623,21 @@ pub fn model_to_frame(model: &ForwardModel, increment: u32, samples: u32, frame:
             frame.weights[r * n * c + k] = w[(r, k)];
         }
     }
+    frame.has_posterior = u32::from(model.posterior().is_some());
+    if let Some(p) = model.posterior() {
+        let d = n * c;
+        frame.posterior_samples = p.samples() as u32;
+        frame.x_mean[..d].copy_from_slice(p.x_mean());
+        frame.eigvals[..d].copy_from_slice(p.eigvals());
+        frame.alpha[..m].copy_from_slice(p.alpha());
+        frame.beta[..m].copy_from_slice(p.beta());
+        let q = p.eigvecs();
+        for r in 0..d {
+            for k in 0..d {
+                frame.eigvecs[r * d + k] = q[(r, k)];
+            }
+        }
+    }
 }
 
 /// The model a frame carries.
@@ -633,13 +651,25 @@ pub fn model_from_frame(frame: &ModelFrame) -> Result<ForwardModel, OfferError> 
         });
     }
     let w = nalgebra::DMatrix::from_row_slice(m * c, n * c, &frame.weights[..m * c * n * c]);
-    ForwardModel::new(
+    let model = ForwardModel::new(
         (n, m, c),
         frame.base_gait[..n * c].to_vec(),
         frame.bias[..m * c].to_vec(),
         w,
-    )
-    .map_err(OfferError::from)
+    )?;
+    if frame.has_posterior == 0 {
+        return Ok(model);
+    }
+    let d = n * c;
+    let posterior = gait::bayes::Posterior::new(
+        frame.x_mean[..d].to_vec(),
+        nalgebra::DMatrix::from_row_slice(d, d, &frame.eigvecs[..d * d]),
+        frame.eigvals[..d].to_vec(),
+        frame.alpha[..m].to_vec(),
+        frame.beta[..m].to_vec(),
+        frame.posterior_samples as usize,
+    )?;
+    Ok(model.with_posterior(posterior)?)
 }
 
 /// Lockstep flow control toward the learner: however starved the learner is, the aic stays
@@ -692,5 +722,43 @@ impl SampleLag {
             self.sent.pop_front();
         }
         self.sent.push_back(k);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_model_frame_carries_the_posterior_bit_for_bit() {
+        let mut data = gait::regression::Dataset::new(2, 2);
+        for j in 0..30 {
+            let x = [
+                ((j * 37) % 17) as f64 / 17.0 - 0.5,
+                ((j * 11) % 13) as f64 / 13.0 - 0.5,
+            ];
+            data.push(
+                &x,
+                &[0.1 + x[0] - 0.5 * x[1], 0.2 * x[1] + 0.01 * (j % 3) as f64],
+            );
+        }
+        let f = gait::regression::fit_evidence((1, 1, 2), &[0.0, 0.0], &data).unwrap();
+        let mut frame = ModelFrame::boxed_zero();
+        model_to_frame(&f, 1, 30, &mut frame);
+        assert_eq!(frame.has_posterior, 1);
+        assert_eq!(model_from_frame(&frame).unwrap(), f);
+        frame.beta[0] = f64::NAN;
+        assert!(matches!(
+            model_from_frame(&frame),
+            Err(OfferError::Posterior(_))
+        ));
+        // A ridge fit's frame has none.
+        let ridge = gait::regression::fit((1, 1, 2), &[0.0, 0.0], &data, 1e-3).unwrap();
+        let mut frame = ModelFrame::boxed_zero();
+        model_to_frame(&ridge, 1, 30, &mut frame);
+        assert_eq!(
+            (frame.has_posterior, model_from_frame(&frame).unwrap()),
+            (0, ridge)
+        );
     }
 }

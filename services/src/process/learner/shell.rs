@@ -175,14 +175,14 @@ impl LearnerShell {
         let mut learner = Learner {
             cfg_provenance: Provenance {
                 preset: Some(preset.name.clone()),
-                ridge: Some(preset.bootstrap.ridge),
+                ridge: preset.bayes.ridge(preset.bootstrap.ridge),
                 seed: Some(cfg.seed),
                 engine: (!cfg.hardware).then(|| cfg.engine_label()),
                 note: Some("bootstrapped by the aicgait learner".into()),
                 ..Provenance::default()
             },
             sizes,
-            task: LearnerTask::new(sizes, preset.bootstrap.ridge),
+            task: LearnerTask::new(sizes, preset.bayes.method(preset.bootstrap.ridge)),
             status: LearnerStatus::default(),
             last: None,
         };

@@ -2,7 +2,7 @@
 //! fits the model. It only fits; the stage machine is the aic's.
 
 use crate::journal::Record;
-use gait::regression::{Dataset, FitError, cross_validated_r2, fit, r_squared};
+use gait::regression::{Dataset, FitError, Method, cross_validated_r2, fit_with, r_squared};
 use gait::sensors::HEAD;
 use ipc_schema::frames::{ModelFrame, PeriodSample};
 use std::time::Instant;
@@ -53,7 +53,7 @@ pub struct FitReport {
 /// ```
 /// use ipc_schema::frames::PeriodSample;
 /// use services::process::learner::LearnerTask;
-/// let mut task = LearnerTask::new((18, 23, 4), 1e-3);
+/// let mut task = LearnerTask::new((18, 23, 4), gait::regression::Method::Ridge(1e-3));
 /// let wrong = PeriodSample { n: 12, m: 23, c: 4, ..PeriodSample::default() };
 /// assert!(task.on_sample(&wrong).is_err(), "sizes not the preset's");
 /// // An increment of 10 babbling periods: the last one fits its model.
@@ -70,7 +70,7 @@ pub struct FitReport {
 /// ```
 pub struct LearnerTask {
     sizes: (usize, usize, usize),
-    ridge: f64,
+    method: Method,
     increment: u32,
     data: Dataset,
     base_gait: Vec<f64>,
@@ -84,12 +84,13 @@ pub struct LearnerTask {
 }
 
 impl LearnerTask {
-    /// A learner for sizes (N, M, C) and ridge λ.
-    pub fn new(sizes: (usize, usize, usize), ridge: f64) -> Self {
+    /// A learner for sizes (N, M, C) fitting by `method` (a preset's:
+    /// `preset.bayes.method(preset.bootstrap.ridge)`).
+    pub fn new(sizes: (usize, usize, usize), method: Method) -> Self {
         let (n, m, c) = sizes;
         LearnerTask {
             sizes,
-            ridge,
+            method,
             increment: 0,
             data: Dataset::new(n * c, m * c),
             base_gait: vec![0.0; n * c],
@@ -112,7 +113,7 @@ impl LearnerTask {
             .map_or(&[][..], |p| &p.samples_per_model[..]);
         LearnerTask::seeded(
             sizes,
-            preset.bootstrap.ridge,
+            preset.bayes.method(preset.bootstrap.ridge),
             resume.models.clone(),
             samples,
         )
@@ -123,11 +124,11 @@ impl LearnerTask {
     /// (their data is not here), and its next increment is B + 1.
     pub fn seeded(
         sizes: (usize, usize, usize),
-        ridge: f64,
+        method: Method,
         models: Vec<gait::ForwardModel>,
         samples_per_model: &[usize],
     ) -> Self {
-        let mut task = LearnerTask::new(sizes, ridge);
+        let mut task = LearnerTask::new(sizes, method);
         task.increment = models.len() as u32;
         task.seeded_samples = (0..models.len())
             .map(|i| samples_per_model.get(i).copied().unwrap_or(0))
@@ -174,11 +175,11 @@ impl LearnerTask {
             return Ok(None);
         }
         let t0 = Instant::now();
-        let model = fit(self.sizes, &self.base_gait, &self.data, self.ridge)?;
+        let model = fit_with(self.sizes, &self.base_gait, &self.data, self.method)?;
         let fit_ms = t0.elapsed().as_secs_f64() * 1e3;
         let heading_r2_in_sample = r_squared(&model, &self.data, HEAD);
         let r2_by_modality =
-            cross_validated_r2(self.sizes, &self.base_gait, &self.data, self.ridge, 5)
+            cross_validated_r2(self.sizes, &self.base_gait, &self.data, self.method, 5)
                 .unwrap_or_else(|_| vec![f64::NAN; self.sizes.1]);
         let heading_r2 = r2_by_modality[HEAD];
         crate::process::aic::model_to_frame(

@@ -29,8 +29,10 @@ impl SimShell {
     /// The world from the robot file and the stack's terrain.
     pub fn new(cfg: &StackConfig, bus: &Bus) -> Result<Self, ProcessError> {
         let (robot, _) = RobotFile::open(&cfg.robot)?;
+        let mut sim = Sim::with_engine(&robot, cfg.terrain, cfg.engine)?;
+        sim.set_sensing(cfg.sensing, cfg.seed);
         Ok(SimShell {
-            task: SimTask::new(Sim::with_engine(&robot, cfg.terrain, cfg.engine)?),
+            task: SimTask::new(sim),
             requests: bus.inbox()?,
             faults_in: bus.inbox()?,
             faults: Box::default(),
