@@ -345,7 +345,8 @@ fn the_speed_preset_asks_for_more_speed_and_keeps_each_gait_within_its_trust_rad
 #[test]
 fn every_bayesian_option_acts_through_the_posterior_on_a_short_bootstrap() {
     use gait::preset::{Babbling, GaitStep, Precision, Weighting};
-    let run = |edit: &dyn Fn(&mut WalkConfig)| {
+    type Edit = dyn Fn(&mut WalkConfig);
+    let run = |edit: &Edit| {
         let mut cfg = short(2, 40, 40, 4);
         let schedule = cfg.preset.bootstrap.clone();
         cfg.preset = services::presets::load("phantomx-sim-evidence").unwrap();
@@ -371,7 +372,7 @@ fn every_bayesian_option_acts_through_the_posterior_on_a_short_bootstrap() {
             .map(|i| i.distance_toward_goal_m)
             .collect::<Vec<_>>()
     };
-    let options: [(&str, &dyn Fn(&mut WalkConfig)); 5] = [
+    let options: [(&str, &Edit); 5] = [
         ("eq6", &|c| c.preset.bayes.eq6 = Precision::Predictive),
         ("eq7 expected", &|c| c.preset.bayes.eq7 = GaitStep::Expected),
         ("eq7 precision", &|c| {
