@@ -7,7 +7,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// changes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Heartbeat_v3")]
+#[type_name("aicgait_Heartbeat_v4")]
 pub struct Heartbeat {
     /// [`crate::Process`] index.
     pub process: u32,
@@ -51,7 +51,7 @@ pub const NO_PEER: u32 = u32::MAX;
 /// An operator's command (`gaitctl goal`, `drive`, `estop`, `resume`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Control_v3")]
+#[type_name("aicgait_Control_v4")]
 pub struct Control {
     /// A [`ControlKind`].
     pub kind: u32,
@@ -95,7 +95,7 @@ impl ControlKind {
 /// The aic's view of the run, published with its heartbeat.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_AicStatus_v3")]
+#[type_name("aicgait_AicStatus_v4")]
 pub struct AicStatus {
     /// The last tick it commanded.
     pub tick: u64,
@@ -198,7 +198,7 @@ impl Default for AicStatus {
 /// any change.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_LearnerStatus_v3")]
+#[type_name("aicgait_LearnerStatus_v4")]
 pub struct LearnerStatus {
     /// The increment it collects (or last fitted).
     pub increment: u32,
