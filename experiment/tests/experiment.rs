@@ -405,3 +405,58 @@ fn every_bayesian_option_acts_through_the_posterior_on_a_short_bootstrap() {
         "robot sensing"
     );
 }
+
+/// docs/RESULTS.md's calibration table (issue 28): the period-mean heading prediction's error
+/// over its predictive std, in-sample and on 5 contiguous held-out blocks of babbling, for four
+/// bootstraps of `phantomx-sim-evidence` (`-- --ignored --nocapture`, 107 s).
+#[test]
+#[ignore]
+fn posterior_calibration_on_held_out_babbling() {
+    use gait::regression::{Dataset, fit_evidence};
+    let robot = robot();
+    for seed in [1u64, 5, 11, 12] {
+        let preset = services::presets::load("phantomx-sim-evidence").unwrap();
+        let cfg = WalkConfig::bootstrap(preset, robot.clone(), sim::Engine::Rapier, seed);
+        let (_, h) = walk(&cfg, |_| {}).unwrap();
+        let (n, m, c) = h.aic.controller().sizes();
+        for (inc, (base, data)) in h.learner.history().iter().enumerate() {
+            let mut zs = [Vec::new(), Vec::new()];
+            let s = data.len();
+            for f in 0..5 {
+                let (lo, hi) = (f * s / 5, (f + 1) * s / 5);
+                let mut train = Dataset::new(n * c, m * c);
+                for j in (0..lo).chain(hi..s) {
+                    let (u, y) = data.sample(j);
+                    train.push(u, y);
+                }
+                let model = fit_evidence((n, m, c), base, &train).unwrap();
+                let p = model.posterior().unwrap();
+                let (mut dx, mut out, mut z) =
+                    (vec![0.0; n * c], vec![0.0; m * c], vec![0.0; n * c]);
+                for j in 0..s {
+                    let (u, y) = data.sample(j);
+                    model.predict(u, &mut dx, &mut out);
+                    p.project(&dx, &mut z);
+                    let obs: f64 = y[..c].iter().sum::<f64>() / c as f64;
+                    let pred: f64 = out[..c].iter().sum::<f64>() / c as f64;
+                    let v = p.predictive_variance(0, &z) / c as f64;
+                    let held = (lo..hi).contains(&j);
+                    zs[usize::from(held)].push((obs - pred) / v.sqrt());
+                }
+            }
+            let rms = |v: &Vec<f64>| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+            println!(
+                "seed {seed} increment {}: rms z in-sample {:.2}, held-out {:.2}",
+                inc + 1,
+                rms(&zs[0]),
+                rms(&zs[1])
+            );
+            // In-sample the posterior is calibrated (docs/RESULTS.md: 0.84–1.12).
+            assert!(
+                (0.7..1.3).contains(&rms(&zs[0])),
+                "seed {seed}: {}",
+                rms(&zs[0])
+            );
+        }
+    }
+}

@@ -114,11 +114,21 @@ pub fn estimate(
 ) {
     model.predict(ubar, &mut s.dx, &mut s.prediction);
     let (iy, iu, ix) = (1.0 / p.sigma_y, 1.0 / p.sigma_u, 1.0 / p.sigma_x);
-    if let (Precision::Predictive, Some(post)) = (p.bayes.eq6, model.posterior()) {
-        // s.dx holds ū − u' from the prediction.
-        post.project(&s.dx, &mut s.z);
-        for (m, q) in s.precision.iter_mut().enumerate().take(model.m) {
-            *q = iu * post.noise_variance(m) / post.predictive_variance(m, &s.z);
+    // Per modality the prediction's precision: 1/σ_u, or the model's own (`eq6 = "predictive"`).
+    let predictive = match (p.bayes.eq6, model.posterior()) {
+        (Precision::Predictive, Some(post)) => {
+            // s.dx holds ū − u' from the prediction.
+            post.project(&s.dx, &mut s.z);
+            for (m, q) in s.precision.iter_mut().enumerate().take(model.m) {
+                *q = iu * post.noise_variance(m) / post.predictive_variance(m, &s.z);
+            }
+            true
+        }
+        _ => false,
+    };
+    if absent != 0 || predictive {
+        if !predictive {
+            s.precision[..model.m].fill(iu);
         }
         let c = model.c;
         for (i, x) in state.x_star.iter_mut().enumerate() {
@@ -129,19 +139,6 @@ pub fn estimate(
             };
             let (yv, f, b) = (y[i], s.prediction[i], model.bias()[i]);
             *x += p.kappa_x * ((yv - *x) * iy + (f - *x) * s.precision[i / c] - (*x - b) * ix);
-        }
-        return;
-    }
-    if absent != 0 {
-        let c = model.c;
-        for (i, x) in state.x_star.iter_mut().enumerate() {
-            let iy = if absent & (1 << (i / c)) != 0 {
-                0.0
-            } else {
-                iy
-            };
-            let (yv, f, b) = (y[i], s.prediction[i], model.bias()[i]);
-            *x += p.kappa_x * ((yv - *x) * iy + (f - *x) * iu - (*x - b) * ix);
         }
         return;
     }
@@ -207,10 +204,7 @@ pub fn control(
 /// Eq. (7)'s precision-weighted error: each modality's row of `s.error` times the model's
 /// predictive precision at the gait u relative to the data's, v_m(x̄)/v_m(u) ≤ 1.
 pub fn weigh_by_precision(post: &Posterior, model: &ForwardModel, u: &[f64], s: &mut Scratch) {
-    for ((d, &u), &b) in s.dx.iter_mut().zip(u).zip(model.base_gait()) {
-        *d = u - b;
-    }
-    post.project(&s.dx, &mut s.z);
+    post.project_gait(u, model.base_gait(), &mut s.z);
     for (m, row) in s.error.chunks_exact_mut(model.c).enumerate() {
         let w = post.noise_variance(m) / post.predictive_variance(m, &s.z);
         for e in row {
@@ -231,10 +225,7 @@ pub fn expected_error_pull(
     u: &[f64],
     s: &mut Scratch,
 ) {
-    for ((d, &u), &b) in s.dx.iter_mut().zip(u).zip(model.base_gait()) {
-        *d = u - b;
-    }
-    post.project(&s.dx, &mut s.z);
+    post.project_gait(u, model.base_gait(), &mut s.z);
     let per_segment = match p.variant {
         Variant::Paper => model.c as f64,
         Variant::Meanref => 1.0,

@@ -162,6 +162,22 @@ impl Posterior {
         }
     }
 
+    /// z = Qᵀ x̃ for a gait `u` of a model babbled around `base` (x̃ = (u − base) − x̄): what
+    /// [`Posterior::project`] gives for dx = u − base, without the scratch for dx.
+    pub fn project_gait(&self, u: &[f64], base: &[f64], z: &mut [f64]) {
+        let d = self.x_mean.len();
+        let q = self.eigvecs.as_slice();
+        for (i, zi) in z.iter_mut().enumerate() {
+            let col = &q[i * d..(i + 1) * d];
+            *zi = col
+                .iter()
+                .zip(u.iter().zip(base))
+                .zip(&self.x_mean)
+                .map(|((q, (u, b)), m)| q * ((u - b) - m))
+                .sum();
+        }
+    }
+
     /// out = Q v (N·C): back from the eigenbasis.
     pub fn unproject(&self, v: &[f64], out: &mut [f64]) {
         let d = self.x_mean.len();

@@ -267,8 +267,6 @@ pub struct Controller {
     ensemble_weights: Vec<f64>,
     /// Room for shaping the babbling noise, and for a gait in a posterior's eigenbasis (N·C).
     noise_shape: Vec<f64>,
-    /// Room for a gait less a model's base gait (N·C).
-    offset: Vec<f64>,
 }
 
 impl Controller {
@@ -348,7 +346,6 @@ impl Controller {
             free_energy: 0.0,
             ensemble_weights: vec![0.0; preset.bootstrap.increments as usize],
             noise_shape: vec![0.0; nc],
-            offset: vec![0.0; nc],
         };
         if let Start::Deploy(models) = start {
             ctl.stage = Stage::Deploy;
@@ -907,10 +904,7 @@ impl Controller {
             let Some(post) = model.posterior() else {
                 return false;
             };
-            for ((d, &u), &b) in self.offset.iter_mut().zip(&self.u).zip(model.base_gait()) {
-                *d = u - b;
-            }
-            post.project(&self.offset, z);
+            post.project_gait(&self.u, model.base_gait(), z);
             let tau: f64 = (0..self.m)
                 .filter(|&m| self.params.s_ref[m].is_finite())
                 .map(|m| post.predictive_variance(m, z) / self.params.s_ref[m])
