@@ -703,6 +703,72 @@ fn a_stack_learning_on_from_a_checkpoint_matches_the_harness_bit_for_bit() {
     assert_eq!(p.samples_per_model, [60, 60, 10]);
 }
 
+/// `up --lifelong` with a short `[lifelong]` and examples/scenarios/lifelong-paralysis.toml
+/// against the harness: the aic notices the held leg by itself, the learner process fits the
+/// on-site increment from a moving robot's samples, and the commands and the world model are
+/// the same bit for bit.
+#[test]
+fn lifelong_learning_in_a_lockstep_stack_matches_the_harness_bit_for_bit() {
+    let cp_path = root().join("tests/fixtures/short-walk/checkpoint.json");
+    let scenario = root().join("examples/scenarios/lifelong-paralysis.toml");
+    let (cp, models) = services::files::read_checkpoint(&cp_path).unwrap();
+    let dir = common::TempDir::new("aicgait-lifelong-preset");
+    let shipped = root().join(format!("config/{}.toml", cp.preset));
+    let text = std::fs::read_to_string(shipped).unwrap()
+        + "\n[lifelong]\nsettle_periods = 1\ncalibrate_periods = 4\nwindow_periods = 4\n\
+           sustain_periods = 2\nbabble_periods = 12\n";
+    let preset_path = dir.join("preset.toml");
+    std::fs::write(&preset_path, text).unwrap();
+    let first = cp.state.last_tick.map_or(0, |k| k + 1);
+    // The paralysis at 10 s is noticed by 25 s; 12 periods of babbling; the model joins by 40 s.
+    let ticks = 4200;
+    let until = (first + ticks).to_string();
+    let mut stack = TestStack::start(
+        "lifelong",
+        &[
+            "--checkpoint",
+            cp_path.to_str().unwrap(),
+            "--preset",
+            preset_path.to_str().unwrap(),
+            "--lifelong",
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--until-tick",
+            &until,
+        ],
+    );
+    let r = stack.wait_finished();
+    let schedule = services::presets::Schedule {
+        lifelong: true,
+        ..Default::default()
+    };
+    let preset = schedule
+        .apply(services::presets::load(preset_path.to_str().unwrap()).unwrap())
+        .unwrap();
+    let ctl = gait::Controller::restore(&preset, cp.ablation, cp.seed, models, cp.state).unwrap();
+    let (digest, c) = harness_commands(ctl, first, 1, ticks, Some(&scenario));
+    assert_eq!(
+        c.models().len(),
+        3,
+        "the on-site model joined in the harness"
+    );
+    assert_eq!((r.commands, r.models), (ticks, 3));
+    assert_eq!(
+        r.command_digest,
+        format!("{:016x}", digest.0),
+        "command streams differ"
+    );
+    let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
+    let crc = services::files::world_model_checksum(&wm);
+    assert_eq!(
+        format!("crc32:{}", r.world_model_crc),
+        crc,
+        "world models differ"
+    );
+    let log = std::fs::read_to_string(stack.dir.join("logs/aic.log")).unwrap_or_default();
+    assert!(log.contains("the world changed"), "{log}");
+}
+
 /// examples/scenarios/drill.toml (a paralysis, a pose-noise window, a turn by hand and a new
 /// goal) played by the harness and by a lockstep stack: the same command stream, bit for bit.
 #[test]

@@ -215,6 +215,9 @@ pub struct MinuteOfCourse {
     pub free_energy: f64,
     /// |heading error toward the goal| at the minute's end, degrees.
     pub heading_error_deg: f64,
+    /// The models' surprise at the minute's end: the median over the lifelong window of the
+    /// best model's prediction error, × what the models expect (None: not yet measured).
+    pub surprise: Option<f64>,
 }
 
 /// The course a navigation took, ground truth sampled once per gait period: for telling a
@@ -303,8 +306,8 @@ impl CourseLog {
         self.free_energy.1 += 1;
     }
 
-    /// Tick `i` (from 1) of the navigation ended at `pose`.
-    pub fn tick(&mut self, i: u64, pose: Pose2) {
+    /// Tick `i` (from 1) of the navigation ended at `pose`, the models' surprise then.
+    pub fn tick(&mut self, i: u64, pose: Pose2, surprise: Option<f64>) {
         if i.is_multiple_of(self.period_ticks) {
             self.period(pose);
         }
@@ -318,6 +321,7 @@ impl CourseLog {
                     sum / count as f64
                 },
                 heading_error_deg: heading_error(pose, self.goal).abs().to_degrees(),
+                surprise,
             });
             self.minute_start = pose;
         }
@@ -377,7 +381,7 @@ mod tests {
     fn course(at: impl Fn(f64) -> Pose2) -> Course {
         let mut log = CourseLog::new(at(0.0), (50.0, 0.0), 125, 6000);
         for i in 1..=60_000u64 {
-            log.tick(i, at(i as f64 / 100.0));
+            log.tick(i, at(i as f64 / 100.0), None);
         }
         let end = at(600.0);
         log.finish(50.0 - distance(end, (50.0, 0.0)))

@@ -154,6 +154,13 @@ impl Recording {
             let line = format!("aic: model {} joined at tick {k}", self.models);
             self.writer.log_line("aic", &line, t)?;
         }
+        if let Some(n) = observed.notice {
+            let line = format!(
+                "aic: tick {k}: the world changed: {n}; increment {} learns on site",
+                c.models().len() + 1
+            );
+            self.writer.log_line("aic", &line, t)?;
+        }
         if self.stage != Some(observed.stage) {
             self.stage = Some(observed.stage);
             let line = format!("aic: tick {k}: stage {:?}", observed.stage);

@@ -72,6 +72,83 @@ pub struct NavigateReport {
     /// The course the robot took: stalled, circling, sideways or backward, and minute by
     /// minute the distance made and the free energy.
     pub course: Course,
+    /// Each change the controller noticed (`--lifelong`): the increment it learned, or the
+    /// situation it recalled.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub noticed: Vec<Noticed>,
+    /// Line 15's weight of each situation at the end: the bootstrap's models, then each
+    /// on-site model (empty without one).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub situation_weights: Vec<f64>,
+}
+
+/// A change the controller noticed, by itself, and what it did.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Noticed {
+    /// The increment it started (its model's number), if it learned.
+    pub increment: Option<u32>,
+    /// The situation it recalled for a trial (0: the bootstrap's models), if it did.
+    pub recalled: Option<u32>,
+    /// The tick it started at, and the minute of the run.
+    pub tick: u64,
+    /// See `tick`.
+    pub minute: f64,
+    /// Why: the surprise's median over the window (× what the models expect) ...
+    pub surprise: f64,
+    /// ... the modality the best model mispredicted most, and by how much.
+    pub worst_modality: String,
+    /// See `worst_modality`.
+    pub worst_surprise: f64,
+    /// The tick its model joined (None: not within the run).
+    pub joined_tick: Option<u64>,
+    /// The new model's cross-validated R² of the heading velocity.
+    pub heading_r2: Option<f64>,
+}
+
+impl std::fmt::Display for Noticed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "minute {:.1}: the world changed (surprise {:.1}×, worst: {}, {:.1}×): ",
+            self.minute, self.surprise, self.worst_modality, self.worst_surprise
+        )?;
+        if let Some(j) = self.recalled {
+            return write!(f, "recalled situation {j} for a trial");
+        }
+        write!(
+            f,
+            "increment {} learned on site",
+            self.increment.unwrap_or(0)
+        )?;
+        match (self.joined_tick, self.heading_r2) {
+            (Some(k), Some(r2)) => write!(
+                f,
+                "; its model joined at minute {:.1} (heading R² {r2:+.2})",
+                k as f64 * sim::DT / 60.0
+            ),
+            _ => f.write_str("; no model within the run"),
+        }
+    }
+}
+
+impl Noticed {
+    /// What the controller said at tick `k`, in stage `stage` after it.
+    pub fn at(stage: gait::Stage, k: u64, first_tick: u64, n: &gait::lifelong::Notice) -> Self {
+        Noticed {
+            increment: match stage {
+                gait::Stage::Babble { increment, .. } if n.recall.is_none() => Some(increment),
+                _ => None,
+            },
+            recalled: n.recall,
+            tick: k,
+            minute: (k - first_tick) as f64 * sim::DT / 60.0,
+            surprise: n.surprise,
+            worst_modality: gait::sensors::sensor_name(n.modality as usize),
+            worst_surprise: n.modality_surprise,
+            joined_tick: None,
+            heading_r2: None,
+        }
+    }
 }
 
 /// How the robot came back from a turn by hand (the paper's Fig. 5a).
@@ -87,6 +164,36 @@ pub struct TurnRecovery {
     pub distance_at_turn_m: f64,
     /// Distance to the goal 60 periods after it (or at the end), m.
     pub distance_60_periods_later_m: f64,
+}
+
+impl NavigateConfig {
+    /// The configuration checked: a strategy the harness can run, a duration; with
+    /// `lifelong`, the preset's `[lifelong]` on.
+    pub fn checked(mut self, lifelong: bool) -> Result<Self, InputError> {
+        if matches!(self.strategy, Strategy::Manual(_)) {
+            return Err(InputError::Flag {
+                flag: "--strategy",
+                value: "manual".into(),
+                expected: "turngo or anygo (manual drives a running stack: `gaitctl drive`)".into(),
+            });
+        }
+        if !self.minutes.is_finite() || self.minutes <= 0.0 {
+            return Err(InputError::Flag {
+                flag: "--minutes",
+                value: self.minutes.to_string(),
+                expected: "a duration > 0".into(),
+            });
+        }
+        if lifelong {
+            self.preset.lifelong.enabled = true;
+            self.preset.validate().map_err(|e| InputError::Flag {
+                flag: "--lifelong",
+                value: self.preset.name.clone(),
+                expected: e.to_string(),
+            })?;
+        }
+        Ok(self)
+    }
 }
 
 /// Deploys a checkpoint's controller (state and world model) in a fresh world.
@@ -128,6 +235,7 @@ pub fn navigate(
     let mut whole = None;
     let mut lift_push = LiftPush::default();
     let mut course = CourseLog::new(w0, cfg.goal, period, (60.0 / sim::DT).round() as u64);
+    let mut noticed = Vec::new();
     for i in 1..=ticks {
         let k = first_tick + i - 1;
         if i == last_minute + 1 {
@@ -135,12 +243,20 @@ pub fn navigate(
             h.restart_feet();
         }
         let out = h.tick()?;
+        if let Some(n) = &out.observed.notice {
+            noticed.push(Noticed::at(out.observed.stage, k, first_tick, n));
+        }
+        let learning = noticed.iter_mut().rev().find(|n| n.increment.is_some());
+        if let (Some(fit), Some(inc)) = (&out.fit, learning) {
+            inc.joined_tick = Some(k);
+            inc.heading_r2 = Some(fit.heading_r2);
+        }
         if out.observed.segment_changed && !out.observed.stage.is_babbling() {
             lift_push.add(h.aic.controller(), h.aic.reference());
             course.update(h.aic.controller().free_energy());
         }
         last = truth(&h.sim);
-        course.tick(i, last);
+        course.tick(i, last, h.aic.controller().watch().median_surprise());
         for t in &mut turns {
             follow_turn(t, k, last, cfg.goal, period);
         }
@@ -165,6 +281,8 @@ pub fn navigate(
         gait_end: GaitShape::of(h.aic.controller()),
         lift_push,
         course: course.finish(d0 - d1),
+        noticed,
+        situation_weights: h.aic.controller().situation_weights().to_vec(),
     })
 }
 

@@ -10,8 +10,9 @@ use crate::aic::{self, AicParams, ModelState, Scratch};
 use crate::babble::{Babbler, RngState};
 use crate::cpg::{Cpg, Phase};
 use crate::embedding::{de_embed, embed, embed_present};
+use crate::lifelong::{Notice, Room, Watch};
 use crate::model::ForwardModel;
-use crate::preset::{Ablation, Babbling, Ensemble, Preset, Weighting};
+use crate::preset::{Ablation, Babbling, Ensemble, OnSiteBabble, Preset, Weighting};
 use crate::stage::Stage;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -43,6 +44,8 @@ pub struct Observed {
     pub babble_complete: bool,
     /// The stage after this tick's transitions.
     pub stage: Stage,
+    /// An on-site increment started at this tick, and why (`lifelong.enabled`).
+    pub notice: Option<Notice>,
 }
 
 /// Input a controller refuses; its state is left as it was.
@@ -215,6 +218,88 @@ pub struct ControllerState {
     pub awaiting_model: bool,
     /// One per model of the world model, in its order.
     pub models: Vec<ModelState>,
+    /// The models' prediction errors as watched for lifelong learning, with what they expect
+    /// (absent in an older checkpoint: measured again).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub watch: Option<Box<Watch>>,
+    /// The increment under way started on site.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub on_site: bool,
+    /// The last this many models were learned on site (the ones before, by the bootstrap).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub on_site_models: u32,
+    /// A situation recalled for a trial: (situation, periods left).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recall: Option<(u32, u32)>,
+    /// Bit j: situation j was recalled since the world was last explained.
+    #[serde(default, skip_serializing_if = "is_zero_u64")]
+    pub tried: u64,
+    /// The gaits of every model at two calm moments, the older first (lifelong: what a
+    /// situation's models return to), and the calm periods since the newer.
+    #[serde(default, skip_serializing_if = "Shelf::is_empty")]
+    pub shelf: Shelf,
+}
+
+/// Every model's gait uᵢ at two calm moments a window or two apart: when a change is noticed,
+/// the models carrying the gait go back to the older, the gait they walked with before it.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct Shelf {
+    /// Older, then newer: N·C per model, room for B_MAX.
+    pub gaits: [Vec<f64>; 2],
+    /// Models each holds.
+    pub models: [usize; 2],
+    /// Calm periods since the newer was taken.
+    pub age: u32,
+}
+
+impl Shelf {
+    fn is_empty(&self) -> bool {
+        self.models == [0, 0]
+    }
+
+    fn with_room(nc: usize, room: usize) -> Self {
+        let g = vec![0.0; nc * room];
+        Shelf {
+            gaits: [g.clone(), g],
+            models: [0, 0],
+            age: 0,
+        }
+    }
+
+    /// A calm period: every `window` of them the newer becomes the older and `states` the
+    /// newer.
+    fn calm_period(&mut self, states: &[ModelState], window: u32) {
+        self.age += 1;
+        if self.age < window && self.models[1] > 0 {
+            return;
+        }
+        self.age = 0;
+        self.gaits.swap(0, 1);
+        self.models[0] = self.models[1];
+        let nc = states.first().map_or(0, |s| s.u.len());
+        for (i, s) in states.iter().enumerate() {
+            self.gaits[1][i * nc..(i + 1) * nc].copy_from_slice(&s.u);
+        }
+        self.models[1] = states.len();
+    }
+
+    /// Models `range` go back to their gaits in the older (those it holds).
+    fn restore(&self, states: &mut [ModelState], range: std::ops::Range<usize>) {
+        for i in range.filter(|&i| i < self.models[0]) {
+            let nc = states[i].u.len();
+            states[i]
+                .u
+                .copy_from_slice(&self.gaits[0][i * nc..(i + 1) * nc]);
+        }
+    }
+}
+
+fn is_zero_u64(n: &u64) -> bool {
+    *n == 0
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
 }
 
 /// Algorithm 1 with the stage machine: observe γ_k, then act on the reference; one per robot.
@@ -267,6 +352,21 @@ pub struct Controller {
     ensemble_weights: Vec<f64>,
     /// Room for shaping the babbling noise, and for a gait in a posterior's eigenbasis (N·C).
     noise_shape: Vec<f64>,
+    /// The models' prediction errors, watched (lifelong learning).
+    watch: Watch,
+    /// The increment under way started on site (it babbles while walking, by `lifelong.babble`).
+    on_site: bool,
+    /// The last this many models were learned on site.
+    on_site_models: usize,
+    /// A situation recalled for a trial: (situation, periods left).
+    recall: Option<(u32, u32)>,
+    /// Bit j: situation j was recalled since the world was last explained.
+    tried: u64,
+    /// The models' gaits at two calm moments (lifelong).
+    shelf: Shelf,
+    /// Line 15's weight of each situation once on-site models exist: [0] the bootstrap's
+    /// models, [1 + j] on-site model j (normalised).
+    situation_weights: Vec<f64>,
 }
 
 impl Controller {
@@ -278,6 +378,7 @@ impl Controller {
         let (n, m, c) = (preset.sizes.n, preset.sizes.m, preset.hyper.c);
         let (nc, mc) = (n * c, m * c);
         let (sigma_y, sigma_u) = ablation.sigmas(&preset.hyper);
+        let room = preset.lifelong.capacity(preset.bootstrap.increments);
         let params = AicParams {
             sigma_y,
             sigma_u,
@@ -327,9 +428,9 @@ impl Controller {
             eps: vec![0.0; nc],
             eps_tick: None,
             babbler: Babbler::new(seed, 1),
-            models: Vec::with_capacity(preset.bootstrap.increments as usize),
-            states: Vec::with_capacity(preset.bootstrap.increments as usize),
-            spare_states: (0..preset.bootstrap.increments)
+            models: Vec::with_capacity(room),
+            states: Vec::with_capacity(room),
+            spare_states: (0..room)
                 .map(|_| ModelState {
                     x_star: vec![0.0; mc],
                     u: vec![0.0; nc],
@@ -344,8 +445,19 @@ impl Controller {
             resets: 0,
             prediction_error: vec![0.0; m],
             free_energy: 0.0,
-            ensemble_weights: vec![0.0; preset.bootstrap.increments as usize],
+            ensemble_weights: vec![0.0; room],
             noise_shape: vec![0.0; nc],
+            watch: Watch::new(m, room, preset.lifelong.window_periods as usize),
+            on_site: false,
+            on_site_models: 0,
+            recall: None,
+            tried: 0,
+            shelf: if preset.lifelong.enabled {
+                Shelf::with_room(nc, room)
+            } else {
+                Shelf::default()
+            },
+            situation_weights: vec![0.0; room + 1],
         };
         if let Start::Deploy(models) = start {
             ctl.stage = Stage::Deploy;
@@ -425,6 +537,16 @@ impl Controller {
         ctl.eps_tick = state.eps_tick;
         ctl.babbler = Babbler::restore(state.rng);
         ctl.awaiting_model = state.awaiting_model;
+        ctl.on_site = state.on_site;
+        ctl.on_site_models = (state.on_site_models as usize).min(models.len());
+        (ctl.recall, ctl.tried) = (state.recall, state.tried);
+        if !state.shelf.is_empty() && state.shelf.gaits[0].len() == ctl.shelf.gaits[0].len() {
+            ctl.shelf = state.shelf;
+        }
+        if let Some(mut watch) = state.watch.filter(|w| w.room().0 == ctl.m) {
+            watch.make_room(ctl.watch.room().1);
+            ctl.watch = *watch;
+        }
         let spare = ctl.spare_states.len().saturating_sub(models.len());
         ctl.spare_states.truncate(spare);
         ctl.models = models;
@@ -506,6 +628,12 @@ impl Controller {
             rng: self.babbler.state(),
             awaiting_model: self.awaiting_model,
             models: self.states.clone(),
+            watch: Some(Box::new(self.watch.clone())),
+            on_site: self.on_site,
+            on_site_models: self.on_site_models as u32,
+            recall: self.recall,
+            tried: self.tried,
+            shelf: self.shelf.clone(),
         }
     }
 
@@ -574,8 +702,9 @@ impl Controller {
         let first = last.is_none();
         let period_boundary = last.is_some_and(|l| l.period != phase.period);
         let segment_changed = last.is_none_or(|l| l.segment != phase.segment);
-        let (mut sample, mut babble_complete) = (false, false);
+        let (mut sample, mut babble_complete, mut notice) = (false, false, None);
         if first || period_boundary {
+            notice = self.watch_period(period_boundary);
             (sample, babble_complete) = self.stage_transitions(k, period_boundary);
         }
         self.last_tick = Some(k);
@@ -587,6 +716,7 @@ impl Controller {
             sample,
             babble_complete,
             stage: self.stage,
+            notice,
         };
         self.pending_act = Some(observed);
         Ok(observed)
@@ -595,6 +725,7 @@ impl Controller {
     /// At the run's first tick or a period boundary, after the embedding step.
     fn stage_transitions(&mut self, k: u64, period_boundary: bool) -> (bool, bool) {
         let b = &self.preset.bootstrap;
+        let (babble_periods, on_site) = (self.babble_periods(), self.on_site);
         let big_p = u64::from(self.cpg.period_ticks());
         let (mut sample, mut complete) = (false, false);
         match &mut self.stage {
@@ -606,7 +737,7 @@ impl Controller {
                     *samples += 1;
                     sample = true;
                 }
-                if *samples >= b.babble_periods {
+                if *samples >= babble_periods {
                     self.stage = Stage::Track {
                         increment: *increment,
                         periods: 0,
@@ -623,8 +754,10 @@ impl Controller {
                 if period_boundary {
                     *periods += 1;
                 }
-                if *periods >= b.track_periods {
-                    if *increment < b.increments {
+                // An on-site increment goes back to deploying after a period, whatever B says.
+                let track = if on_site { 1 } else { b.track_periods };
+                if *periods >= track {
+                    if *increment < b.increments && !on_site {
                         let next = *increment + 1;
                         self.stage = Stage::Babble {
                             increment: next,
@@ -636,12 +769,140 @@ impl Controller {
                         self.eps_tick = Some(k);
                     } else {
                         self.stage = Stage::Deploy;
+                        // Until its model joins, the increment is still on site's.
+                        self.on_site &= self.awaiting_model;
                     }
                 }
             }
             Stage::Deploy => {}
         }
         (sample, complete)
+    }
+
+    /// At a period boundary: the period's prediction errors to the watch; with
+    /// `lifelong.enabled`, a sustained surprise starts an on-site increment from this tick
+    /// (deployed, within B_MAX, no model awaited).
+    fn watch_period(&mut self, period_boundary: bool) -> Option<Notice> {
+        if !period_boundary {
+            return None;
+        }
+        let lifelong = self.preset.lifelong;
+        if let Some((j, left)) = self.recall {
+            self.recall = (left > 1).then_some((j, left - 1));
+            if self.recall.is_none() {
+                self.watch.rearm();
+            }
+        }
+        if self.watch.is_calm(&lifelong) {
+            self.tried = 0;
+            if lifelong.enabled {
+                self.shelf
+                    .calm_period(&self.states, lifelong.window_periods);
+            }
+        }
+        let deployed = lifelong.enabled && self.stage == Stage::Deploy && !self.awaiting_model;
+        let candidate = self.recall_candidate();
+        let room = match candidate {
+            _ if !deployed || self.recall.is_some() => Room::Nothing,
+            Some(_) => Room::Recall,
+            None if self.models.len() < lifelong.max_models as usize => Room::Learn,
+            None => Room::Nothing,
+        };
+        let first = self.first_active();
+        let mut notice = self
+            .watch
+            .end_period(first, self.models.len(), &lifelong, room)?;
+        if let Some(j) = candidate {
+            notice.recall = Some(j as u32);
+            self.recall = Some((j as u32, lifelong.recall_periods));
+            self.tried |= 1 << j;
+            self.average_gaits();
+            return Some(notice);
+        }
+        // The situation that carried the gait keeps the gait it walked with before the change.
+        let carrying = self.carrying_models();
+        self.shelf.restore(&mut self.states, carrying);
+        let next = self.models.len() as u32 + 1;
+        self.stage = Stage::Babble {
+            increment: next,
+            samples: 0,
+        };
+        self.on_site = true;
+        self.base_gait.copy_from_slice(&self.u);
+        self.babbler = Babbler::new(self.seed, next);
+        // The stage machine draws this period's ε at this very tick.
+        self.eps_tick = None;
+        Some(notice)
+    }
+
+    /// The situation to recall when a change is noticed: of those learned (the bootstrap's
+    /// models, each on-site model) and not recalled since the world was last explained, other
+    /// than the one carrying the gait, the one whose models erred least of late.
+    fn recall_candidate(&self) -> Option<usize> {
+        let groups = self.on_site_models + 1;
+        if groups < 2 || !self.watch.calibrated() {
+            return None;
+        }
+        let w = &self.situation_weights[..groups];
+        let carrying = (0..groups).max_by(|&a, &b| w[a].total_cmp(&w[b]))?;
+        (0..groups)
+            .filter(|&g| g != carrying && self.tried & (1 << g) == 0)
+            .min_by(|&a, &b| {
+                self.situation_misfit(a)
+                    .total_cmp(&self.situation_misfit(b))
+            })
+    }
+
+    /// The models of the situation carrying the gait: the bootstrap's active ones, or the
+    /// on-site model with the largest weight.
+    fn carrying_models(&self) -> std::ops::Range<usize> {
+        let nb = self.bootstrap_models();
+        let w = self.situation_weights();
+        match (1..w.len()).max_by(|&a, &b| w[a].total_cmp(&w[b])) {
+            Some(g) if w[g] > w[0] => nb + g - 1..nb + g,
+            _ => self.first_active()..nb,
+        }
+    }
+
+    /// Whether model `i` belongs to a situation that does not carry the gait (weight under
+    /// 10⁻³): its gait is kept as it was (eq. 7 pauses), its estimate goes on, for its evidence.
+    fn dormant(&self, i: usize) -> bool {
+        let w = self.situation_weights();
+        let nb = self.bootstrap_models();
+        let g = if i < nb { 0 } else { i - nb + 1 };
+        w.get(g).is_some_and(|&w| w < 1e-3)
+    }
+
+    /// Situation `g`'s recent misfit: the bootstrap's best active model's (g = 0), or on-site
+    /// model g's (infinite where not judged yet).
+    fn situation_misfit(&self, g: usize) -> f64 {
+        let nb = self.bootstrap_models();
+        let misfit = self.watch.misfit();
+        let judged = |l: f64| if l > 0.0 { l } else { f64::INFINITY };
+        if g == 0 {
+            misfit[self.first_active()..nb]
+                .iter()
+                .map(|&l| judged(l))
+                .fold(f64::INFINITY, f64::min)
+        } else {
+            judged(misfit[nb + g - 1])
+        }
+    }
+
+    /// Whether the stage babbles while eq. 7 goes on: an on-site increment with
+    /// `lifelong.babble = walking`.
+    fn babbles_walking(&self) -> bool {
+        self.on_site && self.preset.lifelong.babble == OnSiteBabble::Walking
+    }
+
+    /// Periods the babbling stage under way takes: an on-site increment's own length, else
+    /// the bootstrap's.
+    pub fn babble_periods(&self) -> u32 {
+        if self.on_site {
+            self.preset.lifelong.babble_periods
+        } else {
+            self.preset.bootstrap.babble_periods
+        }
     }
 
     /// This period's babbling noise: N(0, σ_b² I), or with `bayes.babbling = information`
@@ -684,7 +945,8 @@ impl Controller {
             self.awaiting_model = false;
             self.average_gaits();
         }
-        if observed.segment_changed && !self.stage.is_babbling() && !self.models.is_empty() {
+        let updating = !self.stage.is_babbling() || self.babbles_walking();
+        if observed.segment_changed && updating && !self.models.is_empty() {
             let first = self.first_active();
             for i in first..self.models.len() {
                 aic::estimate(
@@ -696,6 +958,11 @@ impl Controller {
                     self.absent,
                     &mut self.scratch,
                 );
+                let pred = self.scratch.prediction();
+                self.watch.add_update(i, &self.y, pred, self.c, self.absent);
+                if self.dormant(i) {
+                    continue;
+                }
                 aic::control(
                     &self.params,
                     &self.models[i],
@@ -709,7 +976,12 @@ impl Controller {
             self.average_gaits();
         }
         let drive: &[f64] = if self.stage.is_babbling() {
-            for ((d, &b), &e) in self.drive.iter_mut().zip(&self.base_gait).zip(&self.eps) {
+            let around = if self.babbles_walking() {
+                &self.u
+            } else {
+                &self.base_gait
+            };
+            for ((d, &b), &e) in self.drive.iter_mut().zip(around).zip(&self.eps) {
                 *d = b + e;
             }
             &self.drive
@@ -760,6 +1032,17 @@ impl Controller {
         };
         self.states.push(state);
         self.models.push(model);
+        let on_site = self.on_site;
+        self.on_site_models += usize::from(on_site);
+        self.on_site &= self.stage != Stage::Deploy;
+        self.watch.joined(!on_site, &self.preset.lifelong);
+        if on_site {
+            // The earlier models keep their own gaits (forgetting nothing); the new one starts
+            // from the gait being run.
+            let s = self.states.last_mut().expect("just pushed");
+            s.u.copy_from_slice(&self.u);
+            return;
+        }
         let first = self.first_active();
         if self.ablation.ensemble == Ensemble::Multi && first > 0 {
             // The window slides: the models left in it restart from the gait being run, so
@@ -867,7 +1150,13 @@ impl Controller {
                 .map_or(usize::MAX, |w| w as usize),
             Ensemble::Single => 1,
         };
-        self.models.len().saturating_sub(window)
+        self.bootstrap_models().saturating_sub(window)
+    }
+
+    /// The models of the bootstrap (and of `--more-increments`), first in the world model;
+    /// those after them were learned on site, each for its own situation.
+    fn bootstrap_models(&self) -> usize {
+        self.models.len() - self.on_site_models
     }
 
     /// Line 15: u = (1/B) Σᵢ uᵢ over the active models, or with `bayes.ensemble = precision`
@@ -876,6 +1165,10 @@ impl Controller {
     fn average_gaits(&mut self) {
         let first = self.first_active();
         if self.states.len() <= first {
+            return;
+        }
+        if self.models.len() > self.bootstrap_models() && self.watch.calibrated() {
+            self.average_situations(first);
             return;
         }
         let weighted =
@@ -893,6 +1186,58 @@ impl Controller {
         for (j, u) in self.u.iter_mut().enumerate() {
             *u = active.iter().map(|s| s.u[j]).sum::<f64>() * inv;
         }
+    }
+
+    /// Line 15 once models were learned on site: each situation (the bootstrap's models as
+    /// Line 15 averages them, and each on-site model) weighted by its evidence for what the
+    /// robot meets now, (L_best / L)^κ with L its recent normalised prediction error (the
+    /// bootstrap's: its best model's).
+    fn average_situations(&mut self, first: usize) {
+        let nb = self.bootstrap_models();
+        let groups = self.models.len() - nb + 1;
+        let kappa = self.preset.lifelong.sharpness;
+        let best = (0..groups)
+            .map(|g| self.situation_misfit(g))
+            .fold(f64::INFINITY, f64::min);
+        for g in 0..groups {
+            let l = self.situation_misfit(g);
+            self.situation_weights[g] = match self.recall {
+                // A trial: the recalled situation carries the gait alone.
+                Some((j, _)) => f64::from(u8::from(j as usize == g)),
+                // Not judged yet (just joined): as good as the best.
+                None if !l.is_finite() || !best.is_finite() => 1.0,
+                None => (best / l).powf(kappa),
+            };
+        }
+        let w = &mut self.situation_weights[..groups];
+        let total: f64 = w.iter().sum();
+        w.iter_mut().for_each(|v| *v /= total);
+        let inv = 1.0 / (nb - first) as f64;
+        for j in 0..self.u.len() {
+            let flat: f64 = self.states[first..nb].iter().map(|s| s.u[j]).sum::<f64>() * inv;
+            let on_site: f64 = self.states[nb..]
+                .iter()
+                .zip(&w[1..])
+                .map(|(s, w)| w * s.u[j])
+                .sum();
+            self.u[j] = w[0] * flat + on_site;
+        }
+    }
+
+    /// Line 15's weight of each situation (the bootstrap's models first, then each on-site
+    /// model), once models were learned on site; empty before.
+    pub fn situation_weights(&self) -> &[f64] {
+        let nb = self.bootstrap_models();
+        if self.models.len() > nb && self.watch.calibrated() {
+            &self.situation_weights[..self.models.len() - nb + 1]
+        } else {
+            &[]
+        }
+    }
+
+    /// The models' prediction errors as watched for lifelong learning.
+    pub fn watch(&self) -> &Watch {
+        &self.watch
     }
 
     /// πᵢ = 1 / Σ_m v̄ᵢ,m / s_ref[m] into `ensemble_weights` for the models from `first`, with

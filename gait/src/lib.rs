@@ -46,6 +46,7 @@ pub mod bayes;
 pub mod controller;
 pub mod cpg;
 pub mod embedding;
+pub mod lifelong;
 pub mod model;
 pub mod num;
 pub mod preset;

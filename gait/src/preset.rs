@@ -204,6 +204,148 @@ impl Bayes {
     }
 }
 
+/// Lifelong learning on site (`[lifelong]`, docs/DESIGN.md §3, "Lifelong learning"): the
+/// controller watches its models' prediction errors per gait period, starts an increment of its
+/// own when a change is sustained, and weighs what it learned by its evidence for the situation
+/// at hand. Absent: off (the models' errors are still watched, so a checkpoint carries what they
+/// expect).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Lifelong {
+    /// Start increments on site (`--lifelong`).
+    pub enabled: bool,
+    /// B_MAX: at most this many models in all; no increment starts beyond it.
+    pub max_models: u32,
+    /// Periods after a model joins before its errors count (the gait settles).
+    pub settle_periods: u32,
+    /// Periods whose errors set what the models expect.
+    pub calibrate_periods: u32,
+    /// The surprise is the median of the last W periods' (W ≤ 64): a change shorter than W/2
+    /// periods never moves it.
+    pub window_periods: u32,
+    /// A surprise above this (× the calm periods' surprise) ...
+    pub trigger: f64,
+    /// ... for this many periods in a row starts an increment.
+    pub sustain_periods: u32,
+    /// "What the models expect" follows the calm periods' surprise over this many periods: the
+    /// slow drift of the gait eq. 7 moves, not a change.
+    pub baseline_periods: u32,
+    /// After an increment starts, none starts again until the surprise has fallen below this
+    /// or a model has joined.
+    pub release: f64,
+    /// Periods from one on-site increment's start to the next's, at least.
+    pub min_gap_periods: u32,
+    /// Periods of babbling an on-site increment takes.
+    pub babble_periods: u32,
+    /// Periods a situation learned before is given the gait for when a change is noticed
+    /// (before a new model is learned): its models' evidence is then measured where its own
+    /// gait runs.
+    pub recall_periods: u32,
+    /// How an on-site increment babbles: around the gait being run while eq. 7 goes on
+    /// (`walking`), or around a frozen gait, as a bootstrap does (`still`).
+    pub babble: OnSiteBabble,
+    /// Each situation's weight in Line 15 is (L_best / L)^κ, L its models' recent normalised
+    /// prediction error.
+    pub sharpness: f64,
+    /// Periods the recent prediction error of a model is averaged over (exponentially).
+    pub evidence_periods: u32,
+}
+
+impl Default for Lifelong {
+    fn default() -> Self {
+        Lifelong {
+            enabled: false,
+            max_models: 6,
+            settle_periods: 10,
+            calibrate_periods: 40,
+            window_periods: 20,
+            trigger: 2.0,
+            sustain_periods: 10,
+            baseline_periods: 480,
+            release: 1.5,
+            min_gap_periods: 400,
+            babble_periods: 300,
+            recall_periods: 16,
+            babble: OnSiteBabble::Walking,
+            sharpness: 4.0,
+            evidence_periods: 8,
+        }
+    }
+}
+
+impl Lifelong {
+    /// As it ships.
+    pub fn is_default(&self) -> bool {
+        *self == Lifelong::default()
+    }
+
+    /// The models' room a controller needs: B_MAX when on, else the bootstrap's B.
+    pub fn capacity(&self, increments: u32) -> usize {
+        if self.enabled {
+            self.max_models.max(increments) as usize
+        } else {
+            increments as usize
+        }
+    }
+
+    fn validate(&self, increments: u32) -> Result<(), InvalidParam> {
+        let at_least_one = [
+            ("lifelong.calibrate_periods", self.calibrate_periods),
+            ("lifelong.window_periods", self.window_periods),
+            ("lifelong.sustain_periods", self.sustain_periods),
+            ("lifelong.babble_periods", self.babble_periods),
+            ("lifelong.evidence_periods", self.evidence_periods),
+            ("lifelong.baseline_periods", self.baseline_periods),
+            ("lifelong.recall_periods", self.recall_periods),
+        ];
+        for (key, value) in at_least_one {
+            if value == 0 {
+                return Err(bad(key, "at least 1", value));
+            }
+        }
+        if self.window_periods > crate::lifelong::MAX_WINDOW as u32 {
+            return Err(bad(
+                "lifelong.window_periods",
+                "at most 64",
+                self.window_periods,
+            ));
+        }
+        if self.enabled && self.max_models < increments {
+            return Err(bad(
+                "lifelong.max_models",
+                "at least bootstrap.increments (B_MAX counts the bootstrap's models)",
+                self.max_models,
+            ));
+        }
+        if !(self.release.is_finite() && self.release > 0.0 && self.release <= self.trigger) {
+            return Err(bad(
+                "lifelong.release",
+                "a finite number > 0 and <= lifelong.trigger",
+                self.release,
+            ));
+        }
+        if !(self.sharpness.is_finite() && self.sharpness >= 0.0) {
+            return Err(bad(
+                "lifelong.sharpness",
+                "a finite number >= 0",
+                self.sharpness,
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// How an on-site increment babbles (`lifelong.babble`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnSiteBabble {
+    /// ε around the gait being run; eq. 7 keeps tracking the reference.
+    #[default]
+    Walking,
+    /// ε around the gait at the start, eq. 7 paused: a bootstrap's increment.
+    Still,
+}
+
 /// A preset: the paper's hyperparameters H, the algorithm variant and the bootstrap schedule.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -233,6 +375,9 @@ pub struct Preset {
     /// What the models' own uncertainty is used for (absent: nothing, as the paper).
     #[serde(default, skip_serializing_if = "Bayes::is_off")]
     pub bayes: Bayes,
+    /// Lifelong learning on site (absent: off).
+    #[serde(default, skip_serializing_if = "Lifelong::is_default")]
+    pub lifelong: Lifelong,
     /// Sizes.
     pub sizes: Sizes,
     /// The hyperparameters.
@@ -362,6 +507,14 @@ impl Preset {
                 "bayes.regression",
                 "\"evidence\" (bayes.eq6, eq7, ensemble and babbling use the models' posteriors)",
                 "\"ridge\"",
+            ));
+        }
+        self.lifelong.validate(self.bootstrap.increments)?;
+        if self.lifelong.enabled && self.bayes.ensemble == Weighting::Precision {
+            return Err(bad(
+                "bayes.ensemble",
+                "\"equal\" with lifelong.enabled (lifelong weighs the situations by evidence)",
+                "\"precision\"",
             ));
         }
         if self.ensemble_window == Some(0) {

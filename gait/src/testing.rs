@@ -14,6 +14,7 @@ pub fn small_preset() -> Preset {
         ensemble_window: None,
         trust_radius: None,
         bayes: Default::default(),
+        lifelong: Default::default(),
         sizes: Sizes { n: 2, m: 6 },
         hyper: Hyper {
             c: 4,

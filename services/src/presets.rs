@@ -170,6 +170,9 @@ pub struct Schedule {
     /// The babbling noise's standard deviation.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub babble_sigma: Option<f64>,
+    /// Learn on site (`--lifelong`): the preset's `[lifelong]` on.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub lifelong: bool,
 }
 
 impl Schedule {
@@ -188,6 +191,7 @@ impl Schedule {
         if let Some(v) = self.babble_sigma {
             b.babble_sigma = v;
         }
+        preset.lifelong.enabled |= self.lifelong;
         preset.validate()?;
         Ok(preset)
     }

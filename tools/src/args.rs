@@ -79,6 +79,7 @@ impl BootstrapArgs {
             babble_periods: self.babble_periods,
             track_periods: self.track_periods,
             babble_sigma: self.babble_sigma,
+            lifelong: false,
         }
     }
 

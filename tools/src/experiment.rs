@@ -160,6 +160,10 @@ pub struct NavigateArgs {
     /// End of the paralysis.
     #[arg(long, default_value = "21m", value_parser = parse_duration)]
     pub to: f64,
+    /// Learn on site: a sustained surprise starts an increment while it walks (the preset's
+    /// `[lifelong]`, docs/DESIGN.md §3).
+    #[arg(long)]
+    pub lifelong: bool,
     #[command(flatten)]
     pub run: RunArgs,
     #[command(flatten)]
@@ -203,17 +207,6 @@ fn table1(a: Table1Args) -> Result<(), CliError> {
 fn navigate(a: NavigateArgs) -> Result<(), CliError> {
     let (cp, models) = services::files::read_checkpoint(&a.checkpoint)?;
     let preset = crate::resume::checkpoint_preset(&a.checkpoint, &cp, a.preset.as_deref())?;
-    if a.strategy == StrategyArg::Manual {
-        return Err(CliError::input(
-            "--strategy manual drives a running stack (`gaitctl drive`); navigate takes turngo or anygo",
-        ));
-    }
-    if !a.minutes.is_finite() || a.minutes <= 0.0 {
-        return Err(CliError::input(format!(
-            "--minutes {}: expected a duration > 0",
-            a.minutes
-        )));
-    }
     let run = a.run;
     let (robot, _) = run.robot.load()?;
     let dt = preset.hyper.dt;
@@ -233,7 +226,8 @@ fn navigate(a: NavigateArgs) -> Result<(), CliError> {
         scenario,
         seed: run.seed,
         record: run.record.path,
-    };
+    }
+    .checked(a.lifelong)?;
     if let Some(note) = services::files::engine_note(&cp.world_model, cfg.engine.name()) {
         eprintln!("note: {note}");
     }
@@ -470,6 +464,9 @@ fn navigate_text(report: &NavigateReport) -> String {
             "turn by hand at tick {}: heading error {:.0}°, {back}; distance to the goal {:.2} m at the turn, {:.2} m 60 periods later\n",
             t.tick, t.heading_error_deg, t.distance_at_turn_m, t.distance_60_periods_later_m
         );
+    }
+    for i in &report.noticed {
+        s += &format!("{i}\n");
     }
     s
 }

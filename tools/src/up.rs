@@ -59,6 +59,10 @@ pub struct UpArgs {
     pub ablation: Ablation,
     #[command(flatten)]
     pub bootstrap: BootstrapArgs,
+    /// Learn on site: a sustained surprise starts an increment while it walks (the preset's
+    /// `[lifelong]`, docs/DESIGN.md §3).
+    #[arg(long)]
+    pub lifelong: bool,
     /// Stop the stack when the clock reaches this tick.
     #[arg(long)]
     pub until_tick: Option<u64>,
@@ -284,6 +288,7 @@ impl UpArgs {
                     .as_ref()
                     .map(|(_, p)| p.bootstrap.increments)
                     .or(self.bootstrap.increments),
+                lifelong: self.lifelong,
                 ..self.bootstrap.schedule()
             },
             until_tick: self.until_tick,

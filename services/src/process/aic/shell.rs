@@ -56,6 +56,8 @@ pub struct AicShell {
     /// Work for the post-processing step: a checkpoint, a model's join, the status.
     checkpoint_due: bool,
     joined_at: Option<u64>,
+    /// An on-site increment started at this tick, and why: said after the command is out.
+    noticed: Option<(u64, gait::lifelong::Notice)>,
     status_due: bool,
     final_report: PathBuf,
     /// What the log last said about missing readings and resets.
@@ -193,6 +195,7 @@ impl AicShell {
             status: AicStatus::default(),
             checkpoint_due: false,
             joined_at: None,
+            noticed: None,
             status_due: false,
             final_report: cfg.state().aic_final(),
             replay,
@@ -318,6 +321,9 @@ impl AicShell {
         if self.task.controller().models().len() != self.models {
             self.joined_at.get_or_insert(tick.k);
         }
+        if let Some(n) = observed.notice {
+            self.noticed = Some((tick.k, n));
+        }
         // Every gait period (1.25 s): a restarted aic repeats at most one period.
         self.checkpoint_due |= observed.period_boundary || self.joined_at.is_some();
         self.status_due |= observed.period_boundary
@@ -425,6 +431,10 @@ impl Lifecycle for AicShell {
 
     /// A model's join, the checkpoint and the status, after the command has gone out.
     fn postprocess(&mut self, _cx: &mut Context) -> Result<(), ProcessError> {
+        if let Some((k, n)) = self.noticed.take() {
+            let next = self.task.controller().models().len() + 1;
+            eprintln!("aic: tick {k}: the world changed: {n}; increment {next} learns on site");
+        }
         if let Some(k) = self.joined_at.take() {
             let c = self.task.controller();
             self.models = c.models().len();

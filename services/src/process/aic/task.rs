@@ -519,7 +519,7 @@ impl AicTask {
                 s.increment = increment;
                 // In Track, the babbling stage just ended with this, its last sample.
                 s.index = if observed.babble_complete {
-                    self.ctl.preset().bootstrap.babble_periods - 1
+                    self.ctl.babble_periods() - 1
                 } else {
                     samples - 1
                 };
