@@ -217,7 +217,7 @@ fn an_independent_reader_finds_every_channel_and_valid_foxglove_json() {
         assert_eq!(raw("/frames/odometry"), ticks);
         assert_eq!(raw("/pose"), ticks);
         assert_eq!(raw("/tf"), ticks);
-        assert_eq!(topics["/frames/tick"]["schema"], "aicgait_Tick_v4");
+        assert_eq!(topics["/frames/tick"]["schema"], "aicgait_Tick_v5");
         assert_eq!(topics["/pose"]["schema"], "foxglove.PoseInFrame");
         assert_eq!(topics["/tf"]["schema"], "foxglove.FrameTransform");
         assert_eq!(topics["/log"]["schema"], "foxglove.Log");

@@ -1235,6 +1235,11 @@ impl Controller {
         }
     }
 
+    /// How many of the models (the last ones) were learned on site.
+    pub fn on_site_models(&self) -> usize {
+        self.on_site_models
+    }
+
     /// The models' prediction errors as watched for lifelong learning.
     pub fn watch(&self) -> &Watch {
         &self.watch

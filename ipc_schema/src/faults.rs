@@ -70,7 +70,7 @@ pub enum FaultSource {
 /// One fault and its window of ticks, [start_tick, end_tick).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_FaultEntry_v4")]
+#[type_name("aicgait_FaultEntry_v5")]
 pub struct FaultEntry {
     /// Its id, from 1 (0: an empty slot).
     pub id: u32,
@@ -105,7 +105,7 @@ impl FaultEntry {
 /// the change takes effect at.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_FaultTable_v4")]
+#[type_name("aicgait_FaultTable_v5")]
 pub struct FaultTable {
     /// Bumped on every change.
     pub revision: u64,
@@ -175,7 +175,7 @@ impl FaultOp {
 /// A tool's request to the clock.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_FaultRequest_v4")]
+#[type_name("aicgait_FaultRequest_v5")]
 pub struct FaultRequest {
     /// A [`FaultOp`].
     pub op: u32,

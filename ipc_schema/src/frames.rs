@@ -8,7 +8,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// The clock's tick: index k, its due time, and the CPG counter p_k.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Tick_v4")]
+#[type_name("aicgait_Tick_v5")]
 pub struct Tick {
     /// The tick's index, from 0 at the stack's first tick.
     pub k: u64,
@@ -27,7 +27,7 @@ pub struct Tick {
 /// What the servos report: per joint position (rad), velocity (rad/s) and effort (N·m).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_ServoFeedback_v4")]
+#[type_name("aicgait_ServoFeedback_v5")]
 pub struct ServoFeedback {
     /// The tick this state belongs to (it becomes γ of that tick).
     pub tick: u64,
@@ -95,7 +95,7 @@ impl HalState {
 /// odometry frame.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Odometry_v4")]
+#[type_name("aicgait_Odometry_v5")]
 pub struct Odometry {
     /// The tick of the camera sample this comes from.
     pub tick: u64,
@@ -128,7 +128,7 @@ pub struct Odometry {
 /// The aic's command: the normalised v per joint, before the HAL maps and limits it.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_MotorCommand_v4")]
+#[type_name("aicgait_MotorCommand_v5")]
 pub struct MotorCommand {
     /// The tick this command is for.
     pub tick: u64,
@@ -159,7 +159,7 @@ impl Default for MotorCommand {
 /// One babbling sample (ū, y) of an increment, with the base gait it was babbled around.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_PeriodSample_v4")]
+#[type_name("aicgait_PeriodSample_v5")]
 pub struct PeriodSample {
     /// The tick at which the sample was recorded (a period boundary).
     pub tick: u64,
@@ -209,7 +209,7 @@ impl Default for PeriodSample {
 /// (690 KB: box it).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_ModelFrame_v4")]
+#[type_name("aicgait_ModelFrame_v5")]
 pub struct ModelFrame {
     /// The increment this model ends, from 1.
     pub increment: u32,
@@ -295,7 +295,7 @@ const _: () = assert!(
 /// lockstep the clock starts tick k + 1 only when both have reported.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_TickDone_v4")]
+#[type_name("aicgait_TickDone_v5")]
 pub struct TickDone {
     /// The tick the sender is ready for.
     pub k: u64,

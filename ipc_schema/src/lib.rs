@@ -86,7 +86,7 @@ impl Process {
 
 /// Bumped whenever a frame's layout or meaning changes; carried in every type name, so a
 /// process built against another version fails to connect instead of misreading bytes.
-pub const SCHEMA_VERSION: u32 = 4;
+pub const SCHEMA_VERSION: u32 = 5;
 
 /// Upper bounds on the live sizes a frame can carry.
 pub mod limits {

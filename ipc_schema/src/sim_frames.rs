@@ -8,7 +8,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// The HAL's joint targets (rad), and what the simulator is to do with them.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_JointTargets_v4")]
+#[type_name("aicgait_JointTargets_v5")]
 pub struct JointTargets {
     /// The tick whose command these targets carry.
     pub tick: u64,
@@ -62,7 +62,7 @@ impl Default for JointTargets {
 /// tilt (rad from upright, the HAL's fall detection).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_SimJoints_v4")]
+#[type_name("aicgait_SimJoints_v5")]
 pub struct SimJoints {
     /// The tick this state belongs to.
     pub tick: u64,
@@ -105,7 +105,7 @@ impl Default for SimJoints {
 /// One T265 sample in the camera's own conventions (`hal::t265::PoseSample`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_CameraSample_v4")]
+#[type_name("aicgait_CameraSample_v5")]
 pub struct CameraSample {
     /// The tick this sample belongs to.
     pub tick: u64,

@@ -7,7 +7,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// changes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Heartbeat_v4")]
+#[type_name("aicgait_Heartbeat_v5")]
 pub struct Heartbeat {
     /// [`crate::Process`] index.
     pub process: u32,
@@ -51,7 +51,7 @@ pub const NO_PEER: u32 = u32::MAX;
 /// An operator's command (`gaitctl goal`, `drive`, `estop`, `resume`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_Control_v4")]
+#[type_name("aicgait_Control_v5")]
 pub struct Control {
     /// A [`ControlKind`].
     pub kind: u32,
@@ -95,7 +95,7 @@ impl ControlKind {
 /// The aic's view of the run, published with its heartbeat.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("aicgait_AicStatus_v4")]
+#[type_name("aicgait_AicStatus_v5")]
 pub struct AicStatus {
     /// The last tick it commanded.
     pub tick: u64,
@@ -131,8 +131,8 @@ pub struct AicStatus {
     pub leaning: u32,
     /// Modalities in `prediction_error` (M).
     pub m: u32,
-    /// Padding.
-    pub _pad: u32,
+    /// Models learned on site (the last ones of `models`).
+    pub on_site_models: u32,
     /// Per modality, RMS over the segments of y − f(ū) at the last update (newest model).
     pub prediction_error: [f64; crate::limits::M_MAX],
     /// Per modality (M), the reference y_ref of the last tick.
@@ -148,6 +148,17 @@ pub struct AicStatus {
     pub free_energy: f64,
     /// Distance from the pose to the goal, m (odometry frame).
     pub goal_distance: f64,
+    /// Lifelong learning: the median surprise over its window, × what the models expect (0
+    /// before it is measured), and the calm periods' surprise it is read against.
+    pub surprise: f64,
+    /// See `surprise`.
+    pub calm_surprise: f64,
+    /// The tick of the last change the aic noticed by itself (u64::MAX: none yet).
+    pub noticed_tick: u64,
+    /// Its worst modality; what it did: 0 learned a model, 1 + j recalled situation j.
+    pub noticed_modality: u32,
+    /// See `noticed_modality`.
+    pub noticed_response: u32,
 
     /// When it was sent: ns since the Unix epoch, stamped by the bus (the simulated time in the
     /// harness). A recording's publish time.
@@ -158,7 +169,7 @@ const _: () = assert!(std::mem::size_of::<Heartbeat>() == 8 + 6 * 8 + 8 + 8 + 32
 const _: () = assert!(std::mem::size_of::<Control>() == 8 + 24 + 8);
 const _: () = assert!(
     std::mem::size_of::<AicStatus>()
-        == 8 + 16 + 16 + 24 + 8 + 8 + 32 + 16 + 4 * 8 * crate::limits::M_MAX + 4 * 8
+        == 8 + 16 + 16 + 24 + 8 + 8 + 32 + 16 + 4 * 8 * crate::limits::M_MAX + 4 * 8 + 32
 );
 
 impl Default for AicStatus {
@@ -181,7 +192,7 @@ impl Default for AicStatus {
             resets: 0,
             leaning: 0,
             m: 0,
-            _pad: 0,
+            on_site_models: 0,
             prediction_error: [0.0; crate::limits::M_MAX],
             reference: [0.0; crate::limits::M_MAX],
             estimate: [0.0; crate::limits::M_MAX],
@@ -189,6 +200,11 @@ impl Default for AicStatus {
             gait_norm: 0.0,
             free_energy: 0.0,
             goal_distance: 0.0,
+            surprise: 0.0,
+            calm_surprise: 0.0,
+            noticed_tick: u64::MAX,
+            noticed_modality: 0,
+            noticed_response: 0,
             publish_ns: 0,
         }
     }
@@ -198,7 +214,7 @@ impl Default for AicStatus {
 /// any change.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Default, ZeroCopySend)]
-#[type_name("aicgait_LearnerStatus_v4")]
+#[type_name("aicgait_LearnerStatus_v5")]
 pub struct LearnerStatus {
     /// The increment it collects (or last fitted).
     pub increment: u32,

@@ -12,7 +12,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// t.set_publish_ns(42);
 /// let back = Tick::from_bytes(t.as_bytes()).unwrap();
 /// assert_eq!((back.k, back.publish_ns()), (7, 42));
-/// assert_eq!(Tick::frame_type(), "aicgait_Tick_v4");
+/// assert_eq!(Tick::frame_type(), "aicgait_Tick_v5");
 /// assert!(Tick::from_bytes(&[0; 3]).is_none());
 /// ```
 pub trait Frame: ZeroCopySend + Copy + 'static {

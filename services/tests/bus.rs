@@ -9,8 +9,8 @@ use services::stack::domain::Domain;
 /// A tick frame as a future build would define it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("aicgait_Tick_v5")]
-struct TickV5 {
+#[type_name("aicgait_Tick_v6")]
+struct TickV6 {
     k: u64,
     t_ns: u64,
     p: u32,
@@ -34,7 +34,7 @@ fn a_process_of_another_schema_version_is_refused_with_both_versions_named() {
         .unwrap();
     let _newer = node
         .service_builder(&ServiceName::new(ipc_schema::service::TICK).unwrap())
-        .publish_subscribe::<TickV5>()
+        .publish_subscribe::<TickV6>()
         .history_size(1)
         .subscriber_max_buffer_size(4)
         .max_publishers(2)
@@ -46,8 +46,8 @@ fn a_process_of_another_schema_version_is_refused_with_both_versions_named() {
     let err = bus.inbox::<Tick>().err().expect("refused");
     assert!(matches!(err, BusError::SchemaMismatch { .. }), "{err}");
     let msg = err.to_string();
-    assert!(msg.contains("schema version 5"), "{msg}");
-    assert!(msg.contains("this build speaks version 4"), "{msg}");
+    assert!(msg.contains("schema version 6"), "{msg}");
+    assert!(msg.contains("this build speaks version 5"), "{msg}");
     assert!(msg.contains("aicgait/tick"), "{msg}");
     drop((bus, _newer, node));
     d.remove_all().unwrap();

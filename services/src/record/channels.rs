@@ -176,6 +176,8 @@ fn aic_json(s: &AicStatus, ns: u64, out: &mut Vec<(&'static JsonChannel, Value)>
             "free_energy": s.free_energy,
             "goal_distance": s.goal_distance,
             "goal": { "x": s.goal[0], "y": s.goal[1] },
+            "surprise": s.surprise,
+            "on_site_models": s.on_site_models,
         }),
     ));
     out.push((

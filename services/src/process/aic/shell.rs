@@ -399,6 +399,10 @@ impl Lifecycle for AicShell {
             0 if s.increment == 0 => "starting".into(),
             0 => format!("babbling, increment {}", s.increment),
             1 => format!("tracking, increment {}", s.increment),
+            _ if s.on_site_models > 0 => format!(
+                "walking with {} models ({} learned on site)",
+                s.models, s.on_site_models
+            ),
             _ => format!("walking with {} models", s.models),
         }
     }

@@ -240,6 +240,8 @@ pub struct AicTask {
     segment: usize,
     /// Every input taken, for a replay (off until [`AicTask::log_inputs`]).
     log: InputLog,
+    /// The last change the controller noticed by itself: its tick and what it said.
+    noticed: Option<(u64, gait::lifelong::Notice)>,
 }
 
 /// Per stream, the frames the aic refused and the ticks it had no fresh reading for.
@@ -284,6 +286,7 @@ impl AicTask {
             aim_changes: Vec::new(),
             segment: 0,
             log: InputLog::default(),
+            noticed: None,
         }
     }
 
@@ -505,6 +508,9 @@ impl AicTask {
             .observe(tick.k, &self.gamma)
             .expect("sensor frames are checked before the aic");
         self.segment = observed.phase.segment;
+        if let Some(n) = observed.notice {
+            self.noticed = Some((tick.k, n));
+        }
         if observed.sample {
             let (n, m, c) = self.ctl.sizes();
             let (ubar, y) = self.ctl.last_sample();
@@ -606,6 +612,14 @@ impl AicTask {
         s.gait_norm = ctl.gait().iter().map(|u| u * u).sum::<f64>().sqrt();
         s.free_energy = ctl.free_energy();
         s.goal_distance = (self.goal.0 - p.x).hypot(self.goal.1 - p.y);
+        let watch = ctl.watch();
+        s.surprise = watch.median_surprise().unwrap_or(0.0);
+        s.calm_surprise = watch.calm_surprise();
+        s.on_site_models = ctl.on_site_models() as u32;
+        (s.noticed_tick, s.noticed_modality, s.noticed_response) = match self.noticed {
+            Some((k, n)) => (k, n.modality, n.recall.map_or(0, |j| j + 1)),
+            None => (u64::MAX, 0, 0),
+        };
     }
 }
 
