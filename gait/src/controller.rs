@@ -10,7 +10,7 @@ use crate::aic::{self, AicParams, ModelState, Scratch};
 use crate::babble::{Babbler, RngState};
 use crate::cpg::{Cpg, Phase};
 use crate::embedding::{de_embed, embed, embed_present};
-use crate::lifelong::{Notice, Room, Watch};
+use crate::lifelong::{Notice, Room, Shelf, Watch};
 use crate::model::ForwardModel;
 use crate::preset::{Ablation, Babbling, Ensemble, OnSiteBabble, Preset, Weighting};
 use crate::stage::Stage;
@@ -238,60 +238,6 @@ pub struct ControllerState {
     /// situation's models return to), and the calm periods since the newer.
     #[serde(default, skip_serializing_if = "Shelf::is_empty")]
     pub shelf: Shelf,
-}
-
-/// Every model's gait uᵢ at two calm moments a window or two apart: when a change is noticed,
-/// the models carrying the gait go back to the older, the gait they walked with before it.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
-pub struct Shelf {
-    /// Older, then newer: N·C per model, room for B_MAX.
-    pub gaits: [Vec<f64>; 2],
-    /// Models each holds.
-    pub models: [usize; 2],
-    /// Calm periods since the newer was taken.
-    pub age: u32,
-}
-
-impl Shelf {
-    fn is_empty(&self) -> bool {
-        self.models == [0, 0]
-    }
-
-    fn with_room(nc: usize, room: usize) -> Self {
-        let g = vec![0.0; nc * room];
-        Shelf {
-            gaits: [g.clone(), g],
-            models: [0, 0],
-            age: 0,
-        }
-    }
-
-    /// A calm period: every `window` of them the newer becomes the older and `states` the
-    /// newer.
-    fn calm_period(&mut self, states: &[ModelState], window: u32) {
-        self.age += 1;
-        if self.age < window && self.models[1] > 0 {
-            return;
-        }
-        self.age = 0;
-        self.gaits.swap(0, 1);
-        self.models[0] = self.models[1];
-        let nc = states.first().map_or(0, |s| s.u.len());
-        for (i, s) in states.iter().enumerate() {
-            self.gaits[1][i * nc..(i + 1) * nc].copy_from_slice(&s.u);
-        }
-        self.models[1] = states.len();
-    }
-
-    /// Models `range` go back to their gaits in the older (those it holds).
-    fn restore(&self, states: &mut [ModelState], range: std::ops::Range<usize>) {
-        for i in range.filter(|&i| i < self.models[0]) {
-            let nc = states[i].u.len();
-            states[i]
-                .u
-                .copy_from_slice(&self.gaits[0][i * nc..(i + 1) * nc]);
-        }
-    }
 }
 
 fn is_zero_u64(n: &u64) -> bool {

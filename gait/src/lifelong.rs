@@ -1,7 +1,8 @@
 //! Lifelong learning on site (docs/DESIGN.md §3, "Lifelong learning"): how surprised the
 //! models are, gait period by gait period, against what they expect; the rule that turns a
-//! sustained surprise into an increment; and each model's recent evidence, which weighs the
-//! situations in Line 15.
+//! sustained surprise into an increment; each model's recent evidence, which weighs the
+//! situations in Line 15; and the shelf of the models' gaits at calm moments, which a situation
+//! goes back to when the world changes under it.
 //!
 //! What the models expect is measured, not assumed: after a bootstrap model joins and the gait
 //! settles, the squared prediction errors of `calibrate_periods` periods set, per modality, the
@@ -408,6 +409,62 @@ impl Watch {
     /// Per model, its recent normalised prediction error (1: as expected; 0: not yet judged).
     pub fn misfit(&self) -> &[f64] {
         &self.misfit
+    }
+}
+
+/// Every model's gait uᵢ at two calm moments a window or two apart: when a change is noticed,
+/// the models carrying the gait go back to the older, the gait they walked with before it.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct Shelf {
+    /// Older, then newer: N·C per model, room for B_MAX.
+    pub gaits: [Vec<f64>; 2],
+    /// Models each holds.
+    pub models: [usize; 2],
+    /// Calm periods since the newer was taken.
+    pub age: u32,
+}
+
+impl Shelf {
+    /// Nothing shelved yet.
+    pub fn is_empty(&self) -> bool {
+        self.models == [0, 0]
+    }
+
+    /// Room for `room` models of N·C = `nc` entries.
+    pub fn with_room(nc: usize, room: usize) -> Self {
+        let g = vec![0.0; nc * room];
+        Shelf {
+            gaits: [g.clone(), g],
+            models: [0, 0],
+            age: 0,
+        }
+    }
+
+    /// A calm period: every `window` of them the newer becomes the older and `states` the
+    /// newer.
+    pub fn calm_period(&mut self, states: &[crate::aic::ModelState], window: u32) {
+        self.age += 1;
+        if self.age < window && self.models[1] > 0 {
+            return;
+        }
+        self.age = 0;
+        self.gaits.swap(0, 1);
+        self.models[0] = self.models[1];
+        let nc = states.first().map_or(0, |s| s.u.len());
+        for (i, s) in states.iter().enumerate() {
+            self.gaits[1][i * nc..(i + 1) * nc].copy_from_slice(&s.u);
+        }
+        self.models[1] = states.len();
+    }
+
+    /// Models `range` go back to their gaits in the older (those it holds).
+    pub fn restore(&self, states: &mut [crate::aic::ModelState], range: std::ops::Range<usize>) {
+        for i in range.filter(|&i| i < self.models[0]) {
+            let nc = states[i].u.len();
+            states[i]
+                .u
+                .copy_from_slice(&self.gaits[0][i * nc..(i + 1) * nc]);
+        }
     }
 }
 

@@ -29,22 +29,44 @@ fn no_allocation_per_tick() {
         ensemble: Weighting::Precision,
         babbling: Babbling::Information,
     };
-    for (variant, clip, bayes) in [
-        (Variant::Paper, false, Bayes::default()),
-        (Variant::Meanref, true, Bayes::default()),
-        (Variant::Meanref, true, every(GaitStep::Expected)),
-        (Variant::Paper, true, every(GaitStep::Precision)),
+    // Lifelong learning, short: after deployment the efforts change for good, so the watch
+    // notices, an on-site increment babbles while walking, its model joins, situations are
+    // weighed, recalled and shelved.
+    let lifelong = gait::preset::Lifelong {
+        enabled: true,
+        settle_periods: 0,
+        calibrate_periods: 2,
+        window_periods: 4,
+        sustain_periods: 2,
+        min_gap_periods: 0,
+        babble_periods: 4,
+        recall_periods: 2,
+        ..Default::default()
+    };
+    for (variant, clip, bayes, on_site) in [
+        (Variant::Paper, false, Bayes::default(), false),
+        (Variant::Meanref, true, Bayes::default(), false),
+        (Variant::Meanref, true, every(GaitStep::Expected), false),
+        (Variant::Paper, true, every(GaitStep::Precision), false),
+        (Variant::Meanref, true, Bayes::default(), true),
     ] {
         preset.variant = variant;
         preset.clip_gait = clip;
         preset.bayes = bayes;
+        preset.lifelong.enabled = false;
+        if on_site {
+            preset.lifelong = lifelong;
+        }
         let mut ctl = Controller::new(&preset, Ablation::default(), 1, Start::Bootstrap);
         let mut data = Dataset::new(18 * 6, 23 * 6);
         let (mut gamma, y_ref) = (vec![0.0; 23], vec![0.01; 23]);
         let mut total = 0;
-        for k in 0..125 * 40 {
+        for k in 0..125 * 80 {
+            // From period 36 (deployed by then) the efforts are five times what they were.
+            let gain = if on_site && k >= 125 * 36 { 5.0 } else { 1.0 };
             for (i, g) in gamma.iter_mut().enumerate() {
-                *g = 0.1 * ((k as f64) * 0.01 + i as f64).sin();
+                let scale = if i >= 5 { gain } else { 1.0 };
+                *g = 0.1 * scale * ((k as f64) * 0.01 + i as f64).sin();
             }
             let (obs, n) = counted(|| ctl.observe(k, &gamma).unwrap());
             total += n;
@@ -63,12 +85,16 @@ fn no_allocation_per_tick() {
             });
             total += n;
         }
-        assert_eq!(
-            ctl.stage(),
-            gait::Stage::Deploy,
-            "the run reached deployment"
-        );
-        assert_eq!(ctl.models().len(), 3);
+        if on_site {
+            assert!(ctl.models().len() > 3, "models learned on site");
+        } else {
+            assert_eq!(
+                ctl.stage(),
+                gait::Stage::Deploy,
+                "the run reached deployment"
+            );
+            assert_eq!(ctl.models().len(), 3);
+        }
         assert_eq!(
             total, 0,
             "allocations on the tick path ({variant:?}, {bayes:?})"
