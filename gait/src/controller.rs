@@ -491,6 +491,7 @@ impl Controller {
         }
         if let Some(mut watch) = state.watch.filter(|w| w.room().0 == ctl.m) {
             watch.make_room(ctl.watch.room().1);
+            watch.set_window(preset.lifelong.window_periods as usize);
             ctl.watch = *watch;
         }
         let spare = ctl.spare_states.len().saturating_sub(models.len());

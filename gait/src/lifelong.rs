@@ -239,6 +239,16 @@ impl Watch {
         }
     }
 
+    /// The rule over `window` periods (a restored watch under a preset with another window: the
+    /// window starts empty, the calm periods' surprise is kept).
+    pub fn set_window(&mut self, window: usize) {
+        if self.rule.window.len() != window.clamp(1, MAX_WINDOW) {
+            let calm = self.rule.calm;
+            self.rule = Rule::new(window);
+            self.rule.calm = calm;
+        }
+    }
+
     /// The sizes (modalities, models) it has room for.
     pub fn room(&self) -> (usize, usize) {
         (self.m, self.misfit.len())
