@@ -232,10 +232,9 @@ pub fn navigate(
     let ticks = (cfg.minutes * 60.0 / sim::DT).round() as u64;
     let mut turns = turns_of(&cfg.scenario, first_tick);
     let last_minute = ticks.saturating_sub((60.0 / sim::DT).round() as u64);
-    let mut whole = None;
+    let (mut whole, mut noticed) = (None, Vec::new());
     let mut lift_push = LiftPush::default();
     let mut course = CourseLog::new(w0, cfg.goal, period, (60.0 / sim::DT).round() as u64);
-    let mut noticed = Vec::new();
     for i in 1..=ticks {
         let k = first_tick + i - 1;
         if i == last_minute + 1 {
@@ -243,14 +242,7 @@ pub fn navigate(
             h.restart_feet();
         }
         let out = h.tick()?;
-        if let Some(n) = &out.observed.notice {
-            noticed.push(Noticed::at(out.observed.stage, k, first_tick, n));
-        }
-        let learning = noticed.iter_mut().rev().find(|n| n.increment.is_some());
-        if let (Some(fit), Some(inc)) = (&out.fit, learning) {
-            inc.joined_tick = Some(k);
-            inc.heading_r2 = Some(fit.heading_r2);
-        }
+        note_lifelong(&mut noticed, &out, k, first_tick);
         if out.observed.segment_changed && !out.observed.stage.is_babbling() {
             lift_push.add(h.aic.controller(), h.aic.reference());
             course.update(h.aic.controller().free_energy());
@@ -284,6 +276,23 @@ pub fn navigate(
         noticed,
         situation_weights: h.aic.controller().situation_weights().to_vec(),
     })
+}
+
+/// What lifelong learning did at tick `k`: a change noticed, an on-site model's join.
+fn note_lifelong(
+    noticed: &mut Vec<Noticed>,
+    out: &crate::harness::TickOutcome,
+    k: u64,
+    first_tick: u64,
+) {
+    if let Some(n) = &out.observed.notice {
+        noticed.push(Noticed::at(out.observed.stage, k, first_tick, n));
+    }
+    let learning = noticed.iter_mut().rev().find(|n| n.increment.is_some());
+    if let (Some(fit), Some(inc)) = (&out.fit, learning) {
+        inc.joined_tick = Some(k);
+        inc.heading_r2 = Some(fit.heading_r2);
+    }
 }
 
 /// One tick `k` after the turn `t` (the pose after the tick's step).

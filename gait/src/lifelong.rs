@@ -14,7 +14,7 @@ use crate::preset::Lifelong;
 use serde::{Deserialize, Serialize};
 
 /// The longest window the rule takes a median over.
-pub const MAX_WINDOW: usize = 64;
+pub const MAX_WINDOW: usize = Lifelong::MAX_WINDOW;
 
 /// Why an on-site increment started.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]

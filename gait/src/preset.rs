@@ -274,6 +274,9 @@ impl Default for Lifelong {
 }
 
 impl Lifelong {
+    /// The longest window the rule takes a median over.
+    pub const MAX_WINDOW: usize = 64;
+
     /// As it ships.
     pub fn is_default(&self) -> bool {
         *self == Lifelong::default()
@@ -303,7 +306,7 @@ impl Lifelong {
                 return Err(bad(key, "at least 1", value));
             }
         }
-        if self.window_periods > crate::lifelong::MAX_WINDOW as u32 {
+        if self.window_periods > Self::MAX_WINDOW as u32 {
             return Err(bad(
                 "lifelong.window_periods",
                 "at most 64",
