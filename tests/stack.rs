@@ -639,6 +639,28 @@ fn a_stack_deployed_from_the_learned_fixture_matches_the_harness_bit_for_bit() {
     );
 }
 
+/// A stack's final report against the harness's run: the same command stream and world model,
+/// bit for bit. Returns the harness's world model.
+fn assert_same_run(
+    r: &services::process::aic::FinalReport,
+    digest: &CommandDigest,
+    c: &gait::Controller,
+) -> gait::world_model::WorldModel {
+    assert_eq!(
+        r.command_digest,
+        format!("{:016x}", digest.0),
+        "command streams differ"
+    );
+    let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
+    let crc = services::files::world_model_checksum(&wm);
+    assert_eq!(
+        format!("crc32:{}", r.world_model_crc),
+        crc,
+        "world models differ"
+    );
+    wm
+}
+
 /// `up --checkpoint F --more-increments 1` against `experiment walk --resume`'s controller in
 /// the harness: one more increment babbled around the checkpoint's gait, fitted by a learner
 /// seeded from its world model, the same commands and models bit for bit.
@@ -682,18 +704,7 @@ fn a_stack_learning_on_from_a_checkpoint_matches_the_harness_bit_for_bit() {
     let (digest, c) = harness_commands(ctl, first, 1, ticks, None);
     assert_eq!(c.models().len(), 3, "the new model joined in the harness");
     assert_eq!((r.commands, r.models), (ticks, 3));
-    assert_eq!(
-        r.command_digest,
-        format!("{:016x}", digest.0),
-        "command streams differ"
-    );
-    let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
-    let crc = services::files::world_model_checksum(&wm);
-    assert_eq!(
-        format!("crc32:{}", r.world_model_crc),
-        crc,
-        "world models differ"
-    );
+    let wm = assert_same_run(&r, &digest, &c);
     // The learner's file continues the checkpoint's: its two models, then the new one.
     let (learned, _) =
         services::files::read_world_model(&stack.dir.join("world_model.json")).unwrap();
@@ -753,18 +764,7 @@ fn lifelong_learning_in_a_lockstep_stack_matches_the_harness_bit_for_bit() {
         "the on-site model joined in the harness"
     );
     assert_eq!((r.commands, r.models), (ticks, 3));
-    assert_eq!(
-        r.command_digest,
-        format!("{:016x}", digest.0),
-        "command streams differ"
-    );
-    let wm = gait::world_model::WorldModel::from_models(c.sizes(), c.models(), None);
-    let crc = services::files::world_model_checksum(&wm);
-    assert_eq!(
-        format!("crc32:{}", r.world_model_crc),
-        crc,
-        "world models differ"
-    );
+    assert_same_run(&r, &digest, &c);
     let log = std::fs::read_to_string(stack.dir.join("logs/aic.log")).unwrap_or_default();
     assert!(log.contains("the world changed"), "{log}");
 }

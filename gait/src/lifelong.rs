@@ -200,9 +200,8 @@ pub struct Watch {
     baseline: f64,
     /// Per model, its recent normalised error (exponential average over `evidence_periods`).
     misfit: Vec<f64>,
-    /// The last period's surprise and its worst modality.
+    /// The last period's surprise.
     surprise: f64,
-    worst: (u32, f64),
     rule: Rule,
 }
 
@@ -220,7 +219,6 @@ impl Watch {
             baseline: 1.0,
             misfit: Vec::new(),
             surprise: 0.0,
-            worst: (0, 0.0),
             rule: Rule::new(window),
         };
         w.make_room(models);
@@ -352,19 +350,20 @@ impl Watch {
             }
         }
         self.surprise = best;
+        let median = self.rule.period(best, p, room)?;
+        // The modality the best model mispredicted most, said only when the change counts.
         let cells = &self.sum[best_i * m..(best_i + 1) * m];
-        self.worst = cells
+        let worst = cells
             .iter()
             .zip(&self.expected)
             .enumerate()
             .map(|(k, (s, e))| (k as u32, s / e / self.baseline))
             .fold((0, f64::NEG_INFINITY), |w, v| if v.1 > w.1 { v } else { w });
-        let median = self.rule.period(best, p, room)?;
         Some(Notice {
             surprise: median,
             baseline: self.rule.calm(),
-            modality: self.worst.0,
-            modality_surprise: self.worst.1,
+            modality: worst.0,
+            modality_surprise: worst.1,
             recall: None,
         })
     }
